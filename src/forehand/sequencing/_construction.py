@@ -1,0 +1,186 @@
+"""Compiled construction phase: a VNS that minimises total lateness (da Silva & Urrutia).
+
+The local search is a first-improvement 1-shift over four customer subsets in this order:
+backward moves of late customers, forward moves of on-time customers, backward moves of on-time
+customers, forward moves of late customers. The partition is what makes the construction reach
+feasibility quickly on tight instances (shared/reference/gvns.md).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ._timing import (
+    EPS,
+    TOL,
+    apply_shift,
+    cumulative_lateness,
+    init_schedule,
+    node_after_shift,
+    now,
+    positions,
+    retime,
+    start_at,
+)
+
+INIT_RANDOM = 0
+INIT_DUE = 1
+INIT_READY = 2
+
+
+@numba.njit(cache=True)
+def shifted_lateness(r, i, j, arr, dep, cum, bound, D, tws, twe, twp, due):  # pragma: no cover
+    """Total lateness after moving position i to j; stops early once it reaches ``bound``."""
+    last = r.shape[0] - 1
+    lo = min(i, j)
+    hi = max(i, j)
+    t = dep[lo - 1]
+    prev = r[lo - 1]
+    acc = cum[lo - 1]
+    for p in range(lo, last + 1):
+        v = node_after_shift(r, i, j, p)
+        a = t + D[prev, v]
+        late = a - due[v]
+        if late > TOL:
+            acc += late
+        if acc >= bound - EPS:
+            return acc
+        t = start_at(v, a, tws, twe, twp)
+        # Past the moved block the route is unchanged: same start time, same future.
+        if p > hi and t == dep[p]:
+            return acc + cum[last] - cum[p]
+        prev = v
+    return acc
+
+
+@numba.njit(cache=True)
+def _try_moves(r, pos, i, backward, arr, dep, cum, total, D, tws, twe, twp, due, inc):  # pragma: no cover
+    """First improving 1-shift of the customer at i in one direction; returns the new total."""
+    last = r.shape[0] - 1
+    u = r[i]
+    if backward:
+        for j in range(i - 1, 0, -1):
+            if inc[u, r[j]]:
+                break  # u can never precede r[j]: no further position backwards either
+            new = shifted_lateness(r, i, j, arr, dep, cum, total, D, tws, twe, twp, due)
+            if new < total - EPS:
+                apply_shift(r, pos, i, j)
+                retime(r, arr, dep, j, D, tws, twe, twp)
+                return cumulative_lateness(r, arr, due, cum)
+    else:
+        for j in range(i + 1, last):
+            if inc[r[j], u]:
+                break
+            new = shifted_lateness(r, i, j, arr, dep, cum, total, D, tws, twe, twp, due)
+            if new < total - EPS:
+                apply_shift(r, pos, i, j)
+                retime(r, arr, dep, i, D, tws, twe, twp)
+                return cumulative_lateness(r, arr, due, cum)
+    return total
+
+
+@numba.njit(cache=True)
+def local_shift_lateness(r, pos, arr, dep, cum, D, tws, twe, twp, due, inc):  # pragma: no cover
+    """1-shift descent on total lateness over the four subsets; returns the final total."""
+    last = r.shape[0] - 1
+    total = cumulative_lateness(r, arr, due, cum)
+    improved = True
+    while improved and total > TOL:
+        improved = False
+        for subset in range(4):
+            want_late = subset == 0 or subset == 3
+            backward = subset == 0 or subset == 2
+            for i in range(1, last):
+                late = arr[i] > due[r[i]] + TOL
+                if late != want_late:
+                    continue
+                new = _try_moves(r, pos, i, backward, arr, dep, cum, total, D, tws, twe, twp, due, inc)
+                if new < total:
+                    total = new
+                    improved = True
+                    break
+            if improved:
+                break
+    return total
+
+
+@numba.njit(cache=True)
+def random_shift(r, pos):  # pragma: no cover - compiled
+    """Move a random customer to a random other position (no feasibility check)."""
+    n = r.shape[0] - 2
+    if n < 2:
+        return
+    i = np.random.randint(1, n + 1)
+    j = np.random.randint(1, n)
+    if j >= i:
+        j += 1
+    apply_shift(r, pos, i, j)
+
+
+@numba.njit(cache=True)
+def new_solution(r, kind, ready, due):  # pragma: no cover - compiled
+    """Initial path: random (identity with n/2 random swaps), by due time, or by ready time."""
+    n = r.shape[0] - 2
+    customers = np.arange(1, n + 1)
+    if kind == INIT_DUE:
+        customers = customers[np.argsort(due[1:], kind="mergesort")]
+    elif kind == INIT_READY:
+        customers = customers[np.argsort(ready[1:], kind="mergesort")]
+    else:
+        for _ in range(n // 2 + 1):
+            a = np.random.randint(0, n)
+            b = np.random.randint(0, n)
+            customers[a], customers[b] = customers[b], customers[a]
+    r[0] = 0
+    r[n + 1] = 0
+    r[1 : n + 1] = customers
+
+
+@numba.njit(cache=True)
+def construct(r, arr, dep, kind, warm, level_max, max_restarts, deadline, D, tws, twe, twp, ready, due, inc):  # pragma: no cover
+    """VNS construction from ``r`` (``warm``) or a new path of ``kind``.
+
+    Returns the least total lateness found; 0 means ``r`` is feasible. Gives up after
+    ``max_restarts`` restarts or at ``deadline`` and leaves the least-late route found in ``r``.
+    """
+    last = r.shape[0] - 1
+    pos = np.empty(last, dtype=np.int64)
+    cum = np.empty(last + 1)
+    best_r = r.copy()
+    best_total = np.inf
+    x = r.copy()
+    x_arr = np.empty(last + 1)
+    x_dep = np.empty(last + 1)
+    for restart in range(max_restarts):
+        if restart > 0 or not warm:
+            new_solution(r, kind, ready, due)
+        init_schedule(r, arr, dep, D, tws, twe, twp)
+        positions(r, pos)
+        total = local_shift_lateness(r, pos, arr, dep, cum, D, tws, twe, twp, due, inc)
+        level = 1
+        while total > TOL and level < level_max:
+            x[:] = r
+            positions(x, pos)
+            for _ in range(level):
+                random_shift(x, pos)
+            init_schedule(x, x_arr, x_dep, D, tws, twe, twp)
+            new = local_shift_lateness(x, pos, x_arr, x_dep, cum, D, tws, twe, twp, due, inc)
+            if new < total - EPS:
+                r[:] = x
+                arr[:] = x_arr
+                dep[:] = x_dep
+                total = new
+                level = 1
+            else:
+                level += 1
+            if now() > deadline:
+                break
+        if total < best_total:
+            best_total = total
+            best_r[:] = r
+        if best_total <= TOL or now() > deadline:
+            break
+    r[:] = best_r
+    init_schedule(r, arr, dep, D, tws, twe, twp)
+    return best_total if best_total > TOL else 0.0

@@ -1,0 +1,287 @@
+"""Compiled optimisation phase: GVNS with a VND of 1-shift and 2-opt on feasible routes.
+
+Costs of moves are O(1): 1-shift by the three changed arcs, 2-opt by prefix sums of the route's
+forward and backward arc costs, which keeps 2-opt exact on asymmetric matrices (AFG; service
+times in the matrix). Feasibility is checked only for improving moves, re-timing from the first
+changed position and stopping as soon as a node is started no later than in the current
+schedule: nothing after it can get later.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ._construction import construct
+from ._timing import (
+    EPS,
+    TOL,
+    apply_shift,
+    init_schedule,
+    node_after_shift,
+    now,
+    positions,
+    retime,
+    route_cost,
+    start_at,
+)
+
+
+@numba.njit(cache=True)
+def shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):  # pragma: no cover - compiled
+    lo = min(i, j)
+    hi = max(i, j)
+    t = dep[lo - 1]
+    prev = r[lo - 1]
+    for p in range(lo, r.shape[0]):
+        v = node_after_shift(r, i, j, p)
+        a = t + D[prev, v]
+        if a > due[v] + TOL:
+            return False
+        t = start_at(v, a, tws, twe, twp)
+        if p > hi and t <= dep[p]:
+            return True
+        prev = v
+    return True
+
+
+@numba.njit(cache=True)
+def shift_delta(r, i, j, D):  # pragma: no cover - compiled
+    u = r[i]
+    prev = r[i - 1]
+    nxt = r[i + 1]
+    delta = D[prev, nxt] - D[prev, u] - D[u, nxt]
+    if j < i:
+        a = r[j - 1]
+        b = r[j]
+    else:
+        a = r[j]
+        b = r[j + 1]
+    return delta + D[a, u] + D[u, b] - D[a, b]
+
+
+@numba.njit(cache=True)
+def local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc):  # pragma: no cover - compiled
+    """First-improvement 1-shift over customers in random order; returns the total gain."""
+    last = r.shape[0] - 1
+    n = last - 1
+    gain = 0.0
+    improved = True
+    while improved:
+        improved = False
+        order = np.random.permutation(n) + 1
+        for u in order:
+            i = pos[u]
+            moved = False
+            for j in range(i - 1, 0, -1):
+                if inc[u, r[j]]:
+                    break
+                delta = shift_delta(r, i, j, D)
+                if delta < -EPS and shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):
+                    apply_shift(r, pos, i, j)
+                    retime(r, arr, dep, j, D, tws, twe, twp)
+                    gain -= delta
+                    moved = True
+                    break
+            if not moved:
+                for j in range(i + 1, last):
+                    if inc[r[j], u]:
+                        break
+                    delta = shift_delta(r, i, j, D)
+                    if delta < -EPS and shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):
+                        apply_shift(r, pos, i, j)
+                        retime(r, arr, dep, i, D, tws, twe, twp)
+                        gain -= delta
+                        moved = True
+                        break
+            if moved:
+                improved = True
+    return gain
+
+
+@numba.njit(cache=True)
+def arc_prefix_sums(r, D, fwd, bwd):  # pragma: no cover - compiled
+    fwd[0] = 0.0
+    bwd[0] = 0.0
+    for p in range(r.shape[0] - 1):
+        fwd[p + 1] = fwd[p] + D[r[p], r[p + 1]]
+        bwd[p + 1] = bwd[p] + D[r[p + 1], r[p]]
+
+
+@numba.njit(cache=True)
+def reversal_check(r, i, j, arr, dep, D, tws, twe, twp, due):  # pragma: no cover - compiled
+    """0: feasible; 1: late inside the reversed block; 2: late after it."""
+    t = dep[i - 1]
+    prev = r[i - 1]
+    for k in range(j, i - 1, -1):
+        v = r[k]
+        a = t + D[prev, v]
+        if a > due[v] + TOL:
+            return 1
+        t = start_at(v, a, tws, twe, twp)
+        prev = v
+    for p in range(j + 1, r.shape[0]):
+        v = r[p]
+        a = t + D[prev, v]
+        if a > due[v] + TOL:
+            return 2
+        t = start_at(v, a, tws, twe, twp)
+        if t <= dep[p]:
+            return 0
+        prev = v
+    return 0
+
+
+@numba.njit(cache=True)
+def local_two_opt(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc):  # pragma: no cover
+    """First-improvement 2-opt (reverse r[i..j]); returns the total gain."""
+    last = r.shape[0] - 1
+    gain = 0.0
+    arc_prefix_sums(r, D, fwd, bwd)
+    for i in range(1, last - 1):
+        for j in range(i + 1, last):
+            if inc[r[j], r[i]]:
+                break  # r[j] would precede r[i], for every longer block too
+            delta = (
+                D[r[i - 1], r[j]] + (bwd[j] - bwd[i]) + D[r[i], r[j + 1]]
+                - D[r[i - 1], r[i]] - (fwd[j] - fwd[i]) - D[r[j], r[j + 1]]
+            )
+            if delta >= -EPS:
+                continue
+            status = reversal_check(r, i, j, arr, dep, D, tws, twe, twp, due)
+            if status == 1:
+                break
+            if status == 0:
+                r[i : j + 1] = r[i : j + 1][::-1].copy()
+                for p in range(i, j + 1):
+                    pos[r[p]] = p
+                retime(r, arr, dep, i, D, tws, twe, twp)
+                arc_prefix_sums(r, D, fwd, bwd)
+                gain -= delta
+    return gain
+
+
+@numba.njit(cache=True)
+def vnd(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc):  # pragma: no cover - compiled
+    while True:
+        local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc)
+        if local_two_opt(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc) <= EPS:
+            return
+
+
+@numba.njit(cache=True)
+def perturb(r, pos, arr, dep, level, D, tws, twe, twp, due):  # pragma: no cover - compiled
+    """``2 * level`` attempts at a random 1-shift, each applied only if it stays feasible."""
+    n = r.shape[0] - 2
+    if n < 2:
+        return
+    for _ in range(2 * level):
+        i = np.random.randint(1, n + 1)
+        j = np.random.randint(1, n)
+        if j >= i:
+            j += 1
+        if shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):
+            apply_shift(r, pos, i, j)
+            retime(r, arr, dep, min(i, j), D, tws, twe, twp)
+
+
+@numba.njit(cache=True)
+def gvns(r, arr, dep, level_max, tries_per_level, deadline, target, t0, hist_t, hist_c, n_hist, best_so_far, D, tws, twe, twp, due, inc):  # pragma: no cover
+    """Improve the feasible route ``r`` in place; returns (cost, history length).
+
+    Improvements that beat ``best_so_far`` (the multi-start's incumbent) are logged as
+    (seconds since t0, cost) in ``hist_t``/``hist_c``.
+    """
+    last = r.shape[0] - 1
+    pos = np.empty(last, dtype=np.int64)
+    positions(r, pos)
+    fwd = np.empty(last + 1)
+    bwd = np.empty(last + 1)
+    vnd(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc)
+    cost = route_cost(r, D)
+    if cost < best_so_far - EPS and n_hist < hist_t.shape[0]:
+        hist_t[n_hist] = now() - t0
+        hist_c[n_hist] = cost
+        n_hist += 1
+        best_so_far = cost
+    x = r.copy()
+    x_arr = arr.copy()
+    x_dep = dep.copy()
+    x_pos = pos.copy()
+    level = 1
+    fails = 0
+    while level <= level_max and cost > target + EPS:
+        x[:] = r
+        x_arr[:] = arr
+        x_dep[:] = dep
+        x_pos[:] = pos
+        perturb(x, x_pos, x_arr, x_dep, level, D, tws, twe, twp, due)
+        vnd(x, x_pos, x_arr, x_dep, fwd, bwd, D, tws, twe, twp, due, inc)
+        new = route_cost(x, D)
+        if new < cost - EPS:
+            r[:] = x
+            arr[:] = x_arr
+            dep[:] = x_dep
+            pos[:] = x_pos
+            cost = new
+            level = 1
+            fails = 0
+            if cost < best_so_far - EPS and n_hist < hist_t.shape[0]:
+                hist_t[n_hist] = now() - t0
+                hist_c[n_hist] = cost
+                n_hist += 1
+                best_so_far = cost
+        else:
+            fails += 1
+            if fails >= tries_per_level:
+                level += 1
+                fails = 0
+        if now() > deadline:
+            break
+    return cost, n_hist
+
+
+@numba.njit(cache=True)
+def multistart(D, tws, twe, twp, ready, due, inc, warm_route, init_kind, n_starts, level_max, tries_per_level, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
+    """Multi-start GVNS: construction then GVNS, ``n_starts`` times or until deadline/target.
+
+    ``warm_route`` (empty for none) replaces the first start's initial path. Returns the best
+    feasible route (or the least-late route when none was found), its cost, its total lateness,
+    the number of history entries and the number of starts completed.
+    """
+    np.random.seed(seed)
+    t0 = now()
+    last = D.shape[0]
+    r = np.empty(last + 1, dtype=np.int64)
+    arr = np.empty(last + 1)
+    dep = np.empty(last + 1)
+    best = np.empty(last + 1, dtype=np.int64)
+    best_cost = np.inf
+    least_late = np.inf
+    n_hist = 0
+    starts = 0
+    for s in range(n_starts):
+        warm = s == 0 and warm_route.shape[0] == last + 1
+        if warm:
+            r[:] = warm_route
+        late = construct(
+            r, arr, dep, init_kind, warm, construction_level_max, construction_restarts,
+            deadline, D, tws, twe, twp, ready, due, inc,
+        )
+        starts += 1
+        if late > 0.0:
+            if best_cost == np.inf and late < least_late:
+                least_late = late
+                best[:] = r
+        else:
+            least_late = 0.0
+            cost, n_hist = gvns(
+                r, arr, dep, level_max, tries_per_level, deadline, target, t0, hist_t, hist_c,
+                n_hist, best_cost, D, tws, twe, twp, due, inc,
+            )
+            if cost < best_cost:
+                best_cost = cost
+                best[:] = r
+        if best_cost <= target + EPS or now() > deadline:
+            break
+    return best, best_cost, least_late, n_hist, starts

@@ -1,0 +1,124 @@
+"""Compiled route timing shared by every search operator.
+
+A route is an int64 array ``r`` of N + 1 positions: ``r[0] = r[N] = 0`` (depot) and the
+customers in between. ``arr[p]`` is the arrival at position p and ``dep[p]`` the service start
+(equal to the departure time, because service times live in the matrix). Windows are packed as
+in :class:`ProblemData`: node v owns ``tws[twp[v]:twp[v + 1]]`` / ``twe[...]``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+
+TOL = 1e-7  # same as problem.FEASIBILITY_TOLERANCE
+EPS = 1e-9  # a move must gain more than this to count as an improvement
+
+
+@numba.njit(cache=True)
+def now() -> float:  # pragma: no cover - compiled
+    with numba.objmode(t="float64"):
+        t = time.perf_counter()
+    return t
+
+
+@numba.njit(cache=True)
+def start_at(v, t, tws, twe, twp):  # pragma: no cover - compiled
+    """Service start at node v reached at time t: wait for the next window still open."""
+    for w in range(twp[v], twp[v + 1]):
+        if t <= twe[w]:
+            return t if t > tws[w] else tws[w]
+    return t
+
+
+@numba.njit(cache=True)
+def retime(r, arr, dep, lo, D, tws, twe, twp):  # pragma: no cover - compiled
+    """Recompute arrival and start times from position ``lo`` (>= 1) to the end."""
+    for p in range(lo, r.shape[0]):
+        arr[p] = dep[p - 1] + D[r[p - 1], r[p]]
+        dep[p] = start_at(r[p], arr[p], tws, twe, twp)
+
+
+@numba.njit(cache=True)
+def init_schedule(r, arr, dep, D, tws, twe, twp):  # pragma: no cover - compiled
+    arr[0] = tws[twp[0]]
+    dep[0] = arr[0]
+    retime(r, arr, dep, 1, D, tws, twe, twp)
+
+
+@numba.njit(cache=True)
+def route_cost(r, D):  # pragma: no cover - compiled
+    total = 0.0
+    for p in range(r.shape[0] - 1):
+        total += D[r[p], r[p + 1]]
+    return total
+
+
+@numba.njit(cache=True)
+def cumulative_lateness(r, arr, due, cum):  # pragma: no cover - compiled
+    """cum[p] = total lateness of positions 1..p; returns the route's total."""
+    cum[0] = 0.0
+    for p in range(1, r.shape[0]):
+        late = arr[p] - due[r[p]]
+        cum[p] = cum[p - 1] + (late if late > TOL else 0.0)
+    return cum[r.shape[0] - 1]
+
+
+@numba.njit(cache=True)
+def is_feasible(r, arr, due):  # pragma: no cover - compiled
+    for p in range(1, r.shape[0]):
+        if arr[p] > due[r[p]] + TOL:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def incompatible_arcs(D, ready, due):  # pragma: no cover - compiled
+    """inc[i, j]: j can never follow i (directly or not), since a_i + c_ij > b_j."""
+    n = D.shape[0]
+    inc = np.zeros((n, n), dtype=np.bool_)
+    for i in range(n):
+        for j in range(n):
+            if i != j and ready[i] + D[i, j] > due[j] + TOL:
+                inc[i, j] = True
+    return inc
+
+
+@numba.njit(cache=True)
+def node_after_shift(r, i, j, p):  # pragma: no cover - compiled
+    """Node at position p once the customer at position i has moved to position j."""
+    if i < j:
+        if p < i or p > j:
+            return r[p]
+        if p == j:
+            return r[i]
+        return r[p + 1]
+    if p < j or p > i:
+        return r[p]
+    if p == j:
+        return r[i]
+    return r[p - 1]
+
+
+@numba.njit(cache=True)
+def apply_shift(r, pos, i, j):  # pragma: no cover - compiled
+    """Move the customer at position i to position j, keeping ``pos`` (node -> position)."""
+    u = r[i]
+    if i < j:
+        for p in range(i, j):
+            r[p] = r[p + 1]
+            pos[r[p]] = p
+    else:
+        for p in range(i, j, -1):
+            r[p] = r[p - 1]
+            pos[r[p]] = p
+    r[j] = u
+    pos[u] = j
+
+
+@numba.njit(cache=True)
+def positions(r, pos):  # pragma: no cover - compiled
+    for p in range(1, r.shape[0] - 1):
+        pos[r[p]] = p

@@ -1,0 +1,83 @@
+"""The D-TSPTW of the paper: static node data plus a sequence of planning cycles.
+
+Between cycles only the set of present nodes and their time windows change; the travel-time
+matrix (with service times) stays fixed. The paper uses five cycles, one per forecast key time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .problem import ProblemData, Window, _checked_windows, _frozen
+
+
+@dataclass(frozen=True, eq=False)
+class Cycle:
+    """Nodes present in one cycle (depot first) and each present node's windows."""
+
+    nodes: tuple[int, ...]
+    windows: tuple[tuple[Window, ...], ...]
+
+    def __post_init__(self) -> None:
+        nodes = tuple(int(v) for v in self.nodes)
+        if len(self.windows) != len(nodes):
+            raise ValueError(
+                f"cycle has {len(nodes)} nodes but {len(self.windows)} window lists"
+            )
+        if len(set(nodes)) != len(nodes):
+            raise ValueError(f"cycle lists a node twice: {sorted(nodes)}")
+        object.__setattr__(self, "nodes", nodes)
+        object.__setattr__(self, "windows", tuple(tuple(ws) for ws in self.windows))
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicInstance:
+    """A D-TSPTW: ``durations`` over all nodes ever present, and the cycles."""
+
+    durations: np.ndarray
+    cycles: tuple[Cycle, ...]
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        durations = np.asarray(self.durations, dtype=np.float64)
+        where = f"dynamic instance {self.name!r}: " if self.name else ""
+        if durations.ndim != 2 or durations.shape[0] != durations.shape[1]:
+            raise ValueError(f"{where}durations must be square, got shape {durations.shape}")
+        if not self.cycles:
+            raise ValueError(f"{where}needs at least one cycle")
+        num_nodes = durations.shape[0]
+        for k, cycle in enumerate(self.cycles):
+            if not cycle.nodes or cycle.nodes[0] != 0:
+                if 0 in cycle.nodes:
+                    raise ValueError(f"{where}cycle {k}: the depot (node 0) must be listed first")
+                raise ValueError(
+                    f"{where}cycle {k} removes the depot (node 0); every cycle must contain it"
+                )
+            bad = [v for v in cycle.nodes if not 0 <= v < num_nodes]
+            if bad:
+                raise ValueError(f"{where}cycle {k}: nodes {bad} outside 0..{num_nodes - 1}")
+            for node, ws in zip(cycle.nodes, cycle.windows):
+                _checked_windows(node, ws, f"{where}cycle {k}: ")
+        object.__setattr__(self, "durations", _frozen(durations))
+        object.__setattr__(self, "cycles", tuple(self.cycles))
+
+    @property
+    def num_cycles(self) -> int:
+        return len(self.cycles)
+
+    def cycle_problem(self, k: int) -> ProblemData:
+        """Cycle ``k`` as a static TSPTW over its present nodes (renumbered, depot 0)."""
+        cycle = self.cycles[k]
+        index = np.asarray(cycle.nodes, dtype=np.int64)
+        return ProblemData(
+            self.durations[np.ix_(index, index)], cycle.windows, f"{self.name}[cycle {k}]"
+        )
+
+    @classmethod
+    def from_problem(
+        cls, data: ProblemData, cycles: Sequence[Cycle], name: str = ""
+    ) -> DynamicInstance:
+        return cls(data.durations, tuple(cycles), name or data.name)

@@ -1,0 +1,157 @@
+"""Immutable TSPTW problem data.
+
+Node 0 is the depot. ``durations[i, j]`` is the time from leaving ``i`` to arriving at ``j`` and
+already includes the service time of ``i`` (the convention of every benchmark set). Each node has
+one or more disjoint time windows, sorted by start; a vehicle that arrives early waits until the
+next window opens, and it is late only after the end of the node's last window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+Window = tuple[float, float]
+
+# Float sets (Solomon-Potvin-Bengio, ...) accumulate rounding error along a tour: an arrival
+# this far past a due time still counts as on time.
+FEASIBILITY_TOLERANCE = 1e-7
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array = np.ascontiguousarray(array)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class ProblemData:
+    """A TSPTW instance: travel-time matrix and per-node time windows.
+
+    Use :meth:`from_windows` for the common one-window-per-node case.
+    """
+
+    durations: np.ndarray
+    windows: tuple[tuple[Window, ...], ...]
+    name: str = ""
+    service_times: np.ndarray | None = None
+    # Packed windows for the compiled kernels: node i owns entries tw_ptr[i]:tw_ptr[i+1].
+    tw_start: np.ndarray = field(init=False, repr=False)
+    tw_end: np.ndarray = field(init=False, repr=False)
+    tw_ptr: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        where = f"instance {self.name!r}: " if self.name else ""
+        durations = np.asarray(self.durations, dtype=np.float64)
+        if durations.ndim != 2 or durations.shape[0] != durations.shape[1]:
+            raise ValueError(f"{where}durations must be a square matrix, got shape {durations.shape}")
+        num_nodes = durations.shape[0]
+        if num_nodes < 1:
+            raise ValueError(f"{where}an instance needs at least the depot (node 0)")
+        if np.isnan(durations).any():
+            i, j = np.argwhere(np.isnan(durations))[0]
+            raise ValueError(f"{where}durations[{i}][{j}] is NaN")
+        if not np.isfinite(durations).all():
+            i, j = np.argwhere(~np.isfinite(durations))[0]
+            raise ValueError(f"{where}durations[{i}][{j}] is not finite")
+        if (durations < 0).any():
+            i, j = np.argwhere(durations < 0)[0]
+            raise ValueError(f"{where}durations[{i}][{j}] = {durations[i, j]} is negative")
+        if len(self.windows) != num_nodes:
+            raise ValueError(
+                f"{where}{len(self.windows)} window lists for {num_nodes} nodes; need one per node"
+            )
+        windows = tuple(_checked_windows(node, ws, where) for node, ws in enumerate(self.windows))
+        starts = [a for ws in windows for a, _ in ws]
+        ends = [b for ws in windows for _, b in ws]
+        ptr = np.cumsum([0] + [len(ws) for ws in windows]).astype(np.int64)
+        object.__setattr__(self, "durations", _frozen(durations))
+        object.__setattr__(self, "windows", windows)
+        object.__setattr__(self, "tw_start", _frozen(np.array(starts, dtype=np.float64)))
+        object.__setattr__(self, "tw_end", _frozen(np.array(ends, dtype=np.float64)))
+        object.__setattr__(self, "tw_ptr", _frozen(ptr))
+        if self.service_times is not None:
+            service = np.asarray(self.service_times, dtype=np.float64)
+            if service.shape != (num_nodes,):
+                raise ValueError(f"{where}service_times must have {num_nodes} entries")
+            object.__setattr__(self, "service_times", _frozen(service))
+
+    @classmethod
+    def from_windows(
+        cls,
+        durations: np.ndarray | Sequence[Sequence[float]],
+        ready: Sequence[float] | np.ndarray,
+        due: Sequence[float] | np.ndarray,
+        name: str = "",
+        service_times: np.ndarray | None = None,
+    ) -> ProblemData:
+        """One window ``[ready[i], due[i]]`` per node."""
+        if len(ready) != len(due):
+            raise ValueError(f"ready has {len(ready)} entries but due has {len(due)}")
+        windows = tuple(((float(a), float(b)),) for a, b in zip(ready, due))
+        return cls(np.asarray(durations, dtype=np.float64), windows, name, service_times)
+
+    @property
+    def num_nodes(self) -> int:
+        """Nodes including the depot."""
+        return self.durations.shape[0]
+
+    @property
+    def num_customers(self) -> int:
+        return self.num_nodes - 1
+
+    @property
+    def ready(self) -> np.ndarray:
+        """Earliest start of each node's first window."""
+        return self.tw_start[self.tw_ptr[:-1]]
+
+    @property
+    def due(self) -> np.ndarray:
+        """Latest end of each node's last window."""
+        return self.tw_end[self.tw_ptr[1:] - 1]
+
+    @property
+    def has_multiple_windows(self) -> bool:
+        return bool((np.diff(self.tw_ptr) > 1).any())
+
+    def subproblem(
+        self, nodes: Sequence[int], windows: Sequence[Sequence[Window]] | None = None, name: str = ""
+    ) -> ProblemData:
+        """The instance restricted to ``nodes`` (depot first), optionally with new windows."""
+        nodes = list(nodes)
+        if not nodes or nodes[0] != 0:
+            raise ValueError("a subproblem must start with the depot (node 0)")
+        index = np.asarray(nodes, dtype=np.int64)
+        sub_windows = windows if windows is not None else [self.windows[i] for i in nodes]
+        service = None if self.service_times is None else self.service_times[index]
+        return ProblemData(
+            self.durations[np.ix_(index, index)],
+            tuple(tuple(ws) for ws in sub_windows),
+            name or self.name,
+            service,
+        )
+
+
+def _checked_windows(node: int, windows: Sequence[Window], where: str) -> tuple[Window, ...]:
+    if len(windows) == 0:
+        raise ValueError(f"{where}node {node} has no time window")
+    checked: list[Window] = []
+    for a, b in windows:
+        a, b = float(a), float(b)
+        if np.isnan(a) or np.isnan(b):
+            raise ValueError(f"{where}node {node}: time window ({a}, {b}) contains NaN")
+        if a < 0:
+            raise ValueError(f"{where}node {node}: ready time {a} is negative")
+        if not np.isfinite(a):
+            raise ValueError(f"{where}node {node}: ready time {a} is not finite")
+        if a > b:
+            raise ValueError(f"{where}node {node}: ready time {a} is after due time {b}")
+        if checked and a <= checked[-1][1]:
+            raise ValueError(
+                f"{where}node {node}: windows must be sorted and disjoint, "
+                f"({a}, {b}) starts before {checked[-1]} ends"
+            )
+        checked.append((a, b))
+    return tuple(checked)

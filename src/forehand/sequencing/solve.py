@@ -1,0 +1,67 @@
+"""``solve``: forehand's GVNS for the TSPTW, the one entry point of the static solver."""
+
+from __future__ import annotations
+
+import time
+from typing import Sequence
+
+import numpy as np
+
+from .params import INIT_STRATEGIES, GVNSParams
+from .plan import evaluate
+from .problem import ProblemData
+from .result import Result
+
+MAX_HISTORY = 4096
+
+
+def solve(
+    data: ProblemData,
+    *,
+    time_limit: float | None = None,
+    seed: int = 0,
+    params: GVNSParams | None = None,
+    init: str | None = None,
+    initial_tour: Sequence[int] | None = None,
+    target_cost: float | None = None,
+) -> Result:
+    """Best tour found by multi-start GVNS.
+
+    Stops after ``params.num_starts`` starts, at ``time_limit`` seconds, or once a tour of cost
+    ``<= target_cost`` is found. ``initial_tour`` (customers, depot omitted) replaces the first
+    start's initial path, as DynamicVNS does. When no feasible tour is found the result's plan
+    is the least-late tour, so ``result.plan.late_nodes`` says what could not be met.
+    """
+    params = params or GVNSParams()
+    if init is not None:
+        params = params.with_(init=init)
+    if time_limit is not None and not time_limit > 0:
+        raise ValueError(f"time_limit must be positive, got {time_limit}")
+    started = time.perf_counter()
+    if data.num_customers <= 1:  # nothing to order
+        plan = evaluate(data, tuple(range(1, data.num_nodes)))
+        history = ((0.0, plan.cost),) if plan.feasible else ()
+        return Result(plan, time.perf_counter() - started, "forehand-gvns", seed, 1, history)
+    from . import _optimisation as kernels  # compiled on first use, cached on disk
+    from ._timing import incompatible_arcs
+
+    warm = np.empty(0, dtype=np.int64)
+    if initial_tour is not None:
+        evaluate(data, initial_tour)  # validates: a permutation of the customers
+        warm = np.array([0, *initial_tour, 0], dtype=np.int64)
+    ready, due = np.ascontiguousarray(data.ready), np.ascontiguousarray(data.due)
+    inc = incompatible_arcs(data.durations, ready, due)
+    deadline = kernels.now() + (time_limit if time_limit is not None else 1e18)
+    level_max = params.construction_level_max or max(2, data.num_customers // 2)
+    hist_t = np.zeros(MAX_HISTORY)
+    hist_c = np.zeros(MAX_HISTORY)
+    route, _, _, n_hist, starts = kernels.multistart(
+        data.durations, data.tw_start, data.tw_end, data.tw_ptr, ready, due, inc, warm,
+        INIT_STRATEGIES.index(params.init), params.num_starts, params.level_max,
+        params.tries_per_level, level_max, params.construction_restarts, deadline,
+        -np.inf if target_cost is None else float(target_cost), np.uint32(seed % 2**32),
+        hist_t, hist_c,
+    )
+    plan = evaluate(data, route[1:-1])
+    history = tuple(zip(hist_t[:n_hist].tolist(), hist_c[:n_hist].tolist()))
+    return Result(plan, time.perf_counter() - started, "forehand-gvns", seed, int(starts), history)
