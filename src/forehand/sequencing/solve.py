@@ -27,7 +27,8 @@ def solve(
 ) -> Result:
     """Best tour found by multi-start GVNS.
 
-    Stops after ``params.num_starts`` starts, at ``time_limit`` seconds, or once a tour of cost
+    Without a time limit it stops after ``params.num_starts`` starts; with one it keeps
+    starting until ``time_limit`` seconds have passed. Either way it stops once a tour of cost
     ``<= target_cost`` is found. ``initial_tour`` (customers, depot omitted) replaces the first
     start's initial path, as DynamicVNS does. When no feasible tour is found the result's plan
     is the least-late tour, so ``result.plan.late_nodes`` says what could not be met.
@@ -57,7 +58,9 @@ def solve(
     hist_c = np.zeros(MAX_HISTORY)
     route, _, _, n_hist, starts = kernels.multistart(
         data.durations, data.tw_start, data.tw_end, data.tw_ptr, ready, due, inc, warm,
-        INIT_STRATEGIES.index(params.init), params.num_starts, params.level_max,
+        INIT_STRATEGIES.index(params.init),
+        params.num_starts if time_limit is None else 2**62,
+        params.level_max,
         params.tries_per_level, level_max, params.construction_restarts, deadline,
         -np.inf if target_cost is None else float(target_cost), np.uint32(seed % 2**32),
         hist_t, hist_c,
