@@ -184,3 +184,53 @@ def construct(r, arr, dep, kind, warm, level_max, max_restarts, deadline, D, tws
     r[:] = best_r
     init_schedule(r, arr, dep, D, tws, twe, twp)
     return best_total if best_total > TOL else 0.0
+
+
+@numba.njit(cache=True)
+def cheapest_insertion(r, u, D, tws, twe, twp, due):  # pragma: no cover - compiled
+    """Insert u into the route r (depot at both ends) where it adds the least lateness, ties
+    broken by the least added cost. Returns the new route."""
+    last = r.shape[0] - 1
+    arr = np.empty(last + 1)
+    dep = np.empty(last + 1)
+    init_schedule(r, arr, dep, D, tws, twe, twp)
+    best_p = 1
+    best_late = np.inf
+    best_cost = np.inf
+    for p in range(1, last + 1):  # u goes just before position p
+        added = D[r[p - 1], u] + D[u, r[p]] - D[r[p - 1], r[p]]
+        t = dep[p - 1]
+        prev = r[p - 1]
+        late = 0.0
+        for k in range(1, p):
+            over = arr[k] - due[r[k]]
+            if over > TOL:
+                late += over
+        v = u
+        q = p
+        while True:
+            a = t + D[prev, v]
+            over = a - due[v]
+            if over > TOL:
+                late += over
+            t = start_at(v, a, tws, twe, twp)
+            if q > last:
+                break
+            if v != u and t == dep[q - 1]:
+                for k in range(q, last + 1):  # unchanged from here on
+                    over = arr[k] - due[r[k]]
+                    if over > TOL:
+                        late += over
+                break
+            prev = v
+            v = r[q]
+            q += 1
+        if late < best_late - EPS or (late < best_late + EPS and added < best_cost - EPS):
+            best_p = p
+            best_late = late
+            best_cost = added
+    out = np.empty(last + 2, dtype=np.int64)
+    out[:best_p] = r[:best_p]
+    out[best_p] = u
+    out[best_p + 1 :] = r[best_p:]
+    return out

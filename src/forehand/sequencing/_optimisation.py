@@ -242,10 +242,11 @@ def gvns(r, arr, dep, level_max, tries_per_level, deadline, target, t0, hist_t, 
 
 
 @numba.njit(cache=True)
-def multistart(D, tws, twe, twp, ready, due, inc, warm_route, init_kind, n_starts, level_max, tries_per_level, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
+def multistart(D, tws, twe, twp, ready, due, inc, warm_route, warm_all, init_kind, n_starts, level_max, tries_per_level, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
     """Multi-start GVNS: construction then GVNS, ``n_starts`` times or until deadline/target.
 
-    ``warm_route`` (empty for none) replaces the first start's initial path. Returns the best
+    ``warm_route`` (empty for none) replaces the first start's initial path, or every start's
+    with ``warm_all`` (Algorithm 1 of the paper: each construction begins from it). Returns the best
     feasible route (or the least-late route when none was found), its cost, its total lateness,
     the number of history entries and the number of starts completed.
     """
@@ -261,7 +262,7 @@ def multistart(D, tws, twe, twp, ready, due, inc, warm_route, init_kind, n_start
     n_hist = 0
     starts = 0
     for s in range(n_starts):
-        warm = s == 0 and warm_route.shape[0] == last + 1
+        warm = warm_route.shape[0] == last + 1 and (s == 0 or warm_all)
         if warm:
             r[:] = warm_route
         late = construct(

@@ -14,13 +14,14 @@ INIT_STRATEGIES = ("random", "due", "ready")
 class GVNSParams:
     """Multi-start GVNS settings.
 
-    ``num_starts`` construction + GVNS rounds (iterMax); ``level_max`` shaking levels;
+    ``num_starts`` construction + GVNS rounds (iterMax; None: no limit, stop on the time limit
+    or target cost instead); ``level_max`` shaking levels;
     ``tries_per_level`` non-improving shakes before the level rises; ``construction_level_max``
     the construction VNS's levels (None: n/2); ``construction_restarts`` bounds the restarts
     of a construction that finds no feasible tour (an infeasible instance must end).
     """
 
-    num_starts: int = 30
+    num_starts: int | None = 30
     level_max: int = 8
     tries_per_level: int = 30
     init: str = "random"
@@ -29,7 +30,7 @@ class GVNSParams:
 
     def __post_init__(self) -> None:
         for name in ("num_starts", "level_max", "tries_per_level", "construction_restarts"):
-            if getattr(self, name) < 1:
+            if getattr(self, name) is not None and getattr(self, name) < 1:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.construction_level_max is not None and self.construction_level_max < 1:
             raise ValueError("construction_level_max must be positive or None")

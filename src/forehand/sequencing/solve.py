@@ -24,13 +24,13 @@ def solve(
     init: str | None = None,
     initial_tour: Sequence[int] | None = None,
     target_cost: float | None = None,
+    warm_every_start: bool = False,
 ) -> Result:
     """Best tour found by multi-start GVNS.
 
-    Without a time limit it stops after ``params.num_starts`` starts; with one it keeps
-    starting until ``time_limit`` seconds have passed. Either way it stops once a tour of cost
-    ``<= target_cost`` is found. ``initial_tour`` (customers, depot omitted) replaces the first
-    start's initial path, as DynamicVNS does. When no feasible tour is found the result's plan
+    Stops after ``params.num_starts`` starts (None: no limit), at ``time_limit`` seconds, or
+    once a tour of cost ``<= target_cost`` is found, whichever comes first. ``initial_tour`` (customers, depot omitted) replaces the first
+    start's initial path (every start's with ``warm_every_start``), as DynamicVNS does. When no feasible tour is found the result's plan
     is the least-late tour, so ``result.plan.late_nodes`` says what could not be met.
     """
     params = params or GVNSParams()
@@ -38,6 +38,8 @@ def solve(
         params = params.with_(init=init)
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be positive, got {time_limit}")
+    if params.num_starts is None and time_limit is None:
+        raise ValueError("num_starts=None (no limit on starts) needs a time_limit")
     started = time.perf_counter()
     if data.num_customers <= 1:  # nothing to order
         plan = evaluate(data, tuple(range(1, data.num_nodes)))
@@ -57,9 +59,9 @@ def solve(
     hist_t = np.zeros(MAX_HISTORY)
     hist_c = np.zeros(MAX_HISTORY)
     route, _, _, n_hist, starts = kernels.multistart(
-        data.durations, data.tw_start, data.tw_end, data.tw_ptr, ready, due, inc, warm,
+        data.durations, data.tw_start, data.tw_end, data.tw_ptr, ready, due, inc, warm, warm_every_start,
         INIT_STRATEGIES.index(params.init),
-        params.num_starts if time_limit is None else 2**62,
+        2**62 if params.num_starts is None else params.num_starts,
         params.level_max,
         params.tries_per_level, level_max, params.construction_restarts, deadline,
         -np.inf if target_cost is None else float(target_cost), np.uint32(seed % 2**32),

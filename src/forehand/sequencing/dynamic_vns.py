@@ -1,0 +1,140 @@
+"""DynamicVNS: solve a D-TSPTW cycle by cycle, warm-starting from the previous cycle's plan.
+
+The paper's DynamicVNS changes only the construction phase of GVNS: the construction starts
+from the previous cycle's solution instead of a new path. Here that solution is first repaired
+for the new cycle (nodes that left are dropped, new ones inserted where they add the least
+lateness, then cost), the construction VNS makes it feasible for *this* cycle's windows, and the
+optimisation phase runs exactly as in GVNS. Every returned plan is evaluated against its own
+cycle's windows.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .dynamic import DynamicInstance
+from .params import GVNSParams
+from .plan import Plan
+from .problem import ProblemData
+from .result import Result
+from .solve import solve
+
+
+@dataclass(frozen=True)
+class DynamicVNSParams:
+    """``gvns`` configures every cycle's search. A warm-started cycle runs ``warm_starts``
+    starts (None: as many as ``gvns.num_starts``), each construction beginning from the repaired
+    previous plan as in the paper's Algorithm 1; ``warm_start=False`` gives the baseline, GVNS
+    from scratch in every cycle."""
+
+    gvns: GVNSParams = field(default_factory=GVNSParams)
+    warm_starts: int | None = 1
+    warm_start: bool = True
+
+    def __post_init__(self) -> None:
+        if self.warm_starts is not None and self.warm_starts < 1:
+            raise ValueError(f"warm_starts must be positive or None, got {self.warm_starts}")
+
+
+@dataclass(frozen=True, eq=False)
+class CyclePlan:
+    """One cycle's result; ``tour`` in the dynamic instance's node ids."""
+
+    cycle: int
+    nodes: tuple[int, ...]
+    result: Result
+
+    @property
+    def tour(self) -> tuple[int, ...]:
+        return tuple(self.nodes[c] for c in self.result.tour)
+
+    @property
+    def plan(self) -> Plan:
+        """The plan in the cycle's own (renumbered) node ids."""
+        return self.result.plan
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicResult:
+    cycles: tuple[CyclePlan, ...]
+    runtime: float
+    solver: str
+
+    @property
+    def costs(self) -> tuple[float, ...]:
+        return tuple(c.result.cost for c in self.cycles)
+
+    @property
+    def feasible(self) -> bool:
+        return all(c.result.is_feasible() for c in self.cycles)
+
+    @property
+    def tours(self) -> tuple[tuple[int, ...], ...]:
+        return tuple(c.tour for c in self.cycles)
+
+
+def repair(previous: Sequence[int], data: ProblemData, nodes: Sequence[int]) -> list[int]:
+    """The previous cycle's tour (global ids) made a tour of this cycle's customers (local ids):
+    absent nodes dropped, new ones inserted one by one, earliest due time first."""
+    from ._construction import cheapest_insertion
+
+    local = {v: k for k, v in enumerate(nodes)}
+    kept = [local[v] for v in previous if v in local and v != 0]
+    route = np.array([0, *kept, 0], dtype=np.int64)
+    present = set(kept)
+    new = [k for k in range(1, len(nodes)) if k not in present]
+    new.sort(key=lambda k: data.due[k])
+    for k in new:
+        route = cheapest_insertion(
+            route, k, data.durations, data.tw_start, data.tw_end, data.tw_ptr, data.due
+        )
+    return route[1:-1].tolist()
+
+
+def solve_dynamic(
+    instance: DynamicInstance,
+    *,
+    params: DynamicVNSParams | None = None,
+    seed: int = 0,
+    init: str | None = None,
+    time_limit_per_cycle: float | None = None,
+    target_costs: Sequence[float] | None = None,
+    initial_tour: Sequence[int] | None = None,
+) -> DynamicResult:
+    """Plan every cycle of ``instance`` in order.
+
+    ``initial_tour`` (global node ids, e.g. the previous replan's first-cycle plan) warm-starts
+    the first cycle as well; without it the first cycle is solved from scratch. ``target_costs`` (one per cycle) stops each cycle's search once that cost is reached; the
+    benchmark uses it to time both methods to the same final cost.
+    """
+    params = params or DynamicVNSParams()
+    gvns = params.gvns if init is None else params.gvns.with_(init=init)
+    warm_gvns = gvns if params.warm_starts is None else gvns.with_(num_starts=params.warm_starts)
+    if target_costs is not None and len(target_costs) != instance.num_cycles:
+        raise ValueError(
+            f"{len(target_costs)} target costs for {instance.num_cycles} cycles"
+        )
+    started = time.perf_counter()
+    plans: list[CyclePlan] = []
+    previous = None if initial_tour is None else tuple(int(v) for v in initial_tour)
+    for k, cycle in enumerate(instance.cycles):
+        data = instance.cycle_problem(k)
+        warm = params.warm_start and previous is not None
+        result = solve(
+            data,
+            time_limit=time_limit_per_cycle,
+            seed=seed + k,
+            params=warm_gvns if warm else gvns,
+            initial_tour=repair(previous, data, cycle.nodes) if warm else None,
+            target_cost=None if target_costs is None else target_costs[k],
+            warm_every_start=True,
+        )
+        plan = CyclePlan(k, cycle.nodes, result)
+        plans.append(plan)
+        previous = plan.tour
+    name = "forehand-dynamicvns" if params.warm_start else "forehand-gvns-per-cycle"
+    return DynamicResult(tuple(plans), time.perf_counter() - started, name)
