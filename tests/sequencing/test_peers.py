@@ -87,15 +87,31 @@ def test_real_valued_instance_is_scaled_and_reported_in_original_units(solver):
         assert result.cost == pytest.approx(SPB_BEST, abs=1e-6)
 
 
-def test_explicit_scale_is_used():
-    """A coarse explicit scale (1) changes the model but the plan is still exact."""
-    pytest.importorskip("pyvrp")
-    data = read(SPB)
-    result = solve_pyvrp(data, time_limit=0.5, scale=1)
-    assert_consistent(result, data)
-    assert result.cost >= SPB_BEST - 1e-6
+def rounding_trap() -> ProblemData:
+    """0-1-2-0 costs 1.8 and is on time; 0-2-1-0 costs 2.2, reaches 1 at 1.8 > 1.4, late.
+
+    Rounded to integers (scale 1) the late order looks both cheaper (1 vs 3) and on time.
+    """
+    durations = np.array([[0, 0.6, 1.4], [0.4, 0, 0.6], [0.6, 0.4, 0]])
+    return ProblemData.from_windows(durations, [0, 0, 0], [100, 1.4, 100], name="trap")
+
+
+@pytest.mark.parametrize("solver", ["pyvrp", "ortools"])
+def test_default_scale_keeps_decimals_and_explicit_scale_is_honoured(solver):
+    """Real values are scaled by 10000 by default; an explicit coarse scale is used as given."""
+    pytest.importorskip(solver)
+    data = rounding_trap()
+    solve = solve_pyvrp if solver == "pyvrp" else solve_ortools
+    fine = solve(data, time_limit=0.3)
+    assert fine.tour == (1, 2) and fine.is_feasible()
+    assert fine.cost == pytest.approx(1.8, abs=1e-12)
+    assert_consistent(fine, data)
+    coarse = solve(data, time_limit=0.3, scale=1)
+    assert coarse.tour == (2, 1)  # the rounded model's optimum, evaluated exactly
+    assert not coarse.is_feasible() and 1 in coarse.plan.late_nodes
+    assert_consistent(coarse, data)
     with pytest.raises(ValueError, match="scale"):
-        solve_pyvrp(data, time_limit=0.5, scale=0)
+        solve(data, time_limit=0.3, scale=0)
 
 
 @pytest.mark.parametrize("solver", ["pyvrp", "ortools"])
@@ -123,7 +139,7 @@ def test_warm_start_must_be_a_permutation(solver):
         solve(read(DUMAS), time_limit=0.5, initial_tour=[1] * 20)
 
 
-@pytest.mark.filterwarnings("ignore:.*penalty parameter has reached:UserWarning")
+@pytest.mark.filterwarnings("ignore:\\s*A penalty parameter has reached:UserWarning")
 @pytest.mark.parametrize("solver", ["pyvrp", "ortools"])
 def test_unreachable_customer_is_reported_late(solver):
     """With no feasible tour the result is infeasible, covers every customer, names the late."""

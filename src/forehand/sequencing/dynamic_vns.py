@@ -27,9 +27,11 @@ from .solve import solve
 @dataclass(frozen=True)
 class DynamicVNSParams:
     """``gvns`` configures every cycle's search. A warm-started cycle runs ``warm_starts``
-    starts (None: as many as ``gvns.num_starts``), each construction beginning from the repaired
-    previous plan as in the paper's Algorithm 1; ``warm_start=False`` gives the baseline, GVNS
-    from scratch in every cycle."""
+    starts (None: as many as ``gvns.num_starts``): the first construction begins from the
+    repaired previous plan, the others from new paths, because restarting every construction
+    from the same plan (the paper's Algorithm 1 read literally) keeps the search in one basin
+    and was measured slower to reach the optimum when windows shift. ``warm_start=False`` gives
+    the baseline, GVNS from scratch in every cycle."""
 
     gvns: GVNSParams = field(default_factory=GVNSParams)
     warm_starts: int | None = 1
@@ -131,7 +133,6 @@ def solve_dynamic(
             params=warm_gvns if warm else gvns,
             initial_tour=repair(previous, data, cycle.nodes) if warm else None,
             target_cost=None if target_costs is None else target_costs[k],
-            warm_every_start=True,
         )
         plan = CyclePlan(k, cycle.nodes, result)
         plans.append(plan)

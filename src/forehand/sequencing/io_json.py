@@ -31,9 +31,10 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -422,7 +423,9 @@ class _Fields:
         if not isinstance(value, list):
             raise self.error(where, "expected one list of [ready, due] windows per node")
         if len(value) != num_nodes:
-            raise self.error(where, f"expected {num_nodes} entries (one per node), got {len(value)}")
+            raise self.error(
+                where, f"expected {num_nodes} entries (one per node), got {len(value)}"
+            )
         return tuple(self.windows(ws, f"{where}[{node}]") for node, ws in enumerate(value))
 
     def windows(self, value: Any, where: str) -> tuple[tuple[float, float], ...]:

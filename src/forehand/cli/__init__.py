@@ -1,0 +1,1 @@
+"""The ``forehand`` console command: thin wrappers over library functions, imported lazily."""
