@@ -148,9 +148,8 @@ def test_subproblem_requires_depot_first():
         _three().subproblem([1, 0])
 
 
-@pytest.mark.xfail(strict=True, reason="problem.py subproblem does not check the node ids")
 def test_subproblem_rejects_bad_node_ids():
-    """Negative or repeated node ids in a subproblem raise (known gap: they wrap/duplicate)."""
+    """Negative or repeated node ids in a subproblem raise."""
     data = _three()
     for nodes in ([0, -1], [0, 1, 1]):
         with pytest.raises((ValueError, IndexError)):

@@ -179,13 +179,9 @@ def test_invalid_values_error_names_file_and_what(tmp_path, case):
         read(path)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="read.py _build wraps ProblemData's ValueError without the line number",
-)
 @pytest.mark.parametrize("case", sorted(VALUE_ERRORS))
 def test_invalid_values_error_names_line(tmp_path, case):
-    """Negative times and ready > due name the offending line too (known gap in read.py)."""
+    """Negative times and ready > due name the offending line too."""
     text, _, line = VALUE_ERRORS[case]
     path = tmp_path / f"{case}.txt"
     path.write_text(text)

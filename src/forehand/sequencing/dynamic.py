@@ -6,12 +6,13 @@ matrix (with service times) stays fixed. The paper uses five cycles, one per for
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
-from .problem import ProblemData, Window, _checked_windows, _frozen
+from .problem import ProblemData, Window, _checked_windows, _frozen, checked_matrix
 
 
 @dataclass(frozen=True, eq=False)
@@ -22,7 +23,10 @@ class Cycle:
     windows: tuple[tuple[Window, ...], ...]
 
     def __post_init__(self) -> None:
-        nodes = tuple(int(v) for v in self.nodes)
+        try:
+            nodes = tuple(operator.index(v) for v in self.nodes)
+        except TypeError:
+            raise ValueError(f"cycle node ids must be integers, got {list(self.nodes)}") from None
         if len(self.windows) != len(nodes):
             raise ValueError(
                 f"cycle has {len(nodes)} nodes but {len(self.windows)} window lists"
@@ -42,10 +46,8 @@ class DynamicInstance:
     name: str = ""
 
     def __post_init__(self) -> None:
-        durations = np.asarray(self.durations, dtype=np.float64)
         where = f"dynamic instance {self.name!r}: " if self.name else ""
-        if durations.ndim != 2 or durations.shape[0] != durations.shape[1]:
-            raise ValueError(f"{where}durations must be square, got shape {durations.shape}")
+        durations = checked_matrix(self.durations, where)
         if not self.cycles:
             raise ValueError(f"{where}needs at least one cycle")
         num_nodes = durations.shape[0]

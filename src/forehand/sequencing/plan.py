@@ -77,8 +77,9 @@ def evaluate(data: ProblemData, tour: Sequence[int]) -> Plan:
         cost += step
         arrival[k] = start[k - 1] + step
         start[k] = service_start(data.windows[route[k]], arrival[k])
-    if len(route) == 2 and data.num_nodes == 1:  # depot only: nothing to travel
+    if data.num_nodes == 1:  # depot only: nothing to travel, whatever the diagonal holds
         arrival[1] = start[1] = start[0]
+        cost = 0.0
     due = data.due[list(route)]
     lateness = np.maximum(arrival - due, 0.0)
     return Plan(tour, arrival, start, lateness, float(cost))

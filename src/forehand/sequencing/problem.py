@@ -44,21 +44,8 @@ class ProblemData:
 
     def __post_init__(self) -> None:
         where = f"instance {self.name!r}: " if self.name else ""
-        durations = np.asarray(self.durations, dtype=np.float64)
-        if durations.ndim != 2 or durations.shape[0] != durations.shape[1]:
-            raise ValueError(f"{where}durations must be a square matrix, got shape {durations.shape}")
+        durations = checked_matrix(self.durations, where)
         num_nodes = durations.shape[0]
-        if num_nodes < 1:
-            raise ValueError(f"{where}an instance needs at least the depot (node 0)")
-        if np.isnan(durations).any():
-            i, j = np.argwhere(np.isnan(durations))[0]
-            raise ValueError(f"{where}durations[{i}][{j}] is NaN")
-        if not np.isfinite(durations).all():
-            i, j = np.argwhere(~np.isfinite(durations))[0]
-            raise ValueError(f"{where}durations[{i}][{j}] is not finite")
-        if (durations < 0).any():
-            i, j = np.argwhere(durations < 0)[0]
-            raise ValueError(f"{where}durations[{i}][{j}] = {durations[i, j]} is negative")
         if len(self.windows) != num_nodes:
             raise ValueError(
                 f"{where}{len(self.windows)} window lists for {num_nodes} nodes; need one per node"
@@ -120,9 +107,14 @@ class ProblemData:
         self, nodes: Sequence[int], windows: Sequence[Sequence[Window]] | None = None, name: str = ""
     ) -> ProblemData:
         """The instance restricted to ``nodes`` (depot first), optionally with new windows."""
-        nodes = list(nodes)
+        nodes = [int(v) for v in nodes]
         if not nodes or nodes[0] != 0:
             raise ValueError("a subproblem must start with the depot (node 0)")
+        bad = [v for v in nodes if not 0 <= v < self.num_nodes]
+        if bad:
+            raise ValueError(f"subproblem nodes {bad} are outside 0..{self.num_nodes - 1}")
+        if len(set(nodes)) != len(nodes):
+            raise ValueError(f"subproblem lists a node twice: {sorted(nodes)}")
         index = np.asarray(nodes, dtype=np.int64)
         sub_windows = windows if windows is not None else [self.windows[i] for i in nodes]
         service = None if self.service_times is None else self.service_times[index]
@@ -134,11 +126,36 @@ class ProblemData:
         )
 
 
+def checked_matrix(durations: np.ndarray | Sequence[Sequence[float]], where: str = "") -> np.ndarray:
+    """The travel-time matrix as float64, or a ValueError naming the first bad entry."""
+    durations = np.asarray(durations, dtype=np.float64)
+    if durations.ndim != 2 or durations.shape[0] != durations.shape[1]:
+        raise ValueError(f"{where}durations must be a square matrix, got shape {durations.shape}")
+    if durations.shape[0] < 1:
+        raise ValueError(f"{where}an instance needs at least the depot (node 0)")
+    if np.isnan(durations).any():
+        i, j = np.argwhere(np.isnan(durations))[0]
+        raise ValueError(f"{where}durations[{i}][{j}] is NaN")
+    if not np.isfinite(durations).all():
+        i, j = np.argwhere(~np.isfinite(durations))[0]
+        raise ValueError(f"{where}durations[{i}][{j}] is not finite")
+    if (durations < 0).any():
+        i, j = np.argwhere(durations < 0)[0]
+        raise ValueError(f"{where}durations[{i}][{j}] = {durations[i, j]} is negative")
+    return durations
+
+
 def _checked_windows(node: int, windows: Sequence[Window], where: str) -> tuple[Window, ...]:
     if len(windows) == 0:
         raise ValueError(f"{where}node {node} has no time window")
     checked: list[Window] = []
-    for a, b in windows:
+    for window in windows:
+        if not isinstance(window, (tuple, list, np.ndarray)) or len(window) != 2:
+            raise ValueError(
+                f"{where}node {node}: each window must be a (ready, due) pair, got {window!r} "
+                "(one window is written ((a, b),))"
+            )
+        a, b = window
         a, b = float(a), float(b)
         if np.isnan(a) or np.isnan(b):
             raise ValueError(f"{where}node {node}: time window ({a}, {b}) contains NaN")

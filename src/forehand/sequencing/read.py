@@ -106,10 +106,32 @@ def read_lib(path: str | Path, text: str | None = None) -> ProblemData:
             node, side = divmod(k - n * n, 2)
             what = f"{'due' if side else 'ready'} time of node {node}"
         values[k] = _number(path, token, tline, what)
+    _check_values(path, tokens, values, n)
     matrix = values[: n * n].reshape(n, n)
     windows = values[n * n :].reshape(n, 2)
     _check_matrix_row_lengths(path, text, n)
     return _build(path, matrix, windows[:, 0], windows[:, 1])
+
+
+def _check_values(path: Path, tokens: list[tuple[str, int]], values: np.ndarray, n: int) -> None:
+    """Negative travel times and bad windows, reported at their own line."""
+    negative = np.flatnonzero(values[: n * n] < 0)
+    if negative.size:
+        k = int(negative[0])
+        raise InstanceFormatError(
+            f"{path}:{tokens[1 + k][1]}: durations[{k // n}][{k % n}] = {values[k]:g} "
+            "is negative"
+        )
+    for node in range(n):
+        k = n * n + 2 * node
+        a, b = values[k], values[k + 1]
+        line = tokens[1 + k][1]
+        if a < 0:
+            raise InstanceFormatError(f"{path}:{line}: node {node}: ready time {a:g} is negative")
+        if a > b:
+            raise InstanceFormatError(
+                f"{path}:{line}: node {node}: ready time {a:g} is after due time {b:g}"
+            )
 
 
 def _check_matrix_row_lengths(path: Path, text: str, n: int) -> None:
