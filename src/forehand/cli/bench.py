@@ -45,7 +45,11 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 
 def run_tsptw(args: argparse.Namespace) -> int:
     from forehand.sequencing.bench.tsptw import (
-        best_known_table, find_cases, format_summary, run_bench, summarise,
+        best_known_table,
+        find_cases,
+        format_summary,
+        run_bench,
+        summarise,
     )
 
     root = _shared_tsptw()
@@ -61,7 +65,10 @@ def run_tsptw(args: argparse.Namespace) -> int:
 
 def run_dynamic(args: argparse.Namespace) -> int:
     from forehand.sequencing.bench.dynamic import (
-        build_sequences, format_table2, read_best_tours, run_table2,
+        build_sequences,
+        format_table2,
+        read_best_tours,
+        run_table2,
     )
 
     root = args.tsptw_dir or _shared_tsptw()

@@ -17,7 +17,6 @@ from ._timing import (
     EPS,
     TOL,
     apply_shift,
-    init_schedule,
     node_after_shift,
     now,
     positions,

@@ -7,8 +7,8 @@ matrix (with service times) stays fixed. The paper uses five cycles, one per for
 from __future__ import annotations
 
 import operator
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 

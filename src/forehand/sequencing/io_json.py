@@ -123,8 +123,13 @@ def write_solution_json(
     result: Result, path: str | Path, instance_name: str, *, overwrite: bool = False
 ) -> Path:
     """Write a solver's ``Result`` as a ``forehand.solution/1`` document; returns the path."""
+    return _write_document(solution_dict(result, instance_name), path, overwrite)
+
+
+def solution_dict(result: Result, instance_name: str) -> dict:
+    """The ``forehand.solution/1`` document of a ``Result``, as a JSON-ready dict."""
     plan = result.plan
-    document = {
+    return {
         "format": SOLUTION_FORMAT,
         "instance": instance_name,
         "solver": result.solver,
@@ -135,7 +140,6 @@ def write_solution_json(
         "seed": int(result.seed),
         "late_nodes": {str(node): _number_out(late) for node, late in plan.late_nodes.items()},
     }
-    return _write_document(document, path, overwrite)
 
 
 def _number_out(value: float) -> int | float | str:

@@ -8,8 +8,8 @@ next window opens, and it is late only after the end of the node's last window.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 

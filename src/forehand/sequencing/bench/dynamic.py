@@ -13,9 +13,9 @@ speed-up is reported over cycles 2..5 and, separately, over whole sequences.
 from __future__ import annotations
 
 import statistics
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 from ..dynamic import DynamicInstance
 from ..dynamic_vns import DynamicVNSParams, solve_dynamic

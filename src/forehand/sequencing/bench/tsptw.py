@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import csv
 import statistics
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
 
 from ..read import read
 from ..result import Result

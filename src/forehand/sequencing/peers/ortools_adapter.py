@@ -16,7 +16,8 @@ forehand's ``evaluate`` reports as infeasible, with the late nodes.
 from __future__ import annotations
 
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from ..plan import evaluate
 from ..problem import ProblemData

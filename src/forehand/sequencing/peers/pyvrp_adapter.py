@@ -14,7 +14,8 @@ reports any lateness this causes. Treat PyVRP results on multi-window instances 
 from __future__ import annotations
 
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 

@@ -1,0 +1,72 @@
+"""The forehand console command, run as a real subprocess like a user would."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def forehand(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "forehand.cli.main", *args], capture_output=True, text=True
+    )
+
+
+def test_help_imports_no_heavy_modules():
+    """`forehand --help` must not import numpy or numba (it has to start instantly)."""
+    code = (
+        "import sys; from forehand.cli.main import build_parser; build_parser(); "
+        "print(sorted(m for m in ('numpy', 'numba', 'torch') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_help_lists_commands():
+    """The top-level help names the solve and bench commands."""
+    out = forehand("--help")
+    assert out.returncode == 0
+    assert "solve" in out.stdout and "bench" in out.stdout
+
+
+def test_solve_default_instance_is_optimal():
+    """`forehand solve` with no file solves the shipped Dumas n20w20.001 to its optimum 378."""
+    out = forehand("solve")
+    assert out.returncode == 0, out.stderr
+    assert "cost      378" in out.stdout
+    assert "feasible  True" in out.stdout
+
+
+def test_solve_json_output(tmp_path):
+    """--json prints a solution whose tour is a permutation of the 20 customers."""
+    out = forehand("solve", "--json", "--seed", "4")
+    assert out.returncode == 0, out.stderr
+    solution = json.loads(out.stdout)
+    assert sorted(solution["tour"]) == list(range(1, 21))
+    assert solution["cost"] == 378
+
+
+def test_solve_missing_file_is_a_clear_error(tmp_path):
+    """A missing instance file exits 2 with a message naming the path."""
+    missing = tmp_path / "nope.txt"
+    out = forehand("solve", str(missing))
+    assert out.returncode == 2
+    assert str(missing) in out.stderr and "Traceback" not in out.stderr
+
+
+def test_solve_malformed_file_names_line(tmp_path):
+    """A malformed matrix file exits 2 with file:line in the message."""
+    bad = tmp_path / "bad.txt"
+    bad.write_text("2\n0 1\n1 x\n0 10\n0 10\n")
+    out = forehand("solve", str(bad))
+    assert out.returncode == 2
+    assert f"{bad}:3" in out.stderr
+
+
+@pytest.mark.parametrize("flag", ["--init", "--solver"])
+def test_solve_rejects_unknown_choice(flag):
+    """Unknown --init or --solver values are refused by the parser."""
+    out = forehand("solve", flag, "nonsense")
+    assert out.returncode == 2
+    assert "invalid choice" in out.stderr
