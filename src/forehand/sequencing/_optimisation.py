@@ -99,6 +99,92 @@ def local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc):  # pragma: no cov
 
 
 @numba.njit(cache=True)
+def _node_after_segment_move(r, i, length, j, p):  # pragma: no cover - compiled
+    """Node at position p once the block r[i:i+length] has moved to just after position j
+    (j >= i + length: forward; j < i - 1: backward)."""
+    if j >= i:
+        if p < i or p > j:
+            return r[p]
+        if p <= j - length:
+            return r[p + length]
+        return r[p - (j - length + 1) + i]
+    if p <= j or p >= i + length:
+        return r[p]
+    if p <= j + length:
+        return r[i + p - j - 1]
+    return r[p - length]
+
+
+@numba.njit(cache=True)
+def segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due):  # pragma: no cover
+    lo = i if j >= i else j + 1
+    hi = j if j >= i else i + length - 1
+    t = dep[lo - 1]
+    prev = r[lo - 1]
+    for p in range(lo, r.shape[0]):
+        v = _node_after_segment_move(r, i, length, j, p)
+        a = t + D[prev, v]
+        if a > due[v] + TOL:
+            return False
+        t = start_at(v, a, tws, twe, twp)
+        if p > hi and t <= dep[p]:
+            return True
+        prev = v
+    return True
+
+
+@numba.njit(cache=True)
+def apply_segment_move(r, pos, i, length, j):  # pragma: no cover - compiled
+    lo = i if j >= i else j + 1
+    hi = j if j >= i else i + length - 1
+    block = np.empty(hi - lo + 1, dtype=np.int64)
+    for p in range(lo, hi + 1):
+        block[p - lo] = _node_after_segment_move(r, i, length, j, p)
+    for p in range(lo, hi + 1):
+        r[p] = block[p - lo]
+        pos[r[p]] = p
+    return lo
+
+
+@numba.njit(cache=True)
+def local_or_opt(r, pos, arr, dep, length, D, tws, twe, twp, due, inc):  # pragma: no cover
+    """First-improvement Or-opt: move blocks of ``length`` consecutive customers, order kept."""
+    last = r.shape[0] - 1
+    gain = 0.0
+    i = 1
+    while i + length <= last:
+        first = r[i]
+        tail = r[i + length - 1]
+        prev = r[i - 1]
+        nxt = r[i + length]
+        removal = D[prev, nxt] - D[prev, first] - D[tail, nxt]
+        moved = False
+        for j in range(i - 2, -1, -1):  # insert between r[j] and r[j + 1]
+            if inc[tail, r[j + 1]]:
+                break
+            delta = removal + D[r[j], first] + D[tail, r[j + 1]] - D[r[j], r[j + 1]]
+            if delta < -EPS and segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due):
+                lo = apply_segment_move(r, pos, i, length, j)
+                retime(r, arr, dep, lo, D, tws, twe, twp)
+                gain -= delta
+                moved = True
+                break
+        if not moved:
+            for j in range(i + length, last):
+                if inc[r[j], first]:
+                    break
+                delta = removal + D[r[j], first] + D[tail, r[j + 1]] - D[r[j], r[j + 1]]
+                if delta < -EPS and segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due):
+                    lo = apply_segment_move(r, pos, i, length, j)
+                    retime(r, arr, dep, lo, D, tws, twe, twp)
+                    gain -= delta
+                    moved = True
+                    break
+        i += 1
+    return gain
+
+
+@numba.njit(cache=True)
 def arc_prefix_sums(r, D, fwd, bwd):  # pragma: no cover - compiled
     fwd[0] = 0.0
     bwd[0] = 0.0
@@ -161,9 +247,16 @@ def local_two_opt(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc):  # pr
 
 
 @numba.njit(cache=True)
-def vnd(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc):  # pragma: no cover - compiled
+def vnd(r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc):  # pragma: no cover - compiled
+    """1-shift, then (with ``or_opt``) block moves of 2 and 3, then 2-opt; back to 1-shift
+    after any improvement, until none of them improves."""
     while True:
         local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc)
+        if or_opt:
+            if local_or_opt(r, pos, arr, dep, 2, D, tws, twe, twp, due, inc) > EPS:
+                continue
+            if local_or_opt(r, pos, arr, dep, 3, D, tws, twe, twp, due, inc) > EPS:
+                continue
         if local_two_opt(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc) <= EPS:
             return
 
@@ -185,7 +278,7 @@ def perturb(r, pos, arr, dep, level, D, tws, twe, twp, due):  # pragma: no cover
 
 
 @numba.njit(cache=True)
-def gvns(r, arr, dep, level_max, tries_per_level, deadline, target, t0, hist_t, hist_c, n_hist, best_so_far, D, tws, twe, twp, due, inc):  # pragma: no cover
+def gvns(r, arr, dep, level_max, tries_per_level, or_opt, deadline, target, t0, hist_t, hist_c, n_hist, best_so_far, D, tws, twe, twp, due, inc):  # pragma: no cover
     """Improve the feasible route ``r`` in place; returns (cost, history length).
 
     Improvements that beat ``best_so_far`` (the multi-start's incumbent) are logged as
@@ -196,7 +289,7 @@ def gvns(r, arr, dep, level_max, tries_per_level, deadline, target, t0, hist_t, 
     positions(r, pos)
     fwd = np.empty(last + 1)
     bwd = np.empty(last + 1)
-    vnd(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc)
+    vnd(r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc)
     cost = route_cost(r, D)
     if cost < best_so_far - EPS and n_hist < hist_t.shape[0]:
         hist_t[n_hist] = now() - t0
@@ -215,7 +308,7 @@ def gvns(r, arr, dep, level_max, tries_per_level, deadline, target, t0, hist_t, 
         x_dep[:] = dep
         x_pos[:] = pos
         perturb(x, x_pos, x_arr, x_dep, level, D, tws, twe, twp, due)
-        vnd(x, x_pos, x_arr, x_dep, fwd, bwd, D, tws, twe, twp, due, inc)
+        vnd(x, x_pos, x_arr, x_dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc)
         new = route_cost(x, D)
         if new < cost - EPS:
             r[:] = x
@@ -241,7 +334,7 @@ def gvns(r, arr, dep, level_max, tries_per_level, deadline, target, t0, hist_t, 
 
 
 @numba.njit(cache=True)
-def multistart(D, tws, twe, twp, ready, due, inc, warm_route, warm_all, init_kind, n_starts, level_max, tries_per_level, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
+def multistart(D, tws, twe, twp, ready, due, inc, warm_route, warm_all, init_kind, n_starts, level_max, tries_per_level, or_opt, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
     """Multi-start GVNS: construction then GVNS, ``n_starts`` times or until deadline/target.
 
     ``warm_route`` (empty for none) replaces the first start's initial path, or every start's
@@ -276,7 +369,7 @@ def multistart(D, tws, twe, twp, ready, due, inc, warm_route, warm_all, init_kin
         else:
             least_late = 0.0
             cost, n_hist = gvns(
-                r, arr, dep, level_max, tries_per_level, deadline, target, t0, hist_t, hist_c,
+                r, arr, dep, level_max, tries_per_level, or_opt, deadline, target, t0, hist_t, hist_c,
                 n_hist, best_cost, D, tws, twe, twp, due, inc,
             )
             if cost < best_cost:

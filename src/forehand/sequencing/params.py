@@ -27,6 +27,7 @@ class GVNSParams:
     init: str = "random"
     construction_level_max: int | None = None
     construction_restarts: int = 200
+    or_opt: bool = False
 
     def __post_init__(self) -> None:
         for name in ("num_starts", "level_max", "tries_per_level", "construction_restarts"):

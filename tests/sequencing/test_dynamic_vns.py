@@ -1,0 +1,119 @@
+"""DynamicVNS: cycle-by-cycle plans, each feasible and optimal for its own cycle's windows."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from forehand.sequencing import Cycle, DynamicInstance, ProblemData, evaluate, read
+from forehand.sequencing.bench.dynamic import read_best_tours
+from forehand.sequencing.bench.sequences import SequenceSettings, make_sequence
+from forehand.sequencing.dynamic_vns import DynamicVNSParams, repair, solve_dynamic
+from forehand.sequencing.exact import solve_exact
+
+SHARED = Path(__file__).resolve().parents[3] / "shared" / "tsptw"
+TOURS = read_best_tours(SHARED / "best_known_tours" / "Dumas.txt")
+
+
+def line_instance() -> DynamicInstance:
+    """Four workpieces on a line. Cycle 0's windows force the order 1, 2, 3, 4; in cycle 1 a
+    hand occupies piece 1 until t = 60 and will reach piece 4 at t = 41."""
+    x = np.array([0.0, 10.0, 20.0, 30.0, 40.0])
+    d = np.abs(x[:, None] - x[None, :])
+    free = ((0.0, 1000.0),)
+    by = [((0.0, due),) for due in (1000.0, 15.0, 25.0, 35.0, 45.0)]
+    cycles = (
+        Cycle((0, 1, 2, 3, 4), tuple(by)),
+        Cycle((0, 1, 2, 3, 4), (free, ((60.0, 1000.0),), free, free, ((0.0, 41.0),))),
+        Cycle((0, 2, 3, 4), (free, free, free, free)),  # piece 1 done, it leaves
+    )
+    return DynamicInstance(d, cycles, "line")
+
+
+def test_each_cycle_plan_is_feasible_for_its_own_windows():
+    """Cycle 1 forbids the cycle-0 order (piece 1 first); the plan adapts and is optimal."""
+    inst = line_instance()
+    result = solve_dynamic(inst)
+    assert result.tours[0] == (1, 2, 3, 4)
+    assert not evaluate(inst.cycle_problem(1), result.tours[0]).feasible  # old order now fails
+    for k, cycle_plan in enumerate(result.cycles):
+        data = inst.cycle_problem(k)
+        plan = evaluate(data, cycle_plan.result.tour)
+        assert plan.feasible
+        assert plan.cost == solve_exact(data).cost
+    assert result.tours[1] == (2, 3, 4, 1)
+    assert sorted(result.tours[2]) == [2, 3, 4]
+
+
+def test_repair_drops_absent_and_inserts_new_nodes():
+    """repair keeps the previous order of present nodes and inserts new ones feasibly."""
+    x = np.arange(6, dtype=float) * 10
+    d = np.abs(x[:, None] - x[None, :])
+    data = ProblemData.from_windows(d[np.ix_([0, 2, 3, 5], [0, 2, 3, 5])], [0] * 4, [1000] * 4)
+    tour = repair([3, 1, 2, 4], data, (0, 2, 3, 5))
+    assert sorted(tour) == [1, 2, 3]
+    assert tour.index(2) < tour.index(1)  # node 3 (local 2) stayed before node 2 (local 1)
+
+
+@pytest.mark.parametrize("name", ["n20w20.001.txt", "n20w40.002.txt", "n20w60.001.txt"])
+def test_dynamic_vns_optimal_on_dumas_sequences(name):
+    """On 5-cycle sequences from Dumas n20, every cycle's DynamicVNS cost is the DP optimum."""
+    data = read(SHARED / "Dumas" / name)
+    inst = make_sequence(data, TOURS[name], seed=3)
+    result = solve_dynamic(inst, params=DynamicVNSParams(warm_starts=5), seed=1)
+    assert result.feasible
+    for k, cost in enumerate(result.costs):
+        assert cost == solve_exact(inst.cycle_problem(k)).cost
+
+
+def test_warm_and_cold_reach_same_costs():
+    """DynamicVNS and GVNS from scratch end at the same per-cycle costs on a sequence."""
+    data = read(SHARED / "Dumas" / "n40w40.001.txt")
+    inst = make_sequence(data, TOURS["n40w40.001.txt"], seed=0)
+    warm = solve_dynamic(inst, params=DynamicVNSParams(warm_starts=10))
+    cold = solve_dynamic(inst, params=DynamicVNSParams(warm_start=False))
+    assert warm.costs == cold.costs
+
+
+def test_initial_tour_warm_starts_first_cycle():
+    """An initial tour for cycle 0 is used: with the optimum as target, one start suffices."""
+    data = read(SHARED / "Dumas" / "n20w20.001.txt")
+    inst = DynamicInstance.from_problem(data, [Cycle(tuple(range(21)), data.windows)])
+    best = TOURS["n20w20.001.txt"]
+    result = solve_dynamic(inst, initial_tour=best, target_costs=[378])
+    assert result.costs == (378,)
+    assert result.cycles[0].result.num_starts == 1
+
+
+def test_sequences_are_reproducible_and_feasible():
+    """The same seed gives the same sequence; every cycle has a feasible tour."""
+    data = read(SHARED / "Dumas" / "n40w40.001.txt")
+    settings = SequenceSettings(num_cycles=5)
+    a = make_sequence(data, TOURS["n40w40.001.txt"], seed=7, settings=settings)
+    b = make_sequence(data, TOURS["n40w40.001.txt"], seed=7, settings=settings)
+    assert [c.nodes for c in a.cycles] == [c.nodes for c in b.cycles]
+    assert [c.windows for c in a.cycles] == [c.windows for c in b.cycles]
+    assert a.num_cycles == 5
+    sizes = [len(c.nodes) for c in a.cycles]
+    assert len(set(sizes)) > 1  # nodes leave and appear
+    changed = sum(
+        a.cycles[k].windows[i] != data.windows[v]
+        for k in range(5) for i, v in enumerate(a.cycles[k].nodes)
+    )
+    assert changed > 0  # some windows shift
+    result = solve_dynamic(a)
+    assert result.feasible
+
+
+def test_cycle_without_depot_is_rejected():
+    """A dynamic cycle that removes the depot is an error naming the cycle."""
+    d = np.zeros((3, 3))
+    free = ((0.0, 10.0),)
+    with pytest.raises(ValueError, match="cycle 1 removes the depot"):
+        DynamicInstance(d, (Cycle((0, 1, 2), (free,) * 3), Cycle((1, 2), (free,) * 2)))
+
+
+def test_target_costs_length_checked():
+    """One target cost per cycle is required."""
+    with pytest.raises(ValueError, match="2 target costs for 3 cycles"):
+        solve_dynamic(line_instance(), target_costs=[1, 2])
