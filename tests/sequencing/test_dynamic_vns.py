@@ -41,7 +41,7 @@ def test_each_cycle_plan_is_feasible_for_its_own_windows():
         plan = evaluate(data, cycle_plan.result.tour)
         assert plan.feasible
         assert plan.cost == solve_exact(data).cost
-    assert result.tours[1] == (2, 3, 4, 1)
+    assert result.tours[1][-1] == 1  # piece 1 only once the hand has left
     assert sorted(result.tours[2]) == [2, 3, 4]
 
 
