@@ -71,7 +71,7 @@ def test_kernel_cost_matches_exact_evaluation_on_asymmetric():
     inc = incompatible_arcs(data.durations, data.ready, data.due)
     route, cost, late, *_ = k.multistart(
         data.durations, data.tw_start, data.tw_end, data.tw_ptr, data.ready, data.due, inc,
-        np.empty(0, np.int64), False, 0, 3, 8, 30, True, 20, 50, 1e18, -np.inf, 7,
+        np.empty(0, np.int64), False, 0, 3, 8, 30, 1.0, 1000, True, 20, 50, 1e18, -np.inf, 7,
         np.zeros(64), np.zeros(64),
     )
     assert late == 0.0
@@ -165,3 +165,17 @@ def test_params_from_toml(tmp_path):
     bad.write_text("[gvns]\nlevels = 3\n")
     with pytest.raises(ValueError, match="unknown GVNS settings"):
         GVNSParams.from_toml(bad)
+
+
+def test_anytime_toml_matches_preset():
+    """configs/gvns_anytime.toml is GVNSParams.anytime(), "none" standing for None."""
+    config = Path(__file__).resolve().parents[2] / "configs" / "gvns_anytime.toml"
+    assert GVNSParams.from_toml(config) == GVNSParams.anytime()
+
+
+def test_anytime_uses_the_time_limit_and_improves_on_hard_instance():
+    """With a time limit, anytime settings keep starting until it and reach the best known
+    on Dumas n100w20.001 (738)."""
+    data = read(SHARED / "Dumas" / "n100w20.001.txt")
+    result = solve(data, time_limit=2.0, params=GVNSParams.anytime(), target_cost=738)
+    assert result.cost == 738

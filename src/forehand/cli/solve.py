@@ -46,9 +46,10 @@ def run(args: argparse.Namespace) -> int:
     if args.solver == "forehand":
         from forehand.sequencing import solve
 
-        params = GVNSParams.from_toml(args.config) if args.config else GVNSParams()
-        if args.time_limit is not None:
-            params = params.with_(num_starts=None)
+        if args.config:
+            params = GVNSParams.from_toml(args.config)
+        else:  # a time limit asks for the best tour in that time: anytime settings
+            params = GVNSParams() if args.time_limit is None else GVNSParams.anytime()
         result = solve(data, time_limit=args.time_limit, seed=args.seed, params=params, init=args.init)
     else:
         result = solver_function(args.solver)(data, args.time_limit or 10.0, args.seed, None)

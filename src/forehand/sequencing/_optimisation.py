@@ -334,10 +334,11 @@ def gvns(r, arr, dep, level_max, tries_per_level, or_opt, deadline, target, t0, 
 
 
 @numba.njit(cache=True)
-def multistart(D, tws, twe, twp, ready, due, inc, warm_route, warm_all, init_kind, n_starts, level_max, tries_per_level, or_opt, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
+def multistart(D, tws, twe, twp, ready, due, inc, warm_route, warm_all, init_kind, n_starts, level_max, tries_per_level, tries_growth, max_tries, or_opt, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
     """Multi-start GVNS: construction then GVNS, ``n_starts`` times or until deadline/target.
 
-    ``warm_route`` (empty for none) replaces the first start's initial path, or every start's
+    Start s raises the level after ``min(tries_per_level * tries_growth**s, max_tries)``
+    failures, so early starts are short and later ones search deeper. ``warm_route`` (empty for none) replaces the first start's initial path, or every start's
     with ``warm_all`` (Algorithm 1 of the paper: each construction begins from it). Returns the best
     feasible route (or the least-late route when none was found), its cost, its total lateness,
     the number of history entries and the number of starts completed.
@@ -368,8 +369,9 @@ def multistart(D, tws, twe, twp, ready, due, inc, warm_route, warm_all, init_kin
                 best[:] = r
         else:
             least_late = 0.0
+            tries = min(tries_per_level * tries_growth**s, max_tries)
             cost, n_hist = gvns(
-                r, arr, dep, level_max, tries_per_level, or_opt, deadline, target, t0, hist_t, hist_c,
+                r, arr, dep, level_max, int(tries), or_opt, deadline, target, t0, hist_t, hist_c,
                 n_hist, best_cost, D, tws, twe, twp, due, inc,
             )
             if cost < best_cost:

@@ -12,11 +12,13 @@ INIT_STRATEGIES = ("random", "due", "ready")
 
 @dataclass(frozen=True)
 class GVNSParams:
-    """Multi-start GVNS settings.
+    """Multi-start GVNS settings; the defaults are da Silva & Urrutia's.
 
     ``num_starts`` construction + GVNS rounds (iterMax; None: no limit, stop on the time limit
-    or target cost instead); ``level_max`` shaking levels;
-    ``tries_per_level`` non-improving shakes before the level rises; ``construction_level_max``
+    or target cost instead); ``level_max`` shaking levels; ``tries_per_level`` non-improving
+    shakes before the level rises, multiplied by ``tries_growth`` at each new start up to
+    ``max_tries_per_level`` (None: 8n); ``or_opt`` adds block moves of 2 and 3 customers to the
+    VND; ``construction_level_max``
     the construction VNS's levels (None: n/2); ``construction_restarts`` bounds the restarts
     of a construction that finds no feasible tour (an infeasible instance must end).
     """
@@ -28,6 +30,8 @@ class GVNSParams:
     construction_level_max: int | None = None
     construction_restarts: int = 200
     or_opt: bool = False
+    tries_growth: float = 1.0
+    max_tries_per_level: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("num_starts", "level_max", "tries_per_level", "construction_restarts"):
@@ -35,15 +39,35 @@ class GVNSParams:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.construction_level_max is not None and self.construction_level_max < 1:
             raise ValueError("construction_level_max must be positive or None")
+        if not self.tries_growth >= 1.0:
+            raise ValueError(f"tries_growth must be >= 1, got {self.tries_growth}")
+        if self.max_tries_per_level is not None and self.max_tries_per_level < 1:
+            raise ValueError("max_tries_per_level must be positive or None")
         if self.init not in INIT_STRATEGIES:
             raise ValueError(f"init must be one of {INIT_STRATEGIES}, got {self.init!r}")
+
+    @classmethod
+    def anytime(cls, **changes: Any) -> GVNSParams:
+        """Settings for a run bounded by a time limit rather than a number of starts.
+
+        Unlimited starts, 15 levels, and each start 1.5x more patient than the one before (up to
+        8n failures per level): early starts are as short as the paper's, so easy instances
+        finish at once, while hard ones get long searches. On da Silva-Urrutia n200-n400 with
+        wide windows this cut the 10 s gap from about 1.1 % (paper settings) to about 0.1-0.3 %
+        (benchmarks/results/tsptw_quality.md has the full-set numbers).
+        """
+        values = dict(num_starts=None, level_max=15, tries_per_level=30, tries_growth=1.5)
+        values.update(changes)
+        # TOML has no null: the string "none" stands for None (e.g. num_starts = "none").
+        return cls(**{k: None if v == "none" else v for k, v in values.items()})
 
     def with_(self, **changes: Any) -> GVNSParams:
         return replace(self, **changes)
 
     @classmethod
     def from_toml(cls, path: str | Path, table: str = "gvns") -> GVNSParams:
-        """Read the ``[gvns]`` table (or the top level when there is none) of a TOML file."""
+        """Read the ``[gvns]`` table (or the top level when there is none) of a TOML file;
+        ``"none"`` stands for None."""
         with open(path, "rb") as f:
             doc = tomllib.load(f)
         values = doc.get(table, doc)
@@ -51,4 +75,5 @@ class GVNSParams:
         unknown = set(values) - known
         if unknown:
             raise ValueError(f"{path}: unknown GVNS settings {sorted(unknown)}; known: {sorted(known)}")
-        return cls(**values)
+        # TOML has no null: the string "none" stands for None (e.g. num_starts = "none").
+        return cls(**{k: None if v == "none" else v for k, v in values.items()})

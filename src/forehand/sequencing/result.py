@@ -33,8 +33,11 @@ class Result:
     def is_feasible(self) -> bool:
         return self.plan.feasible
 
-    def time_to_cost(self, target: float, tolerance: float = 1e-6) -> float | None:
-        """Seconds until a feasible tour of cost <= target was found; None if never."""
+    def time_to_cost(self, target: float, tolerance: float = 5e-5) -> float | None:
+        """Seconds until a feasible tour of cost <= target + tolerance was found; None if never.
+
+        The default tolerance is half a unit in the 4th decimal, the precision of the
+        real-valued best-known costs in shared/tsptw."""
         for seconds, cost in self.history:
             if cost <= target + tolerance:
                 return seconds

@@ -63,7 +63,8 @@ def solve(
         INIT_STRATEGIES.index(params.init),
         2**62 if params.num_starts is None else params.num_starts,
         params.level_max,
-        params.tries_per_level, params.or_opt, level_max, params.construction_restarts, deadline,
+        params.tries_per_level, params.tries_growth,
+        params.max_tries_per_level or max(30, 8 * data.num_customers), params.or_opt, level_max, params.construction_restarts, deadline,
         -np.inf if target_cost is None else float(target_cost), np.uint32(seed % 2**32),
         hist_t, hist_c,
     )

@@ -66,7 +66,7 @@ def solver_function(name: str) -> Callable[..., Result]:
         from ..solve import solve
 
         def run(data, time_limit, seed, target):
-            params = GVNSParams(num_starts=None)
+            params = GVNSParams.anytime()
             return solve(data, time_limit=time_limit, seed=seed, params=params, target_cost=target)
 
         return run
@@ -136,7 +136,8 @@ def run_bench(
         for case, solver, seed in bar:
             bar.set_description(f"{case.set_name}/{case.path.name} {solver}")
             data = read(case.path)
-            target = case.best_known if stop_at_best_known else None
+            # Best-known costs of real-valued sets are rounded to 4 decimals.
+            target = case.best_known + 5e-5 if stop_at_best_known and case.best_known else None
             result = functions[solver](data, time_limit, seed, target)
             writer.writerow(result_row(case, data.num_customers, solver, seed, time_limit, result))
             f.flush()
@@ -148,6 +149,8 @@ def result_row(case: BenchCase, n: int, solver: str, seed: int, time_limit: floa
     bk = case.best_known
     feasible = result.is_feasible()
     gap = (result.cost - bk) / bk * 100 if (bk and feasible) else ""
+    if gap != "" and result.cost <= bk + 5e-5:
+        gap = 0.0  # equal to 4 decimals, the precision of the table
     ttb = result.time_to_cost(bk) if (bk is not None and feasible) else None
     return {
         "set": case.set_name, "instance": case.path.name, "n": n, "solver": solver,

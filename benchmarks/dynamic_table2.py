@@ -1,0 +1,45 @@
+"""The paper's Table 2: DynamicVNS against GVNS from scratch (see forehand.sequencing.bench.dynamic).
+
+    python benchmarks/dynamic_table2.py [--pattern 'n20w*'] [--sequences 2] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from _results import SHARED_TSPTW, write_report
+
+from forehand.sequencing.bench.dynamic import (
+    build_sequences, format_table2, read_best_tours, run_table2,
+)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--set", default="Dumas")
+    parser.add_argument("--patterns", default="n20w*,n60w*,n100w*,n200w*")
+    parser.add_argument("--sequences", type=int, default=1)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--time-cap", type=float, default=5.0)
+    args = parser.parse_args()
+    tours = read_best_tours(SHARED_TSPTW / "best_known_tours" / f"{args.set}.txt")
+    sections = []
+    for pattern in args.patterns.split(","):
+        files = sorted((SHARED_TSPTW / args.set).glob(pattern))
+        instances = build_sequences(files, tours, args.sequences)
+        rows = run_table2(instances, repeats=args.repeats, time_cap=args.time_cap)
+        table = format_table2(rows)
+        header = f"{args.set} {pattern}: {len(instances)} sequences x {args.repeats} repeats"
+        print(header + "\n" + table)
+        sections.append(f"{header}\n\n```\n{table}\n```")
+    body = (
+        "Mean seconds per 5-cycle sequence to reach every cycle's reference cost (best of "
+        "three cold 30-start GVNS runs), per init strategy. 'ratio' is over cycles 2-5 "
+        "(where a previous plan exists), 'ratio all' over whole sequences. 'same cost' = "
+        "runs that ended at the reference cost in every cycle.\n\n" + "\n\n".join(sections)
+    )
+    write_report("dynamic_table2", "Table 2: DynamicVNS vs GVNS from scratch", body)
+
+
+if __name__ == "__main__":
+    main()
