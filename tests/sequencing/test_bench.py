@@ -1,0 +1,90 @@
+"""The benchmark protocols behind `forehand bench`: CSV rows, resume, summaries, Table 2."""
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from forehand.sequencing.bench.dynamic import (
+    build_sequences, format_table2, read_best_tours, run_table2,
+)
+from forehand.sequencing.bench.tsptw import (
+    best_known_table, find_cases, format_summary, run_bench, summarise,
+)
+
+SHARED = Path(__file__).resolve().parents[3] / "shared" / "tsptw"
+
+
+@pytest.fixture()
+def cases():
+    best = best_known_table(SHARED / "best_known.csv")
+    return find_cases([SHARED / "Dumas"], best, pattern="n20w20.00[12].txt")
+
+
+def test_find_cases_attaches_best_known(cases):
+    """Cases carry their set name and best-known cost from best_known.csv."""
+    assert [(c.set_name, c.path.name, c.best_known) for c in cases] == [
+        ("Dumas", "n20w20.001.txt", 378.0),
+        ("Dumas", "n20w20.002.txt", 286.0),
+    ]
+
+
+def test_run_bench_writes_rows_and_resumes(tmp_path, cases):
+    """One row per run; a resumed run adds only the missing seeds; overwriting is refused."""
+    out = tmp_path / "bench.csv"
+    rows = run_bench(cases, ["forehand"], [0], 1.0, out, stop_at_best_known=True, progress=False)
+    assert len(rows) == 2
+    assert all(float(r["gap_pct"]) == 0.0 and r["feasible"] == "1" for r in rows)
+    with pytest.raises(FileExistsError, match="--resume"):
+        run_bench(cases, ["forehand"], [0], 1.0, out, progress=False)
+    rows = run_bench(cases, ["forehand"], [0, 1], 1.0, out, resume=True,
+                     stop_at_best_known=True, progress=False)
+    assert sorted((r["instance"], r["seed"]) for r in rows) == [
+        ("n20w20.001.txt", "0"), ("n20w20.001.txt", "1"),
+        ("n20w20.002.txt", "0"), ("n20w20.002.txt", "1"),
+    ]
+    with open(out, newline="") as f:
+        assert len(list(csv.DictReader(f))) == 4
+
+
+def test_summary_counts_hits_and_gaps():
+    """Hits, gaps and best-of-seeds come out of the rows as defined."""
+    rows = [
+        {"set": "S", "solver": "x", "instance": "a", "feasible": "1", "gap_pct": "0.0",
+         "time_to_best_known": "0.5", "runtime": "1"},
+        {"set": "S", "solver": "x", "instance": "a", "feasible": "1", "gap_pct": "1.0",
+         "time_to_best_known": "", "runtime": "2"},
+        {"set": "S", "solver": "x", "instance": "b", "feasible": "0", "gap_pct": "",
+         "time_to_best_known": "", "runtime": "3"},
+    ]
+    (s,) = summarise(rows)
+    assert (s.instances, s.runs) == (2, 3)
+    assert s.feasible_pct == pytest.approx(200 / 3)
+    assert s.best_known_hits_pct == pytest.approx(100 / 3)
+    assert s.mean_gap_pct == pytest.approx(0.5)
+    assert s.max_gap_pct == 1.0
+    assert s.best_of_seeds_gap_pct == 0.0
+    assert s.median_time_to_best_known == 0.5
+    assert "S" in format_summary([s])
+
+
+def test_unknown_solver_is_refused(tmp_path, cases):
+    """An unknown solver name is an error listing the known ones."""
+    with pytest.raises(ValueError, match="forehand, pyvrp, ortools, exact"):
+        run_bench(cases, ["gurobi"], [0], 1.0, tmp_path / "x.csv", progress=False)
+
+
+def test_missing_folder_is_an_error():
+    """A folder that does not exist is reported by name."""
+    with pytest.raises(FileNotFoundError, match="no-such-set"):
+        find_cases([SHARED / "no-such-set"], {})
+
+
+def test_table2_protocol_reaches_reference_costs():
+    """Both methods end at each cycle's reference cost on a small Dumas sequence."""
+    tours = read_best_tours(SHARED / "best_known_tours" / "Dumas.txt")
+    instances = build_sequences([SHARED / "Dumas" / "n20w40.002.txt"], tours, 1)
+    rows = run_table2(instances, repeats=1, time_cap=2.0, inits=("ready",), progress=False)
+    assert {r.method for r in rows} == {"dynamicvns", "gvns"}
+    assert all(r.reached_reference for r in rows)
+    assert "ready" in format_table2(rows)
