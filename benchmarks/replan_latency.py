@@ -24,6 +24,7 @@ from forehand.sequencing import Cycle, DynamicInstance
 from forehand.sequencing.dynamic_vns import DynamicVNSParams, solve_dynamic
 
 HORIZON = 600.0
+REFERENCE = DynamicVNSParams(warm_start=False)
 
 
 def workcell(n: int, rng: np.random.Generator, shift: float = 0.0) -> DynamicInstance:
@@ -53,36 +54,47 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--instances", type=int, default=40, help="workcells per size")
     args = parser.parse_args()
-    params = DynamicVNSParams()  # warm_starts=1
+    params = DynamicVNSParams()  # real-time warm settings: 1 start, short shaking
     rng = np.random.default_rng(0)
     solve_dynamic(workcell(10, rng), params=params)  # compile / load the kernels
     rows = []
     for n in (5, 10, 15, 20, 25, 30):
-        warm_times, cold_times = [], []
+        warm_times, cold_times, matched, cycles = [], [], 0, 0
         for i in range(args.instances):
             rng = np.random.default_rng(1000 * n + i)
             first = solve_dynamic(workcell(n, rng), params=params, seed=i)
             again = workcell(n, np.random.default_rng(1000 * n + i), shift=0.5)  # next replan
             t = time.perf_counter()
-            solve_dynamic(again, params=params, seed=i, initial_tour=first.tours[0])
+            replan = solve_dynamic(again, params=params, seed=i, initial_tour=first.tours[0])
             warm_times.append(time.perf_counter() - t)
+            reference = solve_dynamic(again, params=REFERENCE, seed=i)
+            matched += sum(
+                c <= ref + 1e-9 for c, ref in zip(replan.costs, reference.costs, strict=True)
+            )
+            cycles += again.num_cycles
             t = time.perf_counter()
             solve_dynamic(again, params=params, seed=i)
             cold_times.append(time.perf_counter() - t)
         rows.append((n, statistics.median(warm_times), max(warm_times),
-                     statistics.median(cold_times)))
+                     statistics.median(cold_times), 100 * matched / cycles))
         print(f"n={n:2d}  warm replan median {rows[-1][1] * 1e3:7.2f} ms  "
-              f"max {rows[-1][2] * 1e3:7.2f} ms  cold first cycle {rows[-1][3] * 1e3:7.2f} ms")
+              f"max {rows[-1][2] * 1e3:7.2f} ms  cold first cycle {rows[-1][3] * 1e3:7.2f} ms  "
+              f"cycles at reference cost {rows[-1][4]:5.1f} %")
     table = [
-        "| workpieces | replan median (ms) | replan max (ms) | cold-start replan median (ms) |",
-        "| --- | --- | --- | --- |",
+        "| workpieces | replan median (ms) | replan max (ms) | cold-start replan median (ms) "
+        "| cycles at reference cost (%) |",
+        "| --- | --- | --- | --- | --- |",
     ]
-    table += [f"| {n} | {m * 1e3:.2f} | {x * 1e3:.2f} | {c * 1e3:.2f} |" for n, m, x, c in rows]
-    all_median = statistics.median(m for _, m, _, _ in rows)
+    table += [
+        f"| {n} | {m * 1e3:.2f} | {x * 1e3:.2f} | {c * 1e3:.2f} | {q:.1f} |"
+        for n, m, x, c, q in rows
+    ]
+    all_median = statistics.median(r[1] for r in rows)
     body = "\n".join(table) + (
         f"\n\nOne replan = all 5 cycles, warm-started (the collaboration loop's case); "
         f"median over sizes of the per-size medians: {all_median * 1e3:.2f} ms. "
-        f"Cold start = the first cycle solved from scratch with 30 starts."
+        f"Cold start = the first cycle solved from scratch with 30 starts. Reference cost = "
+        f"GVNS from scratch with 30 starts in every cycle."
     )
     write_report("replan_latency", "Workcell replan latency (DynamicVNS, 5 cycles)", body)
 

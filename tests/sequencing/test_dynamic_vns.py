@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from forehand.sequencing import Cycle, DynamicInstance, ProblemData, evaluate, read
+from forehand.sequencing import Cycle, DynamicInstance, GVNSParams, ProblemData, evaluate, read
 from forehand.sequencing.bench.dynamic import read_best_tours
 from forehand.sequencing.bench.sequences import SequenceSettings, make_sequence
 from forehand.sequencing.dynamic_vns import DynamicVNSParams, repair, solve_dynamic
@@ -60,7 +60,7 @@ def test_dynamic_vns_optimal_on_dumas_sequences(name):
     """On 5-cycle sequences from Dumas n20, every cycle's DynamicVNS cost is the DP optimum."""
     data = read(SHARED / "Dumas" / name)
     inst = make_sequence(data, TOURS[name], seed=3)
-    result = solve_dynamic(inst, params=DynamicVNSParams(warm_starts=5), seed=1)
+    result = solve_dynamic(inst, params=DynamicVNSParams(warm=GVNSParams(num_starts=5)), seed=1)
     assert result.feasible
     for k, cost in enumerate(result.costs):
         assert cost == solve_exact(inst.cycle_problem(k)).cost
@@ -70,7 +70,7 @@ def test_warm_and_cold_reach_same_costs():
     """DynamicVNS and GVNS from scratch end at the same per-cycle costs on a sequence."""
     data = read(SHARED / "Dumas" / "n40w40.001.txt")
     inst = make_sequence(data, TOURS["n40w40.001.txt"], seed=0)
-    warm = solve_dynamic(inst, params=DynamicVNSParams(warm_starts=10))
+    warm = solve_dynamic(inst, params=DynamicVNSParams(warm=GVNSParams(num_starts=10)))
     cold = solve_dynamic(inst, params=DynamicVNSParams(warm_start=False))
     assert warm.costs == cold.costs
 

@@ -24,22 +24,25 @@ from .result import Result
 from .solve import solve
 
 
+def _real_time_warm() -> GVNSParams:
+    # One start from the previous plan and a short shaking phase: a replan must fit a control
+    # cycle (benchmarks/replan_latency.py measures time and how often the cost is optimal).
+    return GVNSParams(num_starts=1, tries_per_level=5)
+
+
 @dataclass(frozen=True)
 class DynamicVNSParams:
-    """``gvns`` configures every cycle's search. A warm-started cycle runs ``warm_starts``
-    starts (None: as many as ``gvns.num_starts``): the first construction begins from the
-    repaired previous plan, the others from new paths, because restarting every construction
-    from the same plan (the paper's Algorithm 1 read literally) keeps the search in one basin
-    and was measured slower to reach the optimum when windows shift. ``warm_start=False`` gives
-    the baseline, GVNS from scratch in every cycle."""
+    """``gvns`` configures cycles solved from scratch, ``warm`` the warm-started ones.
+
+    In a warm-started cycle the first construction begins from the repaired previous plan and
+    any further starts from new paths: restarting every construction from the same plan (the
+    paper's Algorithm 1 read literally) keeps the search in one basin and was measured slower
+    to reach the optimum when windows shift. The optimisation phase is GVNS in both cases.
+    ``warm_start=False`` gives the baseline, GVNS from scratch in every cycle."""
 
     gvns: GVNSParams = field(default_factory=GVNSParams)
-    warm_starts: int | None = 1
+    warm: GVNSParams = field(default_factory=_real_time_warm)
     warm_start: bool = True
-
-    def __post_init__(self) -> None:
-        if self.warm_starts is not None and self.warm_starts < 1:
-            raise ValueError(f"warm_starts must be positive or None, got {self.warm_starts}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,7 +118,7 @@ def solve_dynamic(
     """
     params = params or DynamicVNSParams()
     gvns = params.gvns if init is None else params.gvns.with_(init=init)
-    warm_gvns = gvns if params.warm_starts is None else gvns.with_(num_starts=params.warm_starts)
+    warm_gvns = params.warm if init is None else params.warm.with_(init=init)
     if target_costs is not None and len(target_costs) != instance.num_cycles:
         raise ValueError(
             f"{len(target_costs)} target costs for {instance.num_cycles} cycles"

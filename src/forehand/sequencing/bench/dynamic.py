@@ -77,7 +77,7 @@ def run_table2(
 
     unlimited = GVNSParams(num_starts=None)
     methods = {
-        "dynamicvns": DynamicVNSParams(gvns=unlimited, warm_starts=None, warm_start=True),
+        "dynamicvns": DynamicVNSParams(gvns=unlimited, warm=unlimited),
         "gvns": DynamicVNSParams(gvns=unlimited, warm_start=False),
     }
     refs = {inst.name: reference_costs(inst) for inst in tqdm(instances, disable=not progress, desc="reference costs")}
