@@ -17,7 +17,6 @@ from ._timing import (
     EPS,
     TOL,
     apply_shift,
-    node_after_shift,
     now,
     positions,
     retime,
@@ -28,20 +27,9 @@ from ._timing import (
 
 @numba.njit(cache=True)
 def shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):  # pragma: no cover - compiled
-    lo = min(i, j)
-    hi = max(i, j)
-    t = dep[lo - 1]
-    prev = r[lo - 1]
-    for p in range(lo, r.shape[0]):
-        v = node_after_shift(r, i, j, p)
-        a = t + D[prev, v]
-        if a > due[v] + TOL:
-            return False
-        t = start_at(v, a, tws, twe, twp)
-        if p > hi and t <= dep[p]:
-            return True
-        prev = v
-    return True
+    """Whether moving the customer at i to position j keeps the route feasible."""
+    # A 1-shift is a block move of length 1: forward after position j, backward after j - 1.
+    return segment_move_is_feasible(r, i, 1, j if j > i else j - 1, arr, dep, D, tws, twe, twp, due)
 
 
 @numba.njit(cache=True)
@@ -117,6 +105,8 @@ def _node_after_segment_move(r, i, length, j, p):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due):  # pragma: no cover
+    """Re-time from the first changed position; stop with "feasible" once a node past the
+    changed block starts no later than now (nothing after it can get later)."""
     lo = i if j >= i else j + 1
     hi = j if j >= i else i + length - 1
     t = dep[lo - 1]
