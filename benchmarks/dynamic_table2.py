@@ -10,7 +10,10 @@ import argparse
 from _results import SHARED_TSPTW, write_report
 
 from forehand.sequencing.bench.dynamic import (
-    build_sequences, format_table2, read_best_tours, run_table2,
+    build_sequences,
+    format_table2,
+    read_best_tours,
+    run_table2,
 )
 
 

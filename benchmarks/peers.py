@@ -15,7 +15,11 @@ import argparse
 from _results import RESULTS, SHARED_TSPTW, write_report
 
 from forehand.sequencing.bench.tsptw import (
-    best_known_table, find_cases, format_summary, run_bench, summarise,
+    best_known_table,
+    find_cases,
+    format_summary,
+    run_bench,
+    summarise,
 )
 
 INSTANCES = [

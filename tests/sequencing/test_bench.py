@@ -6,10 +6,17 @@ from pathlib import Path
 import pytest
 
 from forehand.sequencing.bench.dynamic import (
-    build_sequences, format_table2, read_best_tours, run_table2,
+    build_sequences,
+    format_table2,
+    read_best_tours,
+    run_table2,
 )
 from forehand.sequencing.bench.tsptw import (
-    best_known_table, find_cases, format_summary, run_bench, summarise,
+    best_known_table,
+    find_cases,
+    format_summary,
+    run_bench,
+    summarise,
 )
 
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "tsptw"
