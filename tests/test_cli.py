@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -70,3 +71,24 @@ def test_solve_rejects_unknown_choice(flag):
     out = forehand("solve", flag, "nonsense")
     assert out.returncode == 2
     assert "invalid choice" in out.stderr
+
+
+def test_solve_infeasible_instance_reports_late_nodes(tmp_path):
+    """An instance with no feasible tour exits 1 and names the late node and total lateness."""
+    path = tmp_path / "infeasible.txt"
+    path.write_text("3\n0 10 10\n10 0 10\n10 10 0\n0 100\n0 10\n0 10\n")
+    out = forehand("solve", str(path))
+    assert out.returncode == 1, out.stderr
+    assert "feasible  False" in out.stdout
+    assert "late      total 10" in out.stdout
+
+
+def test_bench_tsptw_writes_csv_and_summary(tmp_path):
+    """`forehand bench tsptw` on one instance writes a CSV row and prints the summary table."""
+    shared = Path(__file__).resolve().parents[2] / "shared" / "tsptw"
+    out_csv = tmp_path / "rows.csv"
+    out = forehand("bench", "tsptw", str(shared / "Dumas" / "n20w20.001.txt"),
+                   "--time-limit", "1", "--stop-at-best-known", "--output", str(out_csv))
+    assert out.returncode == 0, out.stderr
+    assert "bk-hit%" in out.stdout and "Dumas" in out.stdout
+    assert len(out_csv.read_text().splitlines()) == 2
