@@ -46,7 +46,8 @@ def workcell(n: int, rng: np.random.Generator, shift: float = 0.0) -> DynamicIns
             else:
                 windows.append(((0.0, HORIZON),))
         cycles.append(Cycle(tuple(nodes), tuple(windows)))
-        visited.append(int(order[k]))
+        if k < len(order) - 1:  # keep at least one workpiece
+            visited.append(int(order[k]))
     return DynamicInstance(d, tuple(cycles), f"workcell-n{n}")
 
 

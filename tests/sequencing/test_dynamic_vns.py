@@ -31,9 +31,11 @@ def line_instance() -> DynamicInstance:
 
 
 def test_each_cycle_plan_is_feasible_for_its_own_windows():
-    """Cycle 1 forbids the cycle-0 order (piece 1 first); the plan adapts and is optimal."""
+    """Cycle 1 forbids the cycle-0 order (piece 1 first); the warm-started GVNS plan adapts
+    and is optimal."""
     inst = line_instance()
-    result = solve_dynamic(inst)
+    result = solve_dynamic(inst, params=DynamicVNSParams(exact_up_to=0))
+    assert {c.result.solver for c in result.cycles} == {"forehand-gvns"}
     assert result.tours[0] == (1, 2, 3, 4)
     assert not evaluate(inst.cycle_problem(1), result.tours[0]).feasible  # old order now fails
     for k, cycle_plan in enumerate(result.cycles):
@@ -117,3 +119,14 @@ def test_target_costs_length_checked():
     """One target cost per cycle is required."""
     with pytest.raises(ValueError, match="2 target costs for 3 cycles"):
         solve_dynamic(line_instance(), target_costs=[1, 2])
+
+
+def test_small_cycles_use_the_exact_solver():
+    """Cycles with at most exact_up_to customers are solved by the DP; 0 turns it off."""
+    inst = line_instance()
+    assert {c.result.solver for c in solve_dynamic(inst).cycles} == {"exact"}
+    off = solve_dynamic(inst, params=DynamicVNSParams(exact_up_to=0))
+    assert {c.result.solver for c in off.cycles} == {"forehand-gvns"}
+    assert off.costs == solve_dynamic(inst).costs
+    with pytest.raises(ValueError, match="exact_up_to"):
+        DynamicVNSParams(exact_up_to=40)

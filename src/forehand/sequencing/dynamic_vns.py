@@ -38,11 +38,19 @@ class DynamicVNSParams:
     any further starts from new paths: restarting every construction from the same plan (the
     paper's Algorithm 1 read literally) keeps the search in one basin and was measured slower
     to reach the optimum when windows shift. The optimisation phase is GVNS in both cases.
-    ``warm_start=False`` gives the baseline, GVNS from scratch in every cycle."""
+    ``warm_start=False`` gives the baseline, GVNS from scratch in every cycle. Cycles with at
+    most ``exact_up_to`` customers are solved by the exact DP instead: on workcell-sized
+    cycles (<= 8 workpieces) it is optimal by construction and 30-100x faster than a GVNS
+    run (benchmarks/results/paper_sequencer.md); 0 turns this off."""
 
     gvns: GVNSParams = field(default_factory=GVNSParams)
     warm: GVNSParams = field(default_factory=_real_time_warm)
     warm_start: bool = True
+    exact_up_to: int = 8
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.exact_up_to <= 16:
+            raise ValueError(f"exact_up_to must be in 0..16, got {self.exact_up_to}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,14 +137,19 @@ def solve_dynamic(
     for k, cycle in enumerate(instance.cycles):
         data = instance.cycle_problem(k)
         warm = params.warm_start and previous is not None
-        result = solve(
-            data,
-            time_limit=time_limit_per_cycle,
-            seed=seed + k,
-            params=warm_gvns if warm else gvns,
-            initial_tour=repair(previous, data, cycle.nodes) if warm else None,
-            target_cost=None if target_costs is None else target_costs[k],
-        )
+        if data.num_customers <= params.exact_up_to:
+            from .exact import solve_exact
+
+            result = solve_exact(data)
+        else:
+            result = solve(
+                data,
+                time_limit=time_limit_per_cycle,
+                seed=seed + k,
+                params=warm_gvns if warm else gvns,
+                initial_tour=repair(previous, data, cycle.nodes) if warm else None,
+                target_cost=None if target_costs is None else target_costs[k],
+            )
         plan = CyclePlan(k, cycle.nodes, result)
         plans.append(plan)
         previous = plan.tour

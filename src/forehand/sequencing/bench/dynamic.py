@@ -61,7 +61,7 @@ def build_sequences(
 
 def reference_costs(instance: DynamicInstance, seeds: Sequence[int] = (0, 1, 2)) -> list[float]:
     """Per cycle, the best cost of cold 30-start GVNS runs over ``seeds``."""
-    params = DynamicVNSParams(warm_start=False)
+    params = DynamicVNSParams(warm_start=False, exact_up_to=0)
     runs = [solve_dynamic(instance, params=params, seed=1000 + s).costs for s in seeds]
     return [min(costs) for costs in zip(*runs)]
 
@@ -77,8 +77,8 @@ def run_table2(
 
     unlimited = GVNSParams(num_starts=None)
     methods = {
-        "dynamicvns": DynamicVNSParams(gvns=unlimited, warm=unlimited),
-        "gvns": DynamicVNSParams(gvns=unlimited, warm_start=False),
+        "dynamicvns": DynamicVNSParams(gvns=unlimited, warm=unlimited, exact_up_to=0),
+        "gvns": DynamicVNSParams(gvns=unlimited, warm_start=False, exact_up_to=0),
     }
     refs = {inst.name: reference_costs(inst) for inst in tqdm(instances, disable=not progress, desc="reference costs")}
     rows = []
