@@ -20,7 +20,7 @@ import numpy as np
 from _results import SHARED_TSPTW, write_report
 
 from forehand.sequencing import Cycle, DynamicInstance, read, solve
-from forehand.sequencing.dynamic_vns import solve_dynamic
+from forehand.sequencing.dynamic_vns import DynamicVNSParams, solve_dynamic
 from forehand.sequencing.exact import solve_exact
 
 
@@ -55,25 +55,31 @@ def main() -> None:
                 f"{max(times):.4f} | {statistics.median(ttb_ok) if ttb_ok else float('nan'):.5f} |"
             )
             print(lines[-1])
-    rng = np.random.default_rng(0)
-    seq_times, optimal = [], 0
-    for _ in range(200):
-        inst = hand_sequence(rng)
-        t = time.perf_counter()
-        result = solve_dynamic(inst)
-        seq_times.append(time.perf_counter() - t)
-        exact = [solve_exact(inst.cycle_problem(k)).cost for k in range(5)]
-        optimal += all(abs(c - e) < 1e-9 for c, e in zip(result.costs, exact, strict=True))
     lines += [
         "",
-        "| paper hand sequences (5 cycles x 4 regions) | value |",
-        "| --- | --- |",
-        f"| sequences | {len(seq_times)} |",
-        f"| all 5 cycles optimal (exact DP) | {optimal}/{len(seq_times)} |",
-        f"| median time per sequence (ms) | {statistics.median(seq_times) * 1e3:.3f} |",
-        f"| max time per sequence (ms) | {max(seq_times) * 1e3:.3f} |",
+        "| paper hand sequences (5 cycles x 4 regions) | sequences | all 5 cycles optimal "
+        "| median ms per sequence | max ms |",
+        "| --- | --- | --- | --- | --- |",
     ]
-    print("\n".join(lines[-6:]))
+    variants = {
+        "DynamicVNS defaults (cycles <= 8 customers by exact DP)": DynamicVNSParams(),
+        "DynamicVNS, GVNS only (exact_up_to=0)": DynamicVNSParams(exact_up_to=0),
+    }
+    for label, params in variants.items():
+        rng = np.random.default_rng(0)
+        seq_times, optimal = [], 0
+        for _ in range(200):
+            inst = hand_sequence(rng)
+            t = time.perf_counter()
+            result = solve_dynamic(inst, params=params)
+            seq_times.append(time.perf_counter() - t)
+            exact = [solve_exact(inst.cycle_problem(k)).cost for k in range(5)]
+            optimal += all(abs(c - e) < 1e-9 for c, e in zip(result.costs, exact, strict=True))
+        lines.append(
+            f"| {label} | {len(seq_times)} | {optimal}/{len(seq_times)} | "
+            f"{statistics.median(seq_times) * 1e3:.3f} | {max(seq_times) * 1e3:.3f} |"
+        )
+        print(lines[-1])
     write_report("paper_sequencer", "The paper's sequencing experiments with forehand",
                  "\n".join(lines))
 
