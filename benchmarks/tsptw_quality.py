@@ -57,8 +57,13 @@ def main() -> None:
     table = format_summary(summarise(rows))
     print(table)
     limits = ", ".join(f"{k} {v:g} s" for k, v in PROTOCOL.items())
+    seeds_used: dict[str, set[str]] = {}
+    for r in rows:
+        seeds_used.setdefault(r["set"], set()).add(r["seed"])
+    seed_text = "; ".join(f"{k}: {','.join(sorted(v))}" for k, v in sorted(seeds_used.items()))
     body = (
-        "forehand GVNS, time limit per run: " + limits + f"; seeds {args.seeds}.\n"
+        "forehand GVNS (GVNSParams.anytime()), time limit per run: " + limits
+        + f".\nSeeds per set: {seed_text}.\n"
         "Runs stop at the best-known cost (hits/gaps as for full-length runs). Gaps in %; "
         "'mean gap' is the mean over runs (mean-of-seeds), 'best-of-seeds' the mean over "
         "instances of the best seed; t-bk = seconds to reach the best-known cost.\n\n"
