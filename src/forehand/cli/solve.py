@@ -65,10 +65,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"instance  {path}  ({data.num_customers} customers)")
         print(f"tour      {' '.join(map(str, result.tour))}")
-        print(f"cost      {result.cost:g}")
+        print(f"cost      {result.cost:.10g}")
         print(f"feasible  {result.is_feasible()}")
         if not result.is_feasible():
             late = ", ".join(f"{v}: +{t:g}" for v, t in result.plan.late_nodes.items())
             print(f"late      total {result.plan.total_lateness:g} ({late})")
-        print(f"time      {result.runtime:.3f} s ({result.num_starts} starts, {result.solver})")
+        starts = f"{result.num_starts} starts, " if result.solver.startswith("forehand") else ""
+        print(f"time      {result.runtime:.3f} s ({starts}{result.solver})")
     return 0 if result.is_feasible() else 1
