@@ -130,3 +130,18 @@ def test_small_cycles_use_the_exact_solver():
     assert off.costs == solve_dynamic(inst).costs
     with pytest.raises(ValueError, match="exact_up_to"):
         DynamicVNSParams(exact_up_to=40)
+
+
+def test_cycle_problem_matches_a_validated_instance():
+    """cycle_problem skips re-validation but builds the same data as ProblemData would."""
+    inst = DynamicInstance(
+        np.array([[0, 3, 4], [3, 0, 5], [4, 5, 0]]),
+        (Cycle((0, 2, 1), ([(0, 50)], [[1, 4], (9, 20)], ((0, 30),))),),
+        "mixed",
+    )
+    fast = inst.cycle_problem(0)
+    slow = ProblemData(inst.durations[np.ix_([0, 2, 1], [0, 2, 1])], inst.cycles[0].windows)
+    assert fast.windows == slow.windows == (((0.0, 50.0),), ((1.0, 4.0), (9.0, 20.0)), ((0.0, 30.0),))
+    for name in ("durations", "tw_start", "tw_end", "tw_ptr"):
+        assert np.array_equal(getattr(fast, name), getattr(slow, name))
+    assert not fast.durations.flags.writeable

@@ -51,6 +51,7 @@ class DynamicInstance:
         if not self.cycles:
             raise ValueError(f"{where}needs at least one cycle")
         num_nodes = durations.shape[0]
+        checked = []
         for k, cycle in enumerate(self.cycles):
             if not cycle.nodes or cycle.nodes[0] != 0:
                 if 0 in cycle.nodes:
@@ -61,10 +62,13 @@ class DynamicInstance:
             bad = [v for v in cycle.nodes if not 0 <= v < num_nodes]
             if bad:
                 raise ValueError(f"{where}cycle {k}: nodes {bad} outside 0..{num_nodes - 1}")
-            for node, ws in zip(cycle.nodes, cycle.windows):
+            windows = tuple(
                 _checked_windows(node, ws, f"{where}cycle {k}: ")
+                for node, ws in zip(cycle.nodes, cycle.windows)
+            )
+            checked.append(Cycle(cycle.nodes, windows))
         object.__setattr__(self, "durations", _frozen(durations))
-        object.__setattr__(self, "cycles", tuple(self.cycles))
+        object.__setattr__(self, "cycles", tuple(checked))
 
     @property
     def num_cycles(self) -> int:
@@ -74,7 +78,8 @@ class DynamicInstance:
         """Cycle ``k`` as a static TSPTW over its present nodes (renumbered, depot 0)."""
         cycle = self.cycles[k]
         index = np.asarray(cycle.nodes, dtype=np.int64)
-        return ProblemData(
+        # Matrix and windows were checked when this instance was built.
+        return ProblemData._prevalidated(
             self.durations[np.ix_(index, index)], cycle.windows, f"{self.name}[cycle {k}]"
         )
 

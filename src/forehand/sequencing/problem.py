@@ -51,6 +51,14 @@ class ProblemData:
                 f"{where}{len(self.windows)} window lists for {num_nodes} nodes; need one per node"
             )
         windows = tuple(_checked_windows(node, ws, where) for node, ws in enumerate(self.windows))
+        self._set_arrays(durations, windows)
+        if self.service_times is not None:
+            service = np.asarray(self.service_times, dtype=np.float64)
+            if service.shape != (num_nodes,):
+                raise ValueError(f"{where}service_times must have {num_nodes} entries")
+            object.__setattr__(self, "service_times", _frozen(service))
+
+    def _set_arrays(self, durations: np.ndarray, windows: tuple[tuple[Window, ...], ...]) -> None:
         starts = [a for ws in windows for a, _ in ws]
         ends = [b for ws in windows for _, b in ws]
         ptr = np.cumsum([0] + [len(ws) for ws in windows]).astype(np.int64)
@@ -59,11 +67,18 @@ class ProblemData:
         object.__setattr__(self, "tw_start", _frozen(np.array(starts, dtype=np.float64)))
         object.__setattr__(self, "tw_end", _frozen(np.array(ends, dtype=np.float64)))
         object.__setattr__(self, "tw_ptr", _frozen(ptr))
-        if self.service_times is not None:
-            service = np.asarray(self.service_times, dtype=np.float64)
-            if service.shape != (num_nodes,):
-                raise ValueError(f"{where}service_times must have {num_nodes} entries")
-            object.__setattr__(self, "service_times", _frozen(service))
+
+    @classmethod
+    def _prevalidated(
+        cls, durations: np.ndarray, windows: tuple[tuple[Window, ...], ...], name: str
+    ) -> ProblemData:
+        """An instance from data that was already checked (a DynamicInstance's cycles):
+        skips the per-node validation, which dominated a workcell replan's Python time."""
+        self = object.__new__(cls)
+        object.__setattr__(self, "name", name)
+        object.__setattr__(self, "service_times", None)
+        self._set_arrays(np.asarray(durations, dtype=np.float64), windows)
+        return self
 
     @classmethod
     def from_windows(
