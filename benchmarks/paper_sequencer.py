@@ -62,7 +62,7 @@ def main() -> None:
         "| --- | --- | --- | --- | --- |",
     ]
     variants = {
-        "DynamicVNS defaults (cycles <= 8 customers by exact DP)": DynamicVNSParams(),
+        "DynamicVNS defaults (cycles <= 6 customers by exact DP)": DynamicVNSParams(),
         "DynamicVNS, GVNS only (exact_up_to=0)": DynamicVNSParams(exact_up_to=0),
     }
     for label, params in variants.items():

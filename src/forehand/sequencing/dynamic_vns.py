@@ -25,9 +25,11 @@ from .solve import solve
 
 
 def _real_time_warm() -> GVNSParams:
-    # One start from the previous plan and a short shaking phase: a replan must fit a control
-    # cycle (benchmarks/replan_latency.py measures time and how often the cost is optimal).
-    return GVNSParams(num_starts=1, tries_per_level=5)
+    # One start from the previous plan and a short shaking phase (6 levels, 2 tries each): a
+    # replan must fit a control cycle. On 25-30 workpiece workcells this was 3x faster than
+    # (8 levels, 5 tries) with 97-99 % against 99 % of cycles at the 30-start reference cost
+    # (benchmarks/replan_latency.py measures both).
+    return GVNSParams(num_starts=1, tries_per_level=2, level_max=6)
 
 
 @dataclass(frozen=True)
@@ -39,14 +41,14 @@ class DynamicVNSParams:
     paper's Algorithm 1 read literally) keeps the search in one basin and was measured slower
     to reach the optimum when windows shift. The optimisation phase is GVNS in both cases.
     ``warm_start=False`` gives the baseline, GVNS from scratch in every cycle. Cycles with at
-    most ``exact_up_to`` customers are solved by the exact DP instead: on workcell-sized
-    cycles (<= 8 workpieces) it is optimal by construction and 30-100x faster than a GVNS
-    run (benchmarks/results/paper_sequencer.md); 0 turns this off."""
+    most ``exact_up_to`` customers are solved by the exact DP instead: up to 6 it is optimal
+    by construction and as fast as the short warm GVNS (at 8 it was 2x slower on workcells),
+    and 30x faster than a cold GVNS (benchmarks/results/paper_sequencer.md); 0 turns it off."""
 
     gvns: GVNSParams = field(default_factory=GVNSParams)
     warm: GVNSParams = field(default_factory=_real_time_warm)
     warm_start: bool = True
-    exact_up_to: int = 8
+    exact_up_to: int = 6
 
     def __post_init__(self) -> None:
         if not 0 <= self.exact_up_to <= 16:
