@@ -148,28 +148,27 @@ def local_or_opt(r, pos, arr, dep, length, D, tws, twe, twp, due, inc):  # pragm
         prev = r[i - 1]
         nxt = r[i + length]
         removal = D[prev, nxt] - D[prev, first] - D[tail, nxt]
-        moved = False
+        target = -1
+        best = 0.0
         for j in range(i - 2, -1, -1):  # insert between r[j] and r[j + 1]
             if inc[tail, r[j + 1]]:
                 break
             delta = removal + D[r[j], first] + D[tail, r[j + 1]] - D[r[j], r[j + 1]]
             if delta < -EPS and segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due):
-                lo = apply_segment_move(r, pos, i, length, j)
-                retime(r, arr, dep, lo, D, tws, twe, twp)
-                gain -= delta
-                moved = True
+                target, best = j, delta
                 break
-        if not moved:
+        if target < 0:
             for j in range(i + length, last):
                 if inc[r[j], first]:
                     break
                 delta = removal + D[r[j], first] + D[tail, r[j + 1]] - D[r[j], r[j + 1]]
                 if delta < -EPS and segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due):
-                    lo = apply_segment_move(r, pos, i, length, j)
-                    retime(r, arr, dep, lo, D, tws, twe, twp)
-                    gain -= delta
-                    moved = True
+                    target, best = j, delta
                     break
+        if target >= 0:
+            lo = apply_segment_move(r, pos, i, length, target)
+            retime(r, arr, dep, lo, D, tws, twe, twp)
+            gain -= best
         i += 1
     return gain
 
