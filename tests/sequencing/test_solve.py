@@ -71,7 +71,7 @@ def test_kernel_cost_matches_exact_evaluation_on_asymmetric():
     inc = incompatible_arcs(data.durations, data.ready, data.due)
     route, cost, late, *_ = k.multistart(
         data.durations, data.tw_start, data.tw_end, data.tw_ptr, data.ready, data.due, inc,
-        np.empty(0, np.int64), False, 0, 3, 8, 30, 1.0, 1000, True, 20, 50, 1e18, -np.inf, 7,
+        np.empty(0, np.int64), 0, 3, 8, 30, 1.0, 1000, True, 20, 50, 1e18, -np.inf, 7,
         np.zeros(64), np.zeros(64),
     )
     assert late == 0.0

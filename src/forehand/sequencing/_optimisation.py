@@ -323,14 +323,14 @@ def gvns(r, arr, dep, level_max, tries_per_level, or_opt, deadline, target, t0, 
 
 
 @numba.njit(cache=True)
-def multistart(D, tws, twe, twp, ready, due, inc, warm_route, warm_all, init_kind, n_starts, level_max, tries_per_level, tries_growth, max_tries, or_opt, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
+def multistart(D, tws, twe, twp, ready, due, inc, warm_route, init_kind, n_starts, level_max, tries_per_level, tries_growth, max_tries, or_opt, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
     """Multi-start GVNS: construction then GVNS, ``n_starts`` times or until deadline/target.
 
     Start s raises the level after ``min(tries_per_level * tries_growth**s, max_tries)``
-    failures, so early starts are short and later ones search deeper. ``warm_route`` (empty for none) replaces the first start's initial path, or every start's
-    with ``warm_all`` (Algorithm 1 of the paper: each construction begins from it). Returns the best
-    feasible route (or the least-late route when none was found), its cost, its total lateness,
-    the number of history entries and the number of starts completed.
+    failures, so early starts are short and later ones search deeper. ``warm_route`` (empty
+    for none) replaces the first start's initial path. Returns the best feasible route (or the
+    least-late route when none was found), its cost, its total lateness, the number of history
+    entries and the number of starts completed.
     """
     np.random.seed(seed)
     t0 = now()
@@ -344,7 +344,7 @@ def multistart(D, tws, twe, twp, ready, due, inc, warm_route, warm_all, init_kin
     n_hist = 0
     starts = 0
     for s in range(n_starts):
-        warm = warm_route.shape[0] == last + 1 and (s == 0 or warm_all)
+        warm = s == 0 and warm_route.shape[0] == last + 1
         if warm:
             r[:] = warm_route
         late = construct(

@@ -67,14 +67,6 @@ def cumulative_lateness(r, arr, due, cum):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def is_feasible(r, arr, due):  # pragma: no cover - compiled
-    for p in range(1, r.shape[0]):
-        if arr[p] > due[r[p]] + TOL:
-            return False
-    return True
-
-
-@numba.njit(cache=True)
 def incompatible_arcs(D, ready, due):  # pragma: no cover - compiled
     """inc[i, j]: j can never follow i (directly or not), since a_i + c_ij > b_j."""
     n = D.shape[0]

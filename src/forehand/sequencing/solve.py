@@ -24,14 +24,14 @@ def solve(
     init: str | None = None,
     initial_tour: Sequence[int] | None = None,
     target_cost: float | None = None,
-    warm_every_start: bool = False,
 ) -> Result:
     """Best tour found by multi-start GVNS.
 
     Stops after ``params.num_starts`` starts (None: no limit), at ``time_limit`` seconds, or
-    once a tour of cost ``<= target_cost`` is found, whichever comes first. ``initial_tour`` (customers, depot omitted) replaces the first
-    start's initial path (every start's with ``warm_every_start``), as DynamicVNS does. When no feasible tour is found the result's plan
-    is the least-late tour, so ``result.plan.late_nodes`` says what could not be met.
+    once a tour of cost ``<= target_cost`` is found, whichever comes first. ``initial_tour``
+    (customers, depot omitted) replaces the first start's initial path, as DynamicVNS does.
+    When no feasible tour is found the result's plan is the least-late tour, so
+    ``result.plan.late_nodes`` says what could not be met.
     """
     params = params or GVNSParams()
     if init is not None:
@@ -59,7 +59,7 @@ def solve(
     hist_t = np.zeros(MAX_HISTORY)
     hist_c = np.zeros(MAX_HISTORY)
     route, _, _, n_hist, starts = kernels.multistart(
-        data.durations, data.tw_start, data.tw_end, data.tw_ptr, ready, due, inc, warm, warm_every_start,
+        data.durations, data.tw_start, data.tw_end, data.tw_ptr, ready, due, inc, warm,
         INIT_STRATEGIES.index(params.init),
         2**62 if params.num_starts is None else params.num_starts,
         params.level_max,
