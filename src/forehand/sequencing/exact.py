@@ -30,6 +30,7 @@ import numpy as np
 from numba import types
 from numba.typed import Dict
 
+from ._timing import start_at
 from .plan import evaluate
 from .problem import FEASIBILITY_TOLERANCE, ProblemData
 from .result import Result
@@ -133,15 +134,6 @@ def _due_date_order(data: ProblemData) -> tuple[int, ...]:
 
 
 @numba.njit(cache=True)
-def _service_start(tw_start, tw_end, tw_ptr, node, arrival):  # pragma: no cover - compiled
-    # Same rule as plan.service_start: wait for the next window still open at arrival.
-    for w in range(tw_ptr[node], tw_ptr[node + 1]):
-        if arrival <= tw_end[w]:
-            return max(arrival, tw_start[w])
-    return arrival
-
-
-@numba.njit(cache=True)
 def _grow(array, size):  # pragma: no cover - compiled
     bigger = np.empty(size, dtype=array.dtype)
     bigger[: array.shape[0]] = array
@@ -181,7 +173,7 @@ def _label_dp(
                 arrival = t + c[i, j]
                 if arrival - due[j] > tol:
                     continue
-                start = _service_start(tw_start, tw_end, tw_ptr, j, arrival)
+                start = start_at(j, arrival, tw_start, tw_end, tw_ptr)
                 visited = m | bit
                 if start + d[j, 0] - due[0] > slack:
                     continue  # cannot get home in time whatever comes next

@@ -133,9 +133,11 @@ def run_bench(
         if new_file:
             writer.writeheader()
         bar = tqdm(jobs, disable=not progress, unit="run", dynamic_ncols=True)
+        data, data_path = None, None
         for case, solver, seed in bar:
             bar.set_description(f"{case.set_name}/{case.path.name} {solver}")
-            data = read(case.path)
+            if case.path != data_path:  # jobs come grouped by case: read each file once
+                data, data_path = read(case.path), case.path
             # Best-known costs of real-valued sets are rounded to 4 decimals.
             target = case.best_known + 5e-5 if stop_at_best_known and case.best_known else None
             result = functions[solver](data, time_limit, seed, target)
