@@ -104,6 +104,8 @@ def read_annotations(path: str | os.PathLike[str]) -> FHPAnnotations:
         raise FileNotFoundError(f"{path}: annotation file not found") from None
     except json.JSONDecodeError as error:
         raise FHPFormatError(f"{path}: line {error.lineno}: not valid JSON ({error.msg})") from None
+    except UnicodeDecodeError as error:
+        raise FHPFormatError(f"{path}: not UTF-8 text (byte {error.start})") from None
     return parse_annotations(document, path)
 
 
