@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, solve
+from . import bench, fhp, solve
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,6 +17,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
     solve.add_parser(commands)
     bench.add_parser(commands)
+    fhp.add_parser(commands)
     return parser
 
 

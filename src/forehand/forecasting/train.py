@@ -39,7 +39,7 @@ from .model import HandForecaster, make_model
 from .sampling import EvenViewSampler, TSNSampler
 from .settings import to_toml
 from .train_config import TrainConfig
-from .transforms import test_transform, train_transform
+from .transforms import test_transforms, train_transform
 
 CHECKPOINT_FORMAT = "forehand.fhp_checkpoint/1"
 
@@ -129,7 +129,7 @@ def datasets(
             val_annotations.samples,
             data.clips_dir,
             sampler=EvenViewSampler(num_frames=data.num_frames, num_views=data.val_views),
-            transform=test_transform(config.transform, crop_index=None),
+            transform=test_transforms(replace(config.transform, test_crops=1)),  # centre crop
             train=False,
             seed=config.run.seed,
         )
@@ -399,7 +399,7 @@ def _train_epoch(
             ("regression", terms.regression),
             ("existence", terms.existence),
         ):
-            sums[key] += float(value)
+            sums[key] += float(value.detach())
         batches += 1
         clips += video.shape[0]
         if progress:

@@ -31,17 +31,22 @@ def read_clip(
     than asked for, or changes frame size midway.
     """
     import av  # lazy: PyAV pulls in FFmpeg's libraries
+    from av.video.reformatter import VideoReformatter
 
     path = Path(path)
     if not path.is_file():
         raise ClipError(f"{path}: clip file not found")
+    # A reformatter of our own per call: VideoFrame.to_ndarray shares one per thread whose
+    # swscale thread pool does not survive fork, so a forked DataLoader worker would hang once
+    # the parent had converted a frame (PyAV 18, FFmpeg 8).
+    reformatter = VideoReformatter()
     frames: list[np.ndarray] = []
     try:
         with av.open(str(path)) as container:
             for index, frame in enumerate(container.decode(video=0)):
                 if index < start:
                     continue
-                frames.append(frame.to_ndarray(format="rgb24"))
+                frames.append(reformatter.reformat(frame, format="rgb24").to_ndarray())
                 if num_frames is not None and len(frames) == num_frames:
                     break
     except (av.error.FFmpegError, IndexError) as error:
