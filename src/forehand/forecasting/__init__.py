@@ -1,0 +1,1 @@
+"""Hand forecasting: Ego4D FHP data, UniFormer, losses, training and evaluation."""
