@@ -20,6 +20,7 @@ import torch.nn.functional as F
 from torch.utils.checkpoint import checkpoint
 
 MIN_SIZE = 32  # overall spatial stride: a smaller frame leaves no stage-4 token
+POOLS = {"mean": 1, "moments": 4}  # pooled features per stage-4 channel
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,13 @@ class UniFormerConfig:
     ``drop_path_rate`` is the stochastic depth of the last block (rising linearly from 0);
     ``dropout`` is applied to the pooled features before the head; ``grad_checkpointing``
     recomputes the global blocks in the backward pass to save memory when training.
+
+    ``pool`` is how stage-4 tokens become the head's input. ``"mean"`` is the published
+    UniFormer (global mean over T*H*W). ``"moments"`` also appends the first moments of every
+    channel over the token grid, ``mean(f * x)``, ``mean(f * y)``, ``mean(f * t)`` with
+    coordinates in [-1, 1]: a mean pool must infer *where* a hand is from border effects of the
+    zero-padded convolutions, which a large pretrained network learns but a small one trained
+    from scratch in minutes does not. The small CPU presets use it; S and B keep the mean.
     """
 
     dims: tuple[int, int, int, int]
@@ -40,8 +48,11 @@ class UniFormerConfig:
     dropout: float = 0.0
     num_outputs: int = 42
     grad_checkpointing: bool = False
+    pool: str = "mean"
 
     def __post_init__(self) -> None:
+        if self.pool not in POOLS:
+            raise ValueError(f"pool must be one of {', '.join(POOLS)}, got {self.pool!r}")
         for name in ("dims", "depths"):
             value = tuple(getattr(self, name))  # TOML gives lists
             if len(value) != 4 or not all(isinstance(v, int) and v > 0 for v in value):
@@ -71,8 +82,12 @@ class UniFormerConfig:
 
 
 PRESETS: dict[str, UniFormerConfig] = {
-    "XXS": UniFormerConfig(dims=(16, 32, 64, 128), depths=(1, 1, 1, 1), head_dim=32),
-    "XS": UniFormerConfig(dims=(32, 64, 128, 256), depths=(1, 2, 2, 1), head_dim=32),
+    "XXS": UniFormerConfig(
+        dims=(16, 32, 64, 128), depths=(1, 1, 1, 1), head_dim=32, pool="moments"
+    ),
+    "XS": UniFormerConfig(
+        dims=(32, 64, 128, 256), depths=(1, 2, 2, 1), head_dim=32, pool="moments"
+    ),
     "S": UniFormerConfig(dims=(64, 128, 320, 512), depths=(3, 4, 8, 3)),
     "B": UniFormerConfig(dims=(64, 128, 320, 512), depths=(5, 8, 20, 7)),
 }
@@ -227,7 +242,7 @@ class UniFormer(nn.Module):
         )
         self.norm = nn.BatchNorm3d(d[3])
         self.head_drop = nn.Dropout(config.dropout)
-        self.head = nn.Linear(d[3], config.num_outputs)
+        self.head = nn.Linear(d[3] * POOLS[config.pool], config.num_outputs)
         self.apply(self._init_weights)
 
     @staticmethod
@@ -261,7 +276,27 @@ class UniFormer(nn.Module):
         x = self.patch_embed4(x)  # (B, C4, T/2, H/32, W/32)
         for blk in self.blocks4:
             x = self._run(blk, x)
-        return self.norm(x).flatten(2).mean(-1)  # (B, C4): mean over T*H*W
+        x = self.norm(x)
+        if self.config.pool == "mean":
+            return x.flatten(2).mean(-1)  # (B, C4): mean over T*H*W
+        return _moments(x)  # (B, 4 * C4)
 
     def forward(self, video: torch.Tensor) -> torch.Tensor:
         return self.head(self.head_drop(self.forward_features(video)))  # (B, num_outputs)
+
+
+def _moments(x: torch.Tensor) -> torch.Tensor:
+    """(B, C, T, H, W) -> (B, 4C): per channel mean, and means weighted by x, y and t in [-1, 1]."""
+    _, _, t, h, w = x.shape
+    axes = [
+        torch.linspace(-1.0, 1.0, n, device=x.device, dtype=x.dtype)
+        if n > 1
+        else torch.zeros(1, device=x.device, dtype=x.dtype)
+        for n in (t, h, w)
+    ]
+    ct, cy, cx = axes
+    mean = x.mean(dim=(2, 3, 4))  # (B, C)
+    mx = (x * cx).mean(dim=(2, 3, 4))  # coordinates broadcast over the last axes
+    my = (x * cy[:, None]).mean(dim=(2, 3, 4))
+    mt = (x * ct[:, None, None]).mean(dim=(2, 3, 4))
+    return torch.cat([mean, mx, my, mt], dim=1)
