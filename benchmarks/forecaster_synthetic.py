@@ -1,8 +1,9 @@
 """Does a small UniFormer trained for minutes on 2 CPU cores beat the baselines? (synthetic FHP)
 
-    python benchmarks/forecaster_synthetic.py [--minutes 6] [--train-clips 200]
+    python benchmarks/forecaster_synthetic.py [--minutes 10] [--train-clips N]
 
-Makes a synthetic FHP-format dataset (``forehand fhp synth``; kept in --work and reused),
+Makes a synthetic FHP-format dataset from ``configs/fhp_synthetic_data.toml`` (kept in --work
+and reused),
 trains ``configs/fhp_synthetic.toml`` until --minutes of wall time have passed (checked at the
 end of each epoch), predicts the held-out test split with multi-view testing and scores it
 and the two baselines (mean position, no motion) with the official metric. The target
@@ -35,22 +36,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", type=Path, default=ROOT / "configs" / "fhp_synthetic.toml")
     parser.add_argument("--work", type=Path, default=Path("/tmp/forehand_fhp_bench"))
-    parser.add_argument("--train-clips", type=int, default=200)
-    parser.add_argument("--val-clips", type=int, default=20)
-    parser.add_argument("--test-clips", type=int, default=40)
-    parser.add_argument("--minutes", type=float, default=6.0)
+    parser.add_argument(
+        "--data-config", type=Path, default=ROOT / "configs" / "fhp_synthetic_data.toml"
+    )
+    parser.add_argument("--train-clips", type=int, help="override the data config's count")
+    parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--views", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    data_root = args.work / f"data_{args.train_clips}_{args.val_clips}_{args.test_clips}_s{args.seed}"
-    synthetic = SyntheticConfig.from_toml(args.config) if _has_table(args.config) else SyntheticConfig()
-    synthetic = replace(
-        synthetic,
-        train_clips=args.train_clips, val_clips=args.val_clips, test_clips=args.test_clips,
-        seed=args.seed,
-    )
-    if not (data_root / "annotations").exists():
+    synthetic = SyntheticConfig.from_toml(args.data_config)
+    if args.train_clips is not None:
+        synthetic = replace(synthetic, train_clips=args.train_clips)
+    synthetic = replace(synthetic, seed=args.seed)
+    data_root = args.work / f"data_{args.data_config.stem}_{synthetic.train_clips}_s{args.seed}"
+    if (data_root / "synthetic_config.json").exists():
+        saved = SyntheticConfig.from_dict(json.loads((data_root / "synthetic_config.json").read_text()))
+        if saved != synthetic:
+            raise SystemExit(f"{data_root} holds a dataset made with other settings; remove it")
+    else:
         make_synthetic_dataset(data_root, synthetic)
     config = with_overrides(
         TrainConfig.from_toml(args.config),
@@ -86,8 +90,8 @@ def main() -> None:
     body = "\n".join(
         [
             f"Dataset: {len(train_split.samples)} train / {len(test_split.samples)} test samples "
-            f"({args.train_clips} train clips, frame {synthetic.sizes[0][0]}x{synthetic.sizes[0][1]}, "
-            f"seed {args.seed}). Model: preset {config.model.preset}, input "
+            f"({synthetic.train_clips} train clips, frame {synthetic.sizes[0][0]}x"
+            f"{synthetic.sizes[0][1]}, {args.data_config.name}, seed {args.seed}). Model: preset {config.model.preset}, input "
             f"{config.data.num_frames}x{config.transform.input_size}^2, trained "
             f"{result.epochs_run} epochs in {train_seconds / 60:.1f} min "
             f"(median {clips_per_s:.1f} clips/s), best val epoch {result.best_epoch}; test with "
@@ -105,12 +109,6 @@ def main() -> None:
 
 def _mdisp(metrics) -> float:
     return 0.5 * (metrics.l_mdisp + metrics.r_mdisp)
-
-
-def _has_table(path: Path) -> bool:
-    import tomllib
-
-    return "synthetic" in tomllib.loads(path.read_text())
 
 
 if __name__ == "__main__":

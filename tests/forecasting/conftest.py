@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import pytest
 
 from forehand.forecasting.synthetic import SyntheticConfig, SyntheticDataset, make_synthetic_dataset
+
+# The forecaster needs the optional extra [forecast] (torch, PyAV); without it these tests are
+# not collected, so the rest of the project still installs and tests on its own.
+if importlib.util.find_spec("torch") is None or importlib.util.find_spec("av") is None:
+    collect_ignore_glob = ["test_*.py"]
+
 
 TINY_SYNTHETIC = SyntheticConfig(
     frame_size=(128, 96), train_clips=3, val_clips=2, test_clips=2, episode_seconds=10.0, seed=7

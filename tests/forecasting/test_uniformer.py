@@ -214,3 +214,22 @@ def test_gradient_checkpointing_gives_the_same_gradients():
         (out["regression"].sum() + out["existence_logits"].sum()).backward()
     for (name, a), b in zip(plain.named_parameters(), ckpt.parameters()):
         torch.testing.assert_close(a.grad, b.grad, msg=name)
+
+
+def test_moments_pool_locates_a_single_active_token():
+    """The moments pool of one active token at the right, bottom, last time gives +x, +y, +t."""
+    from forehand.forecasting.uniformer import _moments
+
+    x = torch.zeros(1, 2, 3, 3, 3)
+    x[0, 1, 2, 2, 2] = 27.0  # channel 1 at t, y, x = last; mean over 27 tokens is 1
+    features = _moments(x)
+    assert features.shape == (1, 8)
+    # [mean c0, mean c1, x c0, x c1, y c0, y c1, t c0, t c1]
+    torch.testing.assert_close(features[0], torch.tensor([0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]))
+
+
+def test_small_presets_pool_moments_published_presets_pool_means():
+    """S and B keep the published mean pool (and parameter counts); XXS and XS use moments."""
+    from forehand.forecasting.uniformer import PRESETS
+
+    assert [PRESETS[p].pool for p in ("XXS", "XS", "S", "B")] == ["moments", "moments", "mean", "mean"]

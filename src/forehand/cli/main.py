@@ -36,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.run(args) or 0)
     except (ValueError, FileNotFoundError, FileExistsError, ImportError) as error:
         print(f"forehand {args.command}: error: {error}", file=sys.stderr)
+        if isinstance(error, ModuleNotFoundError) and error.name in ("torch", "av"):
+            print("the hand forecaster needs: pip install -e '.[forecast]'", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
