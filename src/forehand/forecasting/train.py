@@ -350,6 +350,7 @@ def train(
             break
     if world > 1:
         dist.barrier()
+        dist.destroy_process_group()
     return TrainResult(run_dir, epoch + 1, best_epoch + 1, best, stopped_early)
 
 
