@@ -85,3 +85,26 @@ def test_no_weight_decay_on_norms_and_biases():
     decay, no_decay = parameter_groups(make_model("XXS"), 0.05)
     assert decay["weight_decay"] == 0.05 and no_decay["weight_decay"] == 0.0
     assert all(p.ndim > 1 for p in decay["params"]) and all(p.ndim <= 1 for p in no_decay["params"])
+
+
+def test_torchrun_with_two_processes_trains_and_checkpoints(synthetic_dataset, tmp_path):
+    """Two CPU processes (gloo) under torchrun train one epoch and write one run folder."""
+    import os
+    import subprocess
+    import sys
+
+    run = tmp_path / "ddp"
+    command = [
+        sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
+        "-m", "forehand.cli.main", "fhp", "train", "--data", str(synthetic_dataset.root),
+        "--out", str(run), "--set", 'model.preset="XXS"', "--set", "optim.epochs=1",
+        "--set", "optim.warmup_epochs=0", "--set", "optim.batch_size=2",
+        "--set", "transform.input_size=64", "--set", "transform.short_side=64",
+        "--set", "data.num_frames=4",
+    ]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    out = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.count("1 epochs") == 1  # only rank 0 reports
+    assert load_checkpoint(run / "last.pt")["epoch"] == 1
+    assert len((run / "metrics.jsonl").read_text().splitlines()) == 1

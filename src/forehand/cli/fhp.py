@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -133,6 +134,8 @@ def run_train(args: argparse.Namespace) -> int:
         table["data"]["root"] = str(args.data)
     config = from_mapping(TrainConfig, table)
     result = train(config, args.out, resume=args.resume)
+    if os.environ.get("RANK", "0") != "0":  # under torchrun only the first process reports
+        return 0
     print(
         f"{result.run_dir}: {result.epochs_run} epochs, best val M.Disp {result.best_mdisp:.2f} "
         f"at epoch {result.best_epoch}{' (early stop)' if result.stopped_early else ''}"

@@ -265,9 +265,8 @@ def train(
     steps_per_epoch = math.ceil(
         len(train_set) / (optim.batch_size * world) / optim.accumulation_steps
     )
-    total_steps, warmup_steps = (
-        steps_per_epoch * optim.epochs,
-        round(steps_per_epoch * optim.warmup_epochs),
+    schedule = _Schedule(
+        step, steps_per_epoch * optim.epochs, round(steps_per_epoch * optim.warmup_epochs)
     )
     started, stopped_early, epoch = time.monotonic(), False, epoch0
     for epoch in range(epoch0, optim.epochs):
@@ -288,16 +287,14 @@ def train(
             drop_last=len(train_set) >= optim.batch_size * world,
             persistent_workers=False,
         )
-        stats, step = _train_epoch(
+        stats = _train_epoch(
             network,
             loader,
             optimizer,
             scaler,
             config,
             device,
-            step,
-            total_steps,
-            warmup_steps,
+            schedule,
             epoch,
             progress and rank == 0,
         )
@@ -330,7 +327,7 @@ def train(
                 "optimizer": optimizer.state_dict(),
                 "scaler": scaler.state_dict(),
                 "epoch": epoch + 1,
-                "step": step,
+                "step": schedule.step,
                 "best_mdisp": best,
                 "best_epoch": best_epoch,
                 "bad_epochs": bad_epochs,
@@ -354,19 +351,20 @@ def train(
     return TrainResult(run_dir, epoch + 1, best_epoch + 1, best, stopped_early)
 
 
-def _train_epoch(
-    network,
-    loader,
-    optimizer,
-    scaler,
-    config,
-    device,
-    step,
-    total_steps,
-    warmup_steps,
-    epoch,
-    progress,
-):
+@dataclass
+class _Schedule:
+    """Optimizer steps taken so far and the shape of the learning-rate schedule."""
+
+    step: int
+    total_steps: int
+    warmup_steps: int
+
+    def learning_rate(self, optim) -> float:
+        return learning_rate(self.step, self.total_steps, self.warmup_steps, optim.lr, optim.min_lr)
+
+
+def _train_epoch(network, loader, optimizer, scaler, config, device, schedule, epoch, progress):
+    """One pass over the training data; returns the epoch's mean losses and throughput."""
     optim = config.optim
     network.train()
     if progress:
@@ -387,14 +385,14 @@ def _train_epoch(
         scaler.scale(terms.total / optim.accumulation_steps).backward()
         if (i + 1) % optim.accumulation_steps == 0:
             for group in optimizer.param_groups:
-                group["lr"] = learning_rate(step, total_steps, warmup_steps, optim.lr, optim.min_lr)
+                group["lr"] = schedule.learning_rate(optim)
             if optim.clip_grad_norm:
                 scaler.unscale_(optimizer)
                 torch.nn.utils.clip_grad_norm_(network.parameters(), optim.clip_grad_norm)
             scaler.step(optimizer)
             scaler.update()
             optimizer.zero_grad(set_to_none=True)
-            step += 1
+            schedule.step += 1
         for key, value in (
             ("loss", terms.total),
             ("regression", terms.regression),
@@ -408,7 +406,7 @@ def _train_epoch(
     seconds = time.monotonic() - started
     stats = {key: value / max(1, batches) for key, value in sums.items()}
     stats.update(clips=clips, seconds=seconds, clips_per_s=clips / max(seconds, 1e-9))
-    return stats, step
+    return stats
 
 
 def _validate(model, val_set, val_annotations, config, device, rank, world) -> FHPMetrics:
