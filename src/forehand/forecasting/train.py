@@ -428,8 +428,13 @@ def _validate(model, val_set, val_annotations, config, device, rank, world) -> F
     return evaluate_predictions(val_annotations, averaged)
 
 
-def _metrics_dict(metrics: FHPMetrics | None) -> dict[str, float]:
-    return {} if metrics is None else {k: float(v) for k, v in metrics.as_challenge_dict().items()}
+def _metrics_dict(metrics: FHPMetrics | None) -> dict[str, float | None]:
+    """Challenge metrics; a hand without ground truth (NaN) is logged as null (valid JSON)."""
+    if metrics is None:
+        return {}
+    return {
+        k: (float(v) if math.isfinite(v) else None) for k, v in metrics.as_challenge_dict().items()
+    }
 
 
 def _log_epoch(
