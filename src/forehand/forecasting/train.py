@@ -302,7 +302,7 @@ def train(
         if val_set is not None:
             metrics = _validate(model, val_set, val_annotations, config, device, rank, world)
         # Early stopping and best.pt follow validation M.Disp (both hands), else the train loss.
-        mdisp = 0.5 * (metrics.l_mdisp + metrics.r_mdisp) if metrics else stats["loss"]
+        mdisp = _selection_metric(metrics, stats["loss"])
         improved = mdisp < best
         if improved:
             best, best_epoch, bad_epochs = mdisp, epoch, 0
@@ -426,6 +426,13 @@ def _validate(model, val_set, val_annotations, config, device, rank, world) -> F
             merged.setdefault(sid, []).append(regression)
     averaged = {sid: np.mean(parts, axis=0) for sid, parts in merged.items()}
     return evaluate_predictions(val_annotations, averaged)
+
+
+def _selection_metric(metrics: FHPMetrics | None, train_loss: float) -> float:
+    """Mean of the L and R M.Disp that exist (a split may lack one hand), else the train loss."""
+    values = [] if metrics is None else [metrics.l_mdisp, metrics.r_mdisp]
+    finite = [v for v in values if math.isfinite(v)]
+    return sum(finite) / len(finite) if finite else train_loss
 
 
 def _metrics_dict(metrics: FHPMetrics | None) -> dict[str, float | None]:
