@@ -56,6 +56,10 @@ def _convert(value: Any, kind: Any, where: str) -> Any:
             return None
         kind = next(arg for arg in args if arg is not type(None))
         origin, args = typing.get_origin(kind), typing.get_args(kind)
+    if dataclasses.is_dataclass(kind):
+        if not isinstance(value, dict):
+            raise SettingsError(f"{where}: expected a table, got {value!r}")
+        return from_mapping(kind, value, f"{where}.")
     if origin is tuple:
         if not isinstance(value, list | tuple):
             raise SettingsError(f"{where}: expected a list, got {value!r}")
@@ -96,16 +100,22 @@ def to_toml(settings: Any) -> str:
 def _table_lines(settings: Any, prefix: str) -> list[str]:
     lines: list[str] = []
     nested: list[tuple[str, Any]] = []
+    arrays: list[tuple[str, Any]] = []
     for field in dataclasses.fields(settings):
         value = getattr(settings, field.name)
         if dataclasses.is_dataclass(value):
             nested.append((field.name, value))
+        elif isinstance(value, tuple) and value and all(dataclasses.is_dataclass(v) for v in value):
+            arrays.append((field.name, value))
         elif value is None:  # TOML has no null; optional fields read "none" back as None
             lines.append(f'{field.name} = "none"')
         else:
             lines.append(f"{field.name} = {_value(value)}")
     for name, value in nested:
         lines += ["", f"[{prefix}{name}]"] + _table_lines(value, f"{prefix}{name}.")
+    for name, values in arrays:  # arrays of tables: [[name]] once per element
+        for value in values:
+            lines += ["", f"[[{prefix}{name}]]"] + _table_lines(value, f"{prefix}{name}.")
     return lines
 
 

@@ -1,0 +1,1 @@
+"""The collaboration application: workcell, simulation, robot, occupancy and planning loop."""
