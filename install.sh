@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Everything forehand needs on a fresh Debian/Ubuntu machine, then the package itself.
+#   ./install.sh          the package with the forecaster and the simulator
+#   ./install.sh --test   the same plus the test tools and peer solvers
+set -euo pipefail
+cd "$(dirname "$0")"
+
+# Headless MuJoCo rendering on the CPU goes through EGL and Mesa's software rasteriser.
+egl_packages="libegl1 libegl-mesa0 libgl1-mesa-dri"
+if command -v apt-get >/dev/null 2>&1 && command -v dpkg-query >/dev/null 2>&1; then
+    missing=""
+    for package in $egl_packages; do
+        dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "ok installed" \
+            || missing="$missing $package"
+    done
+    if [ -n "$missing" ]; then
+        sudo=""
+        [ "$(id -u)" -ne 0 ] && sudo="sudo"
+        echo "installing Debian packages:$missing"
+        $sudo apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq $missing
+    fi
+else
+    echo "note: not a Debian system; install EGL + Mesa for offscreen rendering ($egl_packages)" >&2
+fi
+
+extras="forecast,sim"
+[ "${1:-}" = "--test" ] && extras="test"
+python -m pip install -e ".[$extras]"
