@@ -81,7 +81,9 @@ class RobotConfig:
     """The UR10e's mounting, home pose and the speed and acceleration of its joint moves."""
 
     base_position: tuple[float, float, float] = (0.0, 0.55, 0.0)  # on a pedestal at table height
-    base_yaw: float = -math.pi / 2  # rad about z; the arm's -y axis then points at the table
+    # rad about z. +pi/2 turns the base's -x axis (where the UR home pose holds the flange)
+    # towards the table, so home hangs over the table and inspections need short pan moves.
+    base_yaw: float = math.pi / 2
     home_joints: tuple[float, ...] = (
         0.0,
         -math.pi / 2,
