@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, fhp, solve
+from . import bench, fhp, sim, solve
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -18,6 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_parser(commands)
     bench.add_parser(commands)
     fhp.add_parser(commands)
+    sim.add_parser(commands)
     return parser
 
 
