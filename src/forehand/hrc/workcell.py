@@ -81,17 +81,12 @@ class RobotConfig:
     """The UR10e's mounting, home pose and the speed and acceleration of its joint moves."""
 
     base_position: tuple[float, float, float] = (0.0, 0.55, 0.0)  # on a pedestal at table height
-    # rad about z. +pi/2 turns the base's -x axis (where the UR home pose holds the flange)
-    # towards the table, so home hangs over the table and inspections need short pan moves.
+    # rad about z. +pi/2 turns the base's -x axis (where the arm reaches at pan 0) towards the
+    # table, so inspections need short pan moves.
     base_yaw: float = math.pi / 2
-    home_joints: tuple[float, ...] = (
-        0.0,
-        -math.pi / 2,
-        math.pi / 2,
-        -math.pi / 2,
-        -math.pi / 2,
-        0.0,
-    )
+    # Home: the arm folded back over its base behind the far table edge, out of the way of
+    # the overhead camera's view of the workpieces and of the person's hands.
+    home_joints: tuple[float, ...] = (0.0, -2.6, 2.6, -math.pi / 2, -math.pi / 2, 0.0)
     speed: float = 1.05  # rad/s, ur_rtde moveJ default; each joint is also capped by its limit
     acceleration: float = 1.4  # rad/s^2, ur_rtde moveJ default
 
