@@ -39,7 +39,7 @@ import json
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -91,6 +91,8 @@ class ExportConfig:
     camera_position_jitter: float = 0.03
     camera_look_at_jitter: float = 0.03
     randomise_appearance: bool = True
+    # Shadows take about two thirds of the CPU rendering time; bulk export leaves them off.
+    shadows: bool = False
     robot: str = "inspect"
     contact_dropout: float = 0.05
     crf: int = 18
@@ -324,10 +326,11 @@ def _renderer(scene_factory: SceneFactory | None):
             return None
 
         return scene_factory, appearance
-    from .scene import SimScene, random_appearance
+    from .scene import Appearance, SimScene, random_appearance
 
     def appearance(rng, count, config):
-        return random_appearance(rng, count) if config.randomise_appearance else None
+        look = random_appearance(rng, count) if config.randomise_appearance else Appearance()
+        return replace(look, shadows=config.shadows)
 
     return SimScene, appearance
 
