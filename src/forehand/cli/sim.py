@@ -24,6 +24,14 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--size", type=_size, default=(640, 480), metavar="WxH", help="of each view")
     p.add_argument("--overwrite", action="store_true", help="replace a file already there")
     p.set_defaults(run=run_snapshot)
+
+    p = sub.add_parser("replay", help="render a recorded episode file (.npz) to an mp4")
+    p.add_argument("episode", type=Path, help="episode file (forehand sim export-fhp writes them)")
+    p.add_argument("--out", type=Path, default=Path("episode.mp4"), help="video to write")
+    p.add_argument("--workcell", type=Path, metavar="TOML", help="workcell file (default: paper's)")
+    p.add_argument("--size", type=_size, default=None, metavar="WxH", help="frame size")
+    p.add_argument("--overwrite", action="store_true", help="replace a file already there")
+    p.set_defaults(run=run_replay)
     _add_export_fhp(sub)
 
 
@@ -45,6 +53,16 @@ def run_snapshot(args: argparse.Namespace) -> int:
 
     path = snapshot(_workcell(args.workcell), args.out, size=args.size, overwrite=args.overwrite)
     print(f"wrote {path} (overhead | side, each {args.size[0]}x{args.size[1]})")
+    return 0
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    from forehand.hrc.replay import replay_episode
+
+    path = replay_episode(
+        args.episode, args.out, _workcell(args.workcell), args.size, overwrite=args.overwrite
+    )
+    print(f"wrote {path}")
     return 0
 
 

@@ -90,6 +90,7 @@ class ExportConfig:
     loop_horizon: int = 90
     camera_position_jitter: float = 0.03
     camera_look_at_jitter: float = 0.03
+    layout_jitter: float = 0.03  # metres: each workpiece moved by up to this along x and y
     randomise_appearance: bool = True
     # Shadows take about two thirds of the CPU rendering time; bulk export leaves them off.
     shadows: bool = False
@@ -118,7 +119,7 @@ class ExportConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
-        for name in ("camera_position_jitter", "camera_look_at_jitter"):
+        for name in ("camera_position_jitter", "camera_look_at_jitter", "layout_jitter"):
             if not 0.0 <= getattr(self, name) <= 0.2:
                 raise ValueError(f"{name} must be in [0, 0.2] metres, got {getattr(self, name)}")
         if self.robot not in ("inspect", "home"):
@@ -226,7 +227,7 @@ def export_fhp(
     bar = tqdm(range(episodes), desc="sim FHP export", unit="episode", disable=not progress)
     for index in bar:
         streams = [np.random.default_rng(s) for s in np.random.SeedSequence([seed, index]).spawn(5)]
-        cell = jitter_camera(workcell, config, streams[0])
+        cell = jitter_layout(jitter_camera(workcell, config, streams[0]), config, streams[0])
         hands = generate_episode(cell, config.people, config.episode_seconds, FPS, streams[1])
         appearance = appearance_of(streams[2], len(cell.workpieces), config)
         robot = _robot_path(cell, config, hands.num_frames, streams[3])
@@ -280,6 +281,27 @@ def jitter_camera(workcell: Workcell, config: ExportConfig, rng: np.random.Gener
         height=config.height,
     )
     return dataclasses.replace(workcell, camera=jittered)
+
+
+def jitter_layout(workcell: Workcell, config: ExportConfig, rng: np.random.Generator) -> Workcell:
+    """The workcell with every workpiece moved by up to ``layout_jitter`` along x and y.
+
+    A draw that puts a piece off the table, on another or out of reach is redrawn (20 tries,
+    then the layout stays as it was), so every exported layout passes the workcell's checks.
+    """
+    if config.layout_jitter <= 0:
+        return workcell
+    for _ in range(20):
+        offsets = rng.uniform(-1, 1, (len(workcell.workpieces), 2)) * config.layout_jitter
+        pieces = tuple(
+            dataclasses.replace(piece, position=tuple(np.add(piece.position, offset)))
+            for piece, offset in zip(workcell.workpieces, offsets)
+        )
+        try:
+            return dataclasses.replace(workcell, workpieces=pieces)
+        except ValueError:
+            continue
+    return workcell
 
 
 def render_frames(
