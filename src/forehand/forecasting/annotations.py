@@ -17,7 +17,7 @@ import json
 import os
 import tempfile
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -285,6 +285,51 @@ def keyframe_record(
         boxes.append({"right_hand": [float(right[0]), float(right[1])]})
     if boxes or boxes_when_empty:
         record["boxes"] = boxes
+    return record
+
+
+ACTION_SCALARS: tuple[str, ...] = (
+    "action_start_sec",
+    "action_end_sec",
+    "action_start_frame",
+    "action_end_frame",
+    "action_clip_start_sec",
+    "action_clip_end_sec",
+    "action_clip_start_frame",
+    "action_clip_end_frame",
+)
+
+
+def sample_record(
+    keyframes: Sequence[int | None],
+    hands: Callable[[int], tuple[Sequence[float] | None, Sequence[float] | None]],
+    frame_offset: int,
+    action_end: int,
+    annotated: bool = True,
+    empty_boxes: Sequence[bool] = (False,) * len(KEYFRAMES),
+    fps: float = 30.0,
+) -> dict[str, Any]:
+    """One frame record (sample) as Ego4D writes it, from clip-level keyframe indices.
+
+    ``keyframes`` are the clip frames of pre_45 .. contact_frame (None: the key is left out);
+    ``hands(frame)`` gives the (left, right) pixel centres there, None for a missing hand. The
+    action spans pre_45 .. ``action_end`` (clip frames); video frames add ``frame_offset``.
+    Unannotated (the test file): keyframes carry only ``frame`` and ``clip_frame``, and there is
+    no ``contact_frame``.
+    """
+    start = int(keyframes[0])
+    video, clip = (start + frame_offset, action_end + frame_offset), (start, action_end)
+    seconds = [round(frame / fps, 6) for frame in (*video, *clip)]
+    values = (*seconds[:2], *video, *seconds[2:], *clip)
+    record: dict[str, Any] = dict(zip(ACTION_SCALARS, values))
+    for k, (name, frame) in enumerate(zip(KEYFRAMES, keyframes)):
+        if frame is None or (k == CONTACT_KEYFRAME and not annotated):
+            continue
+        if not annotated:
+            record[name] = {"frame": int(frame) + frame_offset, "clip_frame": int(frame)}
+            continue
+        left, right = hands(int(frame))
+        record[name] = keyframe_record(frame + frame_offset, frame, left, right, empty_boxes[k])
     return record
 
 

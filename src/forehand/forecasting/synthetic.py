@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .annotations import annotation_document, keyframe_record, write_annotations
+from .annotations import annotation_document, sample_record, write_annotations
 from .fhp_format import (
     CLIP_FRAMES,
     CONTACT_KEYFRAME,
@@ -648,18 +648,6 @@ def _draw_hand(
 # Annotation records
 
 
-_SCALARS = (
-    "action_start_sec",
-    "action_end_sec",
-    "action_start_frame",
-    "action_end_frame",
-    "action_clip_start_sec",
-    "action_clip_end_sec",
-    "action_clip_start_frame",
-    "action_clip_end_frame",
-)
-
-
 def clip_record(episode: Episode, annotated: bool = True) -> dict[str, Any]:
     """The episode's entry of ``clips`` in an annotation file, Ego4D's key order.
 
@@ -675,28 +663,18 @@ def clip_record(episode: Episode, annotated: bool = True) -> dict[str, Any]:
 
 
 def _frame_record(episode: Episode, spec: SampleSpec, annotated: bool) -> dict[str, Any]:
-    offset = episode.frame_offset
-    start = spec.pre45
-    end = spec.contact if annotated else spec.pre45 + PRE_FRAME_OFFSET
-    video, clip = (start + offset, end + offset), (start, end)
-    record: dict[str, Any] = dict(zip(_SCALARS, (*_seconds(video), *video, *_seconds(clip), *clip)))
+    keyframes = list(spec.keyframes)
+    if not spec.contact_key:
+        keyframes[CONTACT_KEYFRAME] = None
     visible = episode.visible
-    for k, (name, frame) in enumerate(zip(KEYFRAMES, spec.keyframes)):
-        if not annotated:
-            if k != CONTACT_KEYFRAME:
-                record[name] = {"frame": frame + offset, "clip_frame": frame}
-            continue
-        if k == CONTACT_KEYFRAME and not spec.contact_key:
-            continue
-        left, right = (
-            episode.hand_xy[frame, hand] if visible[frame, hand] else None for hand in (0, 1)
-        )
-        record[name] = keyframe_record(frame + offset, frame, left, right, spec.empty_boxes[k])
-    return record
 
+    def hands(frame: int):
+        return tuple(episode.hand_xy[frame, h] if visible[frame, h] else None for h in (0, 1))
 
-def _seconds(frames: tuple[int, int]) -> tuple[float, float]:
-    return round(frames[0] / FPS, 6), round(frames[1] / FPS, 6)
+    end = spec.contact if annotated else spec.pre45 + PRE_FRAME_OFFSET
+    return sample_record(
+        keyframes, hands, episode.frame_offset, end, annotated, spec.empty_boxes, FPS
+    )
 
 
 # ---------------------------------------------------------------------------------------------

@@ -47,7 +47,7 @@ import numpy as np
 
 from forehand.forecasting.annotations import (
     annotation_document,
-    keyframe_record,
+    sample_record,
     write_annotations,
     write_json_atomic,
 )
@@ -551,18 +551,6 @@ def _write_annotations(root: Path, episodes: list[_Episode], seed: int, loop: bo
     return counts
 
 
-_SCALARS = (
-    "action_start_sec",
-    "action_end_sec",
-    "action_start_frame",
-    "action_end_frame",
-    "action_clip_start_sec",
-    "action_clip_end_sec",
-    "action_clip_start_frame",
-    "action_clip_end_frame",
-)
-
-
 def _clip_record(episode: _Episode, loop: bool, annotated: bool) -> dict[str, Any]:
     samples = episode.loop_samples if loop else episode.samples
     return {
@@ -575,23 +563,17 @@ def _clip_record(episode: _Episode, loop: bool, annotated: bool) -> dict[str, An
 
 def _frame_record(episode: _Episode, sample: _Sample, annotated: bool) -> dict[str, Any]:
     """Ego4D's frame record; unannotated: no boxes, no contact_frame, action ends at pre_frame."""
-    offset = episode.frame_offset
+    keyframes = list(sample.keyframes)
+    if not sample.contact_key:
+        keyframes[-1] = None
     pre_frame = sample.pre45 + PRE_FRAME_OFFSET
     end = sample.contact if annotated and sample.contact is not None else pre_frame
-    video, clip = (sample.pre45 + offset, end + offset), (sample.pre45, end)
-    record: dict[str, Any] = dict(zip(_SCALARS, (*_seconds(video), *video, *_seconds(clip), *clip)))
-    for k, (name, frame) in enumerate(zip(KEYFRAMES, sample.keyframes)):
-        if frame is None or (k == len(KEYFRAMES) - 1 and not (annotated and sample.contact_key)):
-            continue
-        if not annotated:
-            record[name] = {"frame": frame + offset, "clip_frame": frame}
-            continue
-        left, right = (
+
+    def hands(frame: int):
+        return tuple(
             episode.pixels[frame, h] if episode.visible[frame, h] else None for h in (0, 1)
         )
-        record[name] = keyframe_record(frame + offset, frame, left, right, sample.empty_boxes[k])
-    return record
 
-
-def _seconds(frames: tuple[int, int]) -> tuple[float, float]:
-    return round(frames[0] / FPS, 6), round(frames[1] / FPS, 6)
+    return sample_record(
+        keyframes, hands, episode.frame_offset, end, annotated, sample.empty_boxes, FPS
+    )
