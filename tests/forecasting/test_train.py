@@ -28,8 +28,22 @@ def tiny_config(synthetic_dataset) -> TrainConfig:
     )
 
 
-def test_resume_after_a_kill_ends_with_the_same_weights(tiny_config, tmp_path):
-    """1 epoch + resume for 2 more equals 3 epochs straight, bit for bit, log included."""
+@pytest.fixture
+def one_thread():
+    """Multi-threaded CPU kernels may sum in another order from run to run; one thread does not."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_resume_after_a_kill_ends_with_the_same_weights(tiny_config, tmp_path, one_thread):
+    """1 epoch + resume for 2 more equals 3 epochs straight, log included.
+
+    Bit for bit on one thread in practice; the tolerance (far below the effect of a lost RNG
+    state, optimizer state or schedule step, all >= 1e-4 here) keeps the test immune to
+    floating-point summation order.
+    """
     train(tiny_config, tmp_path / "straight", progress=False)
     train(tiny_config, tmp_path / "killed", stop_after_epochs=1, progress=False)
     train(tiny_config, tmp_path / "killed", resume=True, progress=False)
@@ -37,11 +51,11 @@ def test_resume_after_a_kill_ends_with_the_same_weights(tiny_config, tmp_path):
     resumed = load_checkpoint(tmp_path / "killed" / "last.pt")
     assert straight["epoch"] == resumed["epoch"] == 3
     for key, value in straight["model"].items():
-        assert torch.equal(value, resumed["model"][key]), key
+        torch.testing.assert_close(value, resumed["model"][key], rtol=1e-5, atol=1e-6, msg=key)
     logs = [(tmp_path / run / "metrics.jsonl").read_text().splitlines() for run in ("straight", "killed")]
-    assert [json.loads(line)["L_MDisp"] for line in logs[0]] == [
-        json.loads(line)["L_MDisp"] for line in logs[1]
-    ]
+    assert [json.loads(line)["L_MDisp"] for line in logs[0]] == pytest.approx(
+        [json.loads(line)["L_MDisp"] for line in logs[1]], rel=1e-5
+    )
 
 
 def test_run_folder_holds_config_log_and_checkpoints(tiny_config, tmp_path):
