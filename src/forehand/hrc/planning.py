@@ -1,0 +1,50 @@
+"""What a planner sees and says: the contract between the loop and the planners.
+
+Every planning period the loop gives a planner a :class:`PlanningState` (simulation time, where
+the robot is, which workpieces are still to inspect, the hands seen now and, for planners that
+use one, a forecast) and receives the order in which to visit the remaining workpieces. The
+loop executes the first visit of the newest order; the safety supervisor underneath may pause
+the robot at any time, whatever the planner said.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from forehand.forecasting.forecast import HandForecast
+
+
+@dataclass(frozen=True)
+class PlanningState:
+    """Everything a planner may use at one planning instant (SI units, world frame)."""
+
+    time: float  # simulation seconds
+    robot_node: int  # 0 = home, i = at workpiece i - 1 (its inspection pose)
+    remaining: tuple[int, ...]  # workpiece indices (0-based) still to inspect
+    hands_now_m: np.ndarray  # (2, 3) palm centres seen now; NaN rows = hand not seen
+    forecast: HandForecast | None = None  # from the forecaster (positions_m filled), or None
+    true_future_m: np.ndarray | None = None  # (K, 2, 3) oracle only: the real future hands
+    true_future_times: np.ndarray | None = None  # (K,) seconds, for true_future_m
+
+
+@dataclass(frozen=True)
+class PlanDecision:
+    """A planner's answer: the visiting order of the remaining workpieces, and why."""
+
+    order: tuple[int, ...]  # workpiece indices (0-based), a permutation of state.remaining
+    planned_starts: tuple[float, ...] = ()  # planned service start times (s), if known
+    infeasible: tuple[int, ...] = ()  # workpieces no window allows (visited last, reported)
+    note: str = ""
+    solve_seconds: float = 0.0
+    extras: dict = field(default_factory=dict)
+
+
+class Planner(Protocol):
+    """Orders the remaining inspections; called once per planning period."""
+
+    name: str
+
+    def plan(self, state: PlanningState) -> PlanDecision: ...
