@@ -1,0 +1,140 @@
+"""The simulation-time collaboration loop with a trivial planner, and its safety property."""
+
+import math
+
+import numpy as np
+import pytest
+
+from forehand.hrc.executor import observed_hands, run_episode, true_future
+from forehand.hrc.people import HandEpisode, generate_episode
+from forehand.hrc.planning import PlanDecision
+from forehand.hrc.supervisor import SafetyConfig
+from forehand.hrc.travel import travel_time_matrix
+from forehand.hrc.workcell import Workcell
+
+
+class InOrder:
+    name = "in-order"
+
+    def __init__(self):
+        self.states = []
+
+    def plan(self, state):
+        self.states.append(state)
+        return PlanDecision(tuple(state.remaining))
+
+
+class AvoidHands:
+    """Visits workpieces far from the hands seen now first."""
+
+    name = "avoid-hands"
+
+    def __init__(self, workcell):
+        self.centres = np.array([w.position for w in workcell.workpieces])
+
+    def plan(self, state):
+        hands = state.hands_now_m[~np.isnan(state.hands_now_m[:, 0]), :2]
+        near = [
+            len(hands) > 0 and np.linalg.norm(hands - self.centres[w], axis=1).min() < 0.2
+            for w in state.remaining
+        ]
+        order = sorted(state.remaining, key=lambda w: (near[state.remaining.index(w)], w))
+        return PlanDecision(tuple(order))
+
+
+class Shuffled:
+    name = "bad"
+
+    def plan(self, state):
+        return PlanDecision((0, 0))
+
+
+@pytest.fixture(scope="module")
+def workcell():
+    return Workcell()
+
+
+def still_hand(workcell, seconds, start, where, fps=30.0):
+    """An episode with the left hand appearing at ``where`` at ``start`` s and staying."""
+    n = int(round(seconds * fps))
+    positions = np.zeros((n, 2, 3))
+    positions[:, 0] = where
+    present = np.zeros((n, 2), dtype=bool)
+    present[int(round(start * fps)) :, 0] = True
+    occupancy = np.zeros((n, len(workcell.workpieces)), dtype=bool)
+    return HandEpisode(positions, present, np.zeros((n, 2)), (), occupancy, fps)
+
+
+def test_no_hands_makespan_is_the_travel_time_sum(workcell):
+    """Without hands the robot visits every workpiece once, in order, and is home at the sum."""
+    planner = InOrder()
+    log = run_episode(workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), planner)
+    durations = travel_time_matrix(workcell)
+    route = [0, 1, 2, 3, 4, 0]
+    expected = sum(durations[a, b] for a, b in zip(route, route[1:]))
+    assert log.finished and log.makespan == pytest.approx(expected, abs=1e-6)
+    assert [v.workpiece for v in log.visits] == [0, 1, 2, 3]
+    for visit, piece in zip(log.visits, workcell.workpieces):
+        assert visit.service_start == visit.arrival
+        assert visit.end - visit.service_start == pytest.approx(piece.service_time)
+    np.testing.assert_allclose(log.q[-1], workcell.robot.home_joints, atol=1e-12)
+    assert log.safety_stops == 0 and log.paused_seconds == 0 and math.isinf(log.min_distance)
+    assert len(log.solve_seconds) == len(log.decisions) == len(planner.states)
+    assert planner.states[0].robot_node == 0 and planner.states[0].remaining == (0, 1, 2, 3)
+
+
+def test_planning_state_carries_the_oracle_future(workcell):
+    """Each state has the episode's hands 1, 16, 31, 46 frames ahead and a forecast_fn result."""
+    episode = generate_episode(workcell, duration_s=6.0, rng=3)
+    planner = InOrder()
+    calls = []
+    run_episode(workcell, episode, planner, forecast_fn=lambda t: calls.append(t), max_seconds=3)
+    state = planner.states[0]
+    assert state.true_future_m.shape == (5, 2, 3) and state.true_future_times.shape == (5,)
+    np.testing.assert_allclose(state.true_future_times[:4], np.array([1, 16, 31, 46]) / 30)
+    np.testing.assert_array_equal(state.true_future_m[1], observed_hands(episode, 16))
+    assert calls == [s.time for s in planner.states]
+    future, times = true_future(episode, episode.num_frames)
+    assert np.isnan(future).all() and math.isnan(times[-1])
+
+
+def test_robot_waits_for_a_hand_on_its_target(workcell):
+    """A hand resting on the first workpiece holds the robot until the episode (and hand) ends."""
+    piece = workcell.workpieces[0]
+    episode = still_hand(workcell, 6.0, 0.0, [*piece.position, 0.07])
+    log = run_episode(workcell, episode, InOrder())
+    assert log.finished and log.visits[0].workpiece == 0
+    assert log.visits[0].arrival > 6.0
+    assert log.safety_stops == 1 and log.paused_seconds >= 6.0 - 1e-9
+
+
+def test_paused_robot_is_retargeted(workcell):
+    """A hand arriving at the target while the robot moves: the planner's new first is taken."""
+    piece = workcell.workpieces[0]
+    episode = still_hand(workcell, 30.0, 0.5, [*piece.position, 0.07])
+    log = run_episode(workcell, episode, AvoidHands(workcell), planning_period=0.5)
+    assert [v.workpiece for v in log.visits][0] != 0
+    assert 0 not in [v.workpiece for v in log.visits][:3]
+
+
+def test_bad_order_is_rejected(workcell):
+    """An order that is not a permutation of the remaining workpieces names the planner."""
+    with pytest.raises(ValueError, match="'bad'"):
+        run_episode(workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), Shuffled())
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_safety_property(workcell, seed):
+    """With random hands no link ever touches a hand, and the robot never moves while a hand is
+    within the safety distance of the arm or its target."""
+    config = SafetyConfig()
+    episode = generate_episode(workcell, duration_s=20.0, rng=seed)
+    log = run_episode(workcell, episode, InOrder(), supervisor_config=config)
+    assert log.finished and sorted(v.workpiece for v in log.visits) == [0, 1, 2, 3]
+    assert log.min_distance > 0 and np.all(log.distance > 0)
+    moving = np.any(log.q[1:] != log.q[:-1], axis=1)
+    close = (log.distance[:-1] < config.distance) | (
+        log.target_distance[:-1] < config.target_distance
+    )
+    assert not np.any(moving & close)
+    assert np.all(log.paused[:-1][close])
