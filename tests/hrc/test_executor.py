@@ -84,15 +84,15 @@ def test_no_hands_makespan_is_the_travel_time_sum(workcell):
 
 
 def test_planning_state_carries_the_oracle_future(workcell):
-    """Each state has the episode's hands 1, 16, 31, 46 frames ahead and a forecast_fn result."""
+    """Each state has the true hands every 3 frames for 4 s, and the forecast_fn result."""
     episode = generate_episode(workcell, duration_s=6.0, rng=3)
     planner = InOrder()
     calls = []
     run_episode(workcell, episode, planner, forecast_fn=lambda t: calls.append(t), max_seconds=3)
     state = planner.states[0]
-    assert state.true_future_m.shape == (5, 2, 3) and state.true_future_times.shape == (5,)
-    np.testing.assert_allclose(state.true_future_times[:4], np.array([1, 16, 31, 46]) / 30)
-    np.testing.assert_array_equal(state.true_future_m[1], observed_hands(episode, 16))
+    assert state.true_future_m.shape == (40, 2, 3) and state.true_future_times.shape == (40,)
+    np.testing.assert_allclose(state.true_future_times[:3], np.array([1, 4, 7]) / 30)
+    np.testing.assert_array_equal(state.true_future_m[5], observed_hands(episode, 16))
     assert calls == [s.time for s in planner.states]
     future, times = true_future(episode, episode.num_frames)
     assert np.isnan(future).all() and math.isnan(times[-1])

@@ -15,9 +15,10 @@ the robot whatever the planner said. ``robot_node`` in the planning state is the
 last reached (0 = home, ``i`` = workpiece ``i - 1``); the current target stays in ``remaining``
 until its service ends.
 
-The oracle's ``true_future_m`` are the episode's hands 1, 16, 31 and 46 frames ahead (the FHP
-key offsets) and at the next contact (at or after the next frame; NaN hands and time when there
-is none), NaN for hands not present.
+The oracle's ``true_future_m`` are the episode's hands every ``ORACLE_STEP`` frames over the next
+``ORACLE_HORIZON`` seconds (NaN for hands not present): the whole true future, not only the
+FHP key times, so that it bounds what any forecast could give. :func:`true_future` gives the
+key-time view (1, 16, 31, 46 frames ahead and the next contact) for perfect-forecast studies.
 """
 
 from __future__ import annotations
@@ -85,6 +86,18 @@ def observed_hands(episode: HandEpisode, frame: int) -> np.ndarray:
     return hands
 
 
+ORACLE_STEP = 3  # frames between oracle samples (0.1 s at 30 fps)
+ORACLE_HORIZON = 4.0  # seconds of true future the oracle sees
+
+
+def dense_future(episode: HandEpisode, frame: int) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 2, 3) true hands every ORACLE_STEP frames after ``frame`` up to ORACLE_HORIZON s,
+    and their (K,) absolute times; hands absent (or past the episode's end) are NaN."""
+    steps = range(frame + 1, frame + 1 + int(ORACLE_HORIZON * episode.fps), ORACLE_STEP)
+    points = np.stack([observed_hands(episode, f) for f in steps])
+    return points, np.array([f / episode.fps for f in steps])
+
+
 def true_future(episode: HandEpisode, frame: int) -> tuple[np.ndarray, np.ndarray]:
     """(5, 2, 3) hands at the FHP key offsets after ``frame`` and at the next contact, and the
     (5,) absolute times (s); NaN where unknown."""
@@ -128,7 +141,7 @@ class _Loop:
 
     def plan(self, now: float, hands: np.ndarray) -> None:
         frame = int(math.floor(now * self.episode.fps + 1e-9))
-        future, future_times = true_future(self.episode, frame)
+        future, future_times = dense_future(self.episode, frame)
         state = PlanningState(
             time=now,
             robot_node=self.node,

@@ -47,9 +47,13 @@ class EpisodeMetrics:
 
 
 def as_visit(visit: Any) -> Visit:
-    """``(workpiece, arrival, start, end)`` from a tuple or an object with those attributes."""
+    """``(workpiece, arrival, start, end)`` from a tuple or an object with those attributes.
+
+    The executor's :class:`~forehand.hrc.executor.Visit` calls the start ``service_start``.
+    """
     if hasattr(visit, "workpiece"):
-        values = (visit.workpiece, visit.arrival, visit.start, visit.end)
+        start = visit.service_start if hasattr(visit, "service_start") else visit.start
+        values = (visit.workpiece, visit.arrival, start, visit.end)
     else:
         values = tuple(visit)
         if len(values) != 4:
