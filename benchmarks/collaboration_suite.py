@@ -1,11 +1,14 @@
 """Planners on a seeded scenario suite: makespan, safety stops, interferences (simulation time).
 
     python benchmarks/collaboration_suite.py [--episodes 20] [--seconds 40]
+    python benchmarks/collaboration_suite.py --forecaster src/forehand/data/forecaster_sim_xxs.pt
 
 Every planner meets the same seeded hand episodes (``people.generate_episode``) on the default
 workcell, under the same safety supervisor. The forecast-driven planners (proactive, paper) get
 a *perfect* forecast here: the true hands at the FHP key times, in the HandForecast format. This
-measures the planning side alone; the learned forecaster's effect is the demo's business.
+measures the planning side alone. With ``--forecaster`` they get the learned forecaster instead:
+every episode is rendered (160 x 120, the default forecaster's camera) and forecast from the
+last 2 s of frames at each planning instant.
 """
 
 from __future__ import annotations
@@ -61,16 +64,32 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seconds", type=float, default=40.0)
+    parser.add_argument("--forecaster", help="checkpoint: learned forecasts instead of perfect")
     args = parser.parse_args()
     workcell = Workcell()
+    forecaster = None
+    if args.forecaster:
+        import dataclasses
+
+        from forehand.forecasting.predictor import Forecaster
+
+        forecaster = Forecaster.from_checkpoint(args.forecaster, device="cpu")
+        camera = dataclasses.replace(workcell.camera, width=160, height=120)
+        workcell = dataclasses.replace(workcell, camera=camera)
     camera = workcell.make_camera()
     results: dict[str, list[EpisodeMetrics]] = {name: [] for name in PLANNERS}
     started = time.monotonic()
     for seed in range(args.episodes):
         episode = generate_episode(workcell, duration_s=args.seconds, rng=seed)
+        if forecaster is not None:
+            from forehand.hrc.forecast_feed import learned_forecast_fn, render_episode
+
+            learned = learned_forecast_fn(workcell, render_episode(workcell, episode), forecaster)
         for name in PLANNERS:
             planner = make_planner(name, workcell)
-            forecast_fn = perfect_forecast(episode, camera) if name in ("proactive", "paper") else None
+            forecast_fn = None
+            if name in ("proactive", "paper"):
+                forecast_fn = learned if forecaster else perfect_forecast(episode, camera)
             log = run_episode(workcell, episode, planner, forecast_fn=forecast_fn)
             solve = [1e3 * s for s in log.solve_seconds] or [0.0]
             results[name].append(
@@ -88,11 +107,13 @@ def main() -> None:
     table = format_table({name: aggregate(rows) for name, rows in results.items()})
     body = (
         f"{args.episodes} seeded episodes of {args.seconds:.0f} s, default workcell (4 workpieces), "
-        f"planning every 1 s, perfect forecasts for proactive and paper; "
+        f"planning every 1 s, {'learned' if forecaster else 'perfect'} forecasts for proactive "
+        f"and paper; "
         f"{time.monotonic() - started:.0f} s wall.\n\n{table}"
     )
     print(body)
-    write_report("collaboration_suite", "Planners on a seeded scenario suite", body)
+    name = "collaboration_suite_learned" if forecaster else "collaboration_suite"
+    write_report(name, "Planners on a seeded scenario suite", body)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ from forehand.hrc.workcell import Workcell
 
 @pytest.fixture(scope="module")
 def episode():
-    config = PeopleConfig(leave_probability=0.3)
+    config = PeopleConfig(leave_probability=0.3, rest_probability=0.15)  # a busy person
     return generate_episode(Workcell(), config, duration_s=8.0, rng=5)
 
 

@@ -7,6 +7,7 @@ import pytest
 
 from forehand.hrc.executor import observed_hands, run_episode, true_future
 from forehand.hrc.people import HandEpisode, generate_episode
+from forehand.hrc.planners import OraclePlanner
 from forehand.hrc.planning import PlanDecision
 from forehand.hrc.supervisor import SafetyConfig
 from forehand.hrc.travel import travel_time_matrix
@@ -99,13 +100,18 @@ def test_planning_state_carries_the_oracle_future(workcell):
 
 
 def test_robot_waits_for_a_hand_on_its_target(workcell):
-    """A hand resting on the first workpiece holds the robot until the episode (and hand) ends."""
+    """A hand resting on the first workpiece holds the robot on its final approach (not at
+    home) until the episode (and hand) ends."""
     piece = workcell.workpieces[0]
     episode = still_hand(workcell, 6.0, 0.0, [*piece.position, 0.07])
     log = run_episode(workcell, episode, InOrder())
     assert log.finished and log.visits[0].workpiece == 0
     assert log.visits[0].arrival > 6.0
-    assert log.safety_stops == 1 and log.paused_seconds >= 6.0 - 1e-9
+    assert log.safety_stops == 1
+    first_hold = int(np.argmax(log.paused))
+    assert 0 < first_hold and log.times[first_hold] < 2.0  # it set off, then stopped
+    assert np.any(log.q[first_hold] != log.q[0])
+    assert log.paused_seconds >= 6.0 - log.times[first_hold] - 1e-9
 
 
 def test_paused_robot_is_retargeted(workcell):
@@ -123,13 +129,17 @@ def test_bad_order_is_rejected(workcell):
         run_episode(workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), Shuffled())
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_safety_property(workcell, seed):
+@pytest.mark.parametrize(
+    "seed, planner", [(seed, "in-order") for seed in range(6)] + [(0, "oracle"), (1, "oracle")]
+)
+def test_safety_property(workcell, seed, planner):
     """With random hands no link ever touches a hand, and the robot never moves while a hand is
-    within the safety distance of the arm or its target."""
+    within the safety distance of the arm or (on its final approach) of its target; also with
+    a planner that re-targets moving robots (the oracle)."""
     config = SafetyConfig()
     episode = generate_episode(workcell, duration_s=20.0, rng=seed)
-    log = run_episode(workcell, episode, InOrder(), supervisor_config=config)
+    chosen = InOrder() if planner == "in-order" else OraclePlanner(workcell)
+    log = run_episode(workcell, episode, chosen, supervisor_config=config)
     assert log.finished and sorted(v.workpiece for v in log.visits) == [0, 1, 2, 3]
     assert log.min_distance > 0 and np.all(log.distance > 0)
     moving = np.any(log.q[1:] != log.q[:-1], axis=1)
@@ -138,3 +148,41 @@ def test_safety_property(workcell, seed):
     )
     assert not np.any(moving & close)
     assert np.all(log.paused[:-1][close])
+
+
+class TurnAway:
+    """Orders 0 first, then, from ``at`` s on, 3 first with ``retarget`` (a planner that found
+    workpiece 0 busy); optionally asks an idle robot to wait until ``depart``."""
+
+    name = "turn-away"
+
+    def __init__(self, at, retarget=True, depart=None):
+        self.at, self.retarget_flag, self.depart = at, retarget, depart
+
+    def plan(self, state):
+        order = list(state.remaining)
+        if state.time >= self.at and 3 in order:
+            order.remove(3)
+            order.insert(0, 3)
+            return PlanDecision(tuple(order), retarget=self.retarget_flag)
+        return PlanDecision(tuple(order), depart_at=self.depart)
+
+
+def test_retarget_turns_a_moving_robot_without_a_pause(workcell):
+    """A decision with ``retarget`` re-targets a robot mid-move (no supervisor hold needed);
+    without it the robot keeps its target."""
+    empty = still_hand(workcell, 1.0, 5.0, [0, 0, 0])
+    log = run_episode(workcell, empty, TurnAway(at=0.5), planning_period=0.5)
+    assert [v.workpiece for v in log.visits][0] == 3 and log.safety_stops == 0
+    assert np.any(log.target[: int(0.5 * 30)] == 0)  # it was on its way to 0 first
+    kept = run_episode(workcell, empty, TurnAway(at=0.5, retarget=False), planning_period=0.5)
+    assert [v.workpiece for v in kept.visits][0] == 0
+
+
+def test_idle_robot_sets_off_at_depart_at(workcell):
+    """An idle robot waits where it is until the decision's ``depart_at``."""
+    empty = still_hand(workcell, 1.0, 5.0, [0, 0, 0])
+    log = run_episode(workcell, empty, TurnAway(at=math.inf, depart=1.5))
+    moving = np.flatnonzero(np.any(log.q[1:] != log.q[:-1], axis=1))
+    assert log.times[moving[0]] == pytest.approx(1.5, abs=1.0 / 30 + 1e-9)
+    assert log.finished and log.safety_stops == 0

@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -266,3 +267,23 @@ def test_bad_inputs_name_the_problem(cell, camera):
     ]:
         with pytest.raises(ValueError, match=field):
             OccupancyConfig(**{field: value})
+
+
+def test_long_gap_before_a_contact_is_a_wait_then_a_reach(cell, camera):
+    """A contact 6 s ahead: the hand waits at its last key point and reaches in the last
+    ``max_move_seconds``, instead of creeping across the table for the whole gap."""
+    offsets = np.array([1, 16, 31, 46, 46 + 30 * 4.5]) / 30.0  # contact 6.03 s ahead
+    left = [FAR] * 4 + [piece(cell, 1)]
+    config = OccupancyConfig(uncertainty_growth=0.0, hold_after_contact=0.0, time_margin=0.0)
+    busy = occupancy_intervals(forecast_of(camera, left, FAR, (1.0, 0.0), offsets), cell,
+                               camera, config)  # fmt: skip
+    ((start, end),) = busy[1]
+    contact = T0 + offsets[4]
+    assert end == pytest.approx(contact, abs=1e-6)
+    assert contact - config.max_move_seconds < start < contact  # only in the final reach
+    creeping = replace(config, max_move_seconds=10.0)  # the old straight-line creep
+    busy = occupancy_intervals(forecast_of(camera, left, FAR, (1.0, 0.0), offsets), cell,
+                               camera, creeping)  # fmt: skip
+    assert busy[1][0][0] < start - 1.0
+    with pytest.raises(ValueError, match="max_move_seconds"):
+        OccupancyConfig(max_move_seconds=0.0)

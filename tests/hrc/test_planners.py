@@ -214,3 +214,30 @@ def test_earliest_finish_serves_others_while_a_workpiece_is_busy():
     assert sorted(tour) == list(range(1, n + 1))
     assert evaluate(data, tour).makespan == pytest.approx(10.0)  # no waiting at all
     assert evaluate(data, earliest_finish(data, waiting, exhaustive_up_to=0)).makespan == 10.0
+
+
+def test_earliest_finish_can_keep_a_committed_first_customer():
+    """With ``first`` the chosen order starts with that customer, exhaustive or by 1-shifts."""
+    durations = np.array([[0, 1, 1, 1], [1, 0, 1, 1], [1, 1, 0, 1], [1, 1, 1, 0]], float)
+    busy_first = ((5.0, math.inf),)
+    data = ProblemData(durations, (OPEN_WINDOW, busy_first, OPEN_WINDOW, OPEN_WINDOW))
+    assert earliest_finish(data, (1, 2, 3))[0] != 1
+    for exhaustive in (7, 0):
+        tour = earliest_finish(data, (2, 3, 1), exhaustive_up_to=exhaustive, first=1)
+        assert tour[0] == 1 and sorted(tour) == [1, 2, 3]
+    with pytest.raises(ValueError, match="first"):
+        earliest_finish(data, (1, 2, 3), first=7)
+
+
+def test_proactive_retargets_a_moving_robot_only_when_its_target_turns_busy(cell):
+    """Moving to workpiece 1: kept while it stays free; when a hand is forecast there before
+    the robot could finish, the planner turns it to another workpiece (``retarget``)."""
+    home = np.array(cell.robot.home_joints)
+    planner = ProactivePlanner(cell)
+    free = planner.plan(state_of(forecast=forecast_m(FAR, FAR), robot_q=home, moving_to=1))
+    assert free.order[0] == 1 and not free.retarget
+    busy = forecast_m(on_piece(cell, 1), FAR)
+    turned = planner.plan(state_of(forecast=busy, robot_q=home, moving_to=1))
+    assert turned.retarget and turned.order[0] != 1
+    idle = planner.plan(state_of(forecast=busy, robot_q=home))
+    assert not idle.retarget and idle.depart_at is None  # no delayed departure by default

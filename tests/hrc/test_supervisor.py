@@ -95,14 +95,27 @@ def test_pause_resume_hysteresis_and_counters(workcell, pose, tool_tip):
     assert supervisor.min_distance == pytest.approx(hand_arm_distance(pose, near, workcell))
 
 
-def test_target_footprint_pauses(workcell):
-    """A hand at the target workpiece pauses a robot far away; at another workpiece it does not."""
+def test_target_footprint_pauses_on_the_final_approach(workcell):
+    """A hand at the target workpiece pauses a robot at (or near) its inspection pose; a robot
+    at home, far from it, is not paused (the arm check alone protects the person there), unless
+    ``approach_distance`` is inf. A hand at another workpiece never counts."""
     home = np.array(workcell.robot.home_joints)
+    at_target = inspection_joints(workcell)[3]
     piece = workcell.workpieces[3]
     hand = np.array([[*piece.position, 0.07], UNSEEN])
     assert hand_arm_distance(home, hand, workcell) > 0.2
-    assert SafetySupervisor(workcell).update(0.0, home, 3, hand)
-    assert not SafetySupervisor(workcell).update(0.0, home, 0, hand)
+    supervisor = SafetySupervisor(workcell)
+    assert not supervisor.update(0.0, home, 3, hand)
+    assert math.isinf(supervisor.last_target_distance)
+    assert supervisor.last_approach_distance > SafetyConfig().approach_distance
+    assert SafetySupervisor(workcell).update(0.0, at_target, 3, hand)
+    halfway = at_target + 0.02 * (home - at_target)  # just set off: still on the approach
+    assert SafetySupervisor(workcell).update(0.0, halfway, 3, hand)
+    everywhere = SafetyConfig(approach_distance=math.inf)
+    assert SafetySupervisor(workcell, everywhere).update(0.0, home, 3, hand)
+    assert not SafetySupervisor(workcell, everywhere).update(0.0, home, 0, hand)
     assert not SafetySupervisor(workcell).update(0.0, home, None, hand)
     with pytest.raises(ValueError, match="target_workpiece"):
         SafetySupervisor(workcell).update(0.0, home, 9, hand)
+    with pytest.raises(ValueError, match="approach_distance"):
+        SafetyConfig(approach_distance=-1.0)

@@ -8,8 +8,11 @@ workpieces. The robot visits the first workpiece of the newest order (``MoveJ`` 
 pose, then ``Dwell`` its service time), then asks again; when none remain it returns home.
 
 Commitment: once the robot is on its way to a workpiece it keeps that target, except while the
-supervisor holds it (the arm is at rest then), when a newer order with another first workpiece
-re-targets it. A started service (dwell) is always finished. The safety supervisor is consulted
+supervisor holds it (the arm is at rest then), or when the newest decision says ``retarget``
+(the planner found the target becomes busy before the robot could finish there): then a newer
+order with another first workpiece re-targets it (the simulated arm stops at once and sets off
+anew). A started service (dwell) is always finished. An idle robot sets off for the first
+workpiece no earlier than the decision's ``depart_at`` (waiting where it is, not over a hand). The safety supervisor is consulted
 every frame (and at every instant a visit ends) with the current target, and pauses or resumes
 the robot whatever the planner said. ``robot_node`` in the planning state is the node the robot
 last reached (0 = home, ``i`` = workpiece ``i - 1``); the current target stays in ``remaining``
@@ -128,6 +131,8 @@ class _Loop:
         self.remaining = list(range(len(workcell.workpieces)))
         self.node = 0
         self.order: tuple[int, ...] = ()
+        self.depart_at: float | None = None
+        self.retarget = False
         self.target: int | None = None
         self.phase = "idle"  # idle, moving, dwelling, homing, done
         self.arrival = math.nan
@@ -150,6 +155,8 @@ class _Loop:
             forecast=None if self.forecast_fn is None else self.forecast_fn(now),
             true_future_m=future,
             true_future_times=future_times,
+            robot_q=self.robot.q.copy(),
+            moving_to=self.target if self.phase == "moving" else None,
         )
         tic = _time.perf_counter()
         decision = self.planner.plan(state)
@@ -161,6 +168,7 @@ class _Loop:
             )
         self.decisions.append((now, decision))
         self.order = tuple(decision.order)
+        self.depart_at, self.retarget = decision.depart_at, bool(decision.retarget)
         self.next_plan = now + self.planning_period
 
     def collect_events(self) -> None:
@@ -181,18 +189,23 @@ class _Loop:
                 self.node, self.phase, self.makespan = 0, "done", event.time
         self.events_seen = len(self.robot.events)
 
-    def dispatch(self) -> None:
+    def dispatch(self, now: float) -> None:
         if self.phase == "idle":
             if self.remaining:
+                if self.depart_at is not None and now < self.depart_at - 1e-9:
+                    return  # the planner wants it to wait here
                 self.go(self.order[0] if self.order else self.remaining[0])
             else:
                 self.target, self.phase = None, "homing"
                 self.robot.send(MoveJ(self.poses[0]))
-        elif self.phase == "moving" and self.robot.paused and self.order:
+        elif self.phase == "moving" and self.order and (self.robot.paused or self.retarget):
             first = self.order[0]
             if first != self.target:
                 self.robot.send(Stop())
-                self.go(first)
+                if self.depart_at is not None and now < self.depart_at - 1e-9:
+                    self.target, self.phase = None, "idle"  # wait here for the new first
+                else:
+                    self.go(first)
 
     def go(self, workpiece: int) -> None:
         self.target, self.phase = workpiece, "moving"
@@ -217,7 +230,7 @@ class _Loop:
         ):
             self.plan(now, hands)
         if self.phase != "done":
-            self.dispatch()
+            self.dispatch(now)
         self.supervise(now, hands)
 
 

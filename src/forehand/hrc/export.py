@@ -67,6 +67,7 @@ from .people import HandEpisode, PeopleConfig, elbows, generate_episode
 from .workcell import Workcell
 
 CONFIG_FILE = "export_config.json"
+BUSY_PERSON = PeopleConfig(rest_seconds=(0.5, 2.5), rest_probability=0.15, chain_probability=0.3)
 SPLIT_FILES = ("train", "val", "test_unannotated")
 LOOP_DIR = "loop"
 
@@ -97,7 +98,9 @@ class ExportConfig:
     robot: str = "inspect"
     contact_dropout: float = 0.05
     crf: int = 18
-    people: PeopleConfig = field(default_factory=PeopleConfig)
+    # A person working flat out (a hand at some workpiece 75 % of the time): more reaches and
+    # contacts per rendered second than the loop's default person, so more to learn from.
+    people: PeopleConfig = field(default_factory=lambda: BUSY_PERSON)
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):

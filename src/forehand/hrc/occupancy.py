@@ -19,7 +19,10 @@ Per hand, the *usable* key points are those whose existence probability is at le
 ``probability_threshold`` and whose position is finite (NaN positions are unknown: skipped with a
 warning). The hand is assumed to move along the straight segment from one usable key point to
 the next usable one (skipping, i.e. bridging, unusable key points in between) at constant speed,
-position and time interpolated linearly. After the contact key point (if usable) it stays at the
+position and time interpolated linearly, taking at most ``max_move_seconds`` (a human reach): over
+a longer gap (in practice the one before a contact seconds away) the hand waits at the earlier key
+point and moves in the last ``max_move_seconds`` before the later one, rather than creeping across
+the table for the whole gap. After the contact key point (if usable) it stays at the
 contact point for ``hold_after_contact`` seconds; before the first usable and after the last usable
 key point (or the hold) nothing is assumed. This track is sampled at most ``sample_spacing`` metres
 and ``sample_interval`` seconds apart (key points are always samples). A sample at time ``t`` is
@@ -72,9 +75,10 @@ class OccupancyConfig:
     sample_interval: float = 0.05  # s between samples along a segment (and the contact hold)
     horizon: float = 10.0  # s after t0 beyond which nothing is known
     hold_after_contact: float = 1.0  # s the hand stays at its contact point
+    max_move_seconds: float = 1.5  # s: a longer gap between key points is a wait, then a move
 
     def __post_init__(self) -> None:
-        positive = ("sample_spacing", "sample_interval", "horizon")
+        positive = ("sample_spacing", "sample_interval", "horizon", "max_move_seconds")
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -179,6 +183,14 @@ def _track(
     if hold and keys[-1] == CONTACT_KEY and config.hold_after_contact > 0:
         knots_t.append(knots_t[-1] + config.hold_after_contact)
         knots_p.append(knots_p[-1])
+    waits_t, waits_p = [knots_t[0]], [knots_p[0]]
+    for t, p in zip(knots_t[1:], knots_p[1:]):
+        if t - waits_t[-1] > config.max_move_seconds and np.any(p != waits_p[-1]):
+            waits_t.append(t - config.max_move_seconds)  # wait at the earlier point, then move
+            waits_p.append(waits_p[-1])
+        waits_t.append(t)
+        waits_p.append(p)
+    knots_t, knots_p = waits_t, waits_p
     sample_t = [np.array([knots_t[0]])]
     sample_p = [knots_p[0][None, :]]
     for i in range(len(knots_t) - 1):

@@ -56,6 +56,12 @@ class PeopleConfig:
     ``rest_probability`` (rest on), ``move_probability`` (fetch a workpiece's content to the
     table and back), otherwise a reach to a workpiece. ``abort_probability``: a reach stops
     part-way; ``chain_probability``: after a hold, straight on to another workpiece.
+
+    The defaults are the paper's scenario: a person who reaches for a workpiece now and then and
+    rests in between. Each hand is at some workpiece about a quarter of the time and some
+    workpiece is occupied by either hand about 45 % of the time (seeds 0-19, 40 s); the former
+    defaults (rest 0.15, 0.5-2.5 s, chain 0.3) kept a hand at a workpiece 75 % of the time, a
+    person working flat out, around whom no planner can find free workpieces.
     """
 
     reach_seconds: tuple[float, float] = (0.5, 1.5)
@@ -63,17 +69,17 @@ class PeopleConfig:
     fitts_b: float = 0.2  # s per bit
     fitts_noise: float = 0.05  # s, standard deviation
     hold_seconds: tuple[float, float] = (0.5, 3.0)
-    rest_seconds: tuple[float, float] = (0.5, 2.5)
+    rest_seconds: tuple[float, float] = (1.0, 4.0)
     away_seconds: tuple[float, float] = (1.0, 3.0)
     lift: float = 0.06
     jitter: float = 0.004  # standard deviation of the hold motion
     rest_y: float = -0.35
     absent_probability: float = 0.05
     leave_probability: float = 0.06
-    rest_probability: float = 0.15
+    rest_probability: float = 0.55
     move_probability: float = 0.15
     abort_probability: float = 0.08
-    chain_probability: float = 0.3
+    chain_probability: float = 0.2
     own_side_weight: float = 5.0  # preference for workpieces on the hand's own half
     contact_margin: float = 0.02
     contact_height: float = 0.05

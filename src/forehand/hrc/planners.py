@@ -48,6 +48,7 @@ from forehand.sequencing.problem import FEASIBILITY_TOLERANCE, ProblemData
 from forehand.sequencing.solve import solve
 
 from .camera import Camera
+from .motion import movej
 from .occupancy import (
     PAPER_NUM_REGIONS,
     OccupancyConfig,
@@ -58,7 +59,7 @@ from .occupancy import (
     paper_instance,
 )
 from .planning import PlanDecision, PlanningState
-from .travel import service_times, travel_time_matrix
+from .travel import robot_poses, service_times, travel_time_matrix
 from .workcell import Workcell
 
 OPEN = ((0.0, math.inf),)
@@ -160,7 +161,11 @@ def _pick(data: ProblemData, tours: np.ndarray) -> tuple[int, float] | None:
 
 
 def earliest_finish(
-    data: ProblemData, tour: Sequence[int], exhaustive_up_to: int = 7, max_rounds: int = 50
+    data: ProblemData,
+    tour: Sequence[int],
+    exhaustive_up_to: int = 7,
+    max_rounds: int = 50,
+    first: int | None = None,
 ) -> tuple[int, ...]:
     """The feasible order that brings the robot home first, starting from ``tour``.
 
@@ -169,16 +174,25 @@ def earliest_finish(
     first. Planners care about the makespan, so this picks, among feasible orders, the one with
     the earliest return (ties: less travel): all orders for up to ``exhaustive_up_to``
     customers, else 1-shift moves from ``tour`` while they finish earlier. An infeasible
-    ``tour`` with no feasible neighbour is returned unchanged.
+    ``tour`` with no feasible neighbour is returned unchanged. ``first`` (a local customer id)
+    keeps that customer first (the robot is committed to it); ``tour`` is reordered to start
+    with it.
     """
     n = data.num_customers
     tour = tuple(int(c) for c in tour)
+    if first is not None:
+        first = int(first)
+        if first not in tour:
+            raise ValueError(f"first customer {first} is not in the tour {tour}")
+        tour = (first, *(c for c in tour if c != first))
     if n <= 1:
         return tour
     if n <= exhaustive_up_to:
         if n not in _PERMUTATIONS:
             _PERMUTATIONS[n] = np.array(list(itertools.permutations(range(1, n + 1))))
         tours = _PERMUTATIONS[n]
+        if first is not None:
+            tours = tours[tours[:, 0] == first]
         picked = _pick(data, tours)
         return tour if picked is None else tuple(int(c) for c in tours[picked[0]])
     current = _pick(data, np.array([tour]))
@@ -188,8 +202,10 @@ def earliest_finish(
             for i, c in enumerate(tour)
             for rest in [tour[:i] + tour[i + 1 :]]
             for j in range(n)
-            if j != i
+            if j != i and (first is None or (i != 0 and j != 0))
         ]
+        if not moves:
+            break
         tours = np.array(moves)
         picked = _pick(data, tours)
         if picked is None or (current is not None and picked[1] >= current[1] - 1e-9):
@@ -412,16 +428,33 @@ class ProactivePlanner:
         params: DynamicVNSParams | None = None,
         seed: int = 0,
         hold_seconds: float = 2.0,
+        delay_departure: bool = False,
+        allow_retarget: bool = True,
     ) -> None:
         self.workcell = workcell
+        self.delay_departure = bool(delay_departure)
+        self.allow_retarget = bool(allow_retarget)
         self.camera = camera or workcell.make_camera()
         self.config = config or OccupancyConfig()
         self.params = params or DynamicVNSParams()
         self.seed = seed
         self._full = travel_time_matrix(workcell)
         self._service = service_times(workcell)
+        self._poses = robot_poses(workcell)
         self._previous: tuple[int, ...] | None = None
         self._reactive = ReactivePlanner(workcell, config=self.config, hold_seconds=hold_seconds)
+
+    def _start_matrix(self, state: PlanningState) -> np.ndarray:
+        """The travel matrix with row 0 the move from where the robot is (``state.robot_q``,
+        which may be part-way along a move), else from ``state.robot_node``."""
+        matrix = start_matrix(self._full, self._service, int(state.robot_node))
+        if state.robot_q is not None:
+            q = np.asarray(state.robot_q, dtype=np.float64)
+            robot = self.workcell.robot
+            matrix[0, 1:] = [
+                movej(q, pose, robot.speed, robot.acceleration).duration for pose in self._poses[1:]
+            ]
+        return matrix
 
     def reset(self) -> None:
         """Forget the previous order (a new episode)."""
@@ -450,18 +483,25 @@ class ProactivePlanner:
             return _decision((), (), (), state.time, started)
         n = len(self.workcell.workpieces)
         visited = [i for i in range(1, n + 1) if i - 1 not in set(remaining)]
-        matrix = start_matrix(self._full, self._service, int(state.robot_node))
+        matrix = self._start_matrix(state)
         instance = self._instance(state, matrix, visited)
         result = solve_dynamic(
             instance, params=self.params, seed=self.seed, initial_tour=self._previous
         )
         last = result.cycles[-1]
         data = instance.cycle_problem(instance.num_cycles - 1)
-        plan = evaluate(data, earliest_finish(data, last.plan.tour))
+        local = {v: c for c, v in enumerate(last.nodes)}
+        moving = state.moving_to
+        keep = moving is not None and moving in remaining and self._fits(data, local[moving + 1])
+        first = local[moving + 1] if keep else None
+        plan = evaluate(data, earliest_finish(data, last.plan.tour, first=first))
         order, starts, late = _feasible_first(data, last.nodes, plan)
         self._previous = order
+        # Set off so as to arrive when the first window opens, not to wait over its hand; a
+        # moving robot whose target becomes busy before it could finish there may turn away.
+        depart = state.time + starts[0] - data.durations[0, local[order[0]]] if order else None
+        retarget = moving is not None and not keep
         horizon_end = self._horizon_end(state)
-        local = {v: c for c, v in enumerate(last.nodes)}
         blocked = [v for v in order if data.windows[local[v]][0][0] >= horizon_end - 1e-9]
         extras = {
             "cycle_orders": tuple(tuple(v - 1 for v in tour) for tour in result.tours),
@@ -469,7 +509,18 @@ class ProactivePlanner:
         }
         waiting = extras["after_horizon"]
         note = f"workpieces {list(waiting)} start after the forecast horizon" if waiting else ""
-        return _decision(order, starts, late, state.time, started, note, extras)
+        decision = _decision(order, starts, late, state.time, started, note, extras)
+        if depart is None or depart <= state.time + 1e-9 or not self.delay_departure:
+            depart = None
+        return replace(decision, depart_at=depart, retarget=retarget and self.allow_retarget)
+
+    @staticmethod
+    def _fits(data: ProblemData, customer: int) -> bool:
+        """Whether ``customer``'s service can start the moment the robot gets there from where
+        it is now (no busy interval before it would finish)."""
+        arrival = float(data.durations[0, customer])
+        windows = data.windows[customer]
+        return any(a - 1e-9 <= arrival <= b + 1e-9 for a, b in windows)
 
 
 class OraclePlanner(ProactivePlanner):

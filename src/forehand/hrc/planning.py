@@ -3,8 +3,9 @@
 Every planning period the loop gives a planner a :class:`PlanningState` (simulation time, where
 the robot is, which workpieces are still to inspect, the hands seen now and, for planners that
 use one, a forecast) and receives the order in which to visit the remaining workpieces. The
-loop executes the first visit of the newest order; the safety supervisor underneath may pause
-the robot at any time, whatever the planner said.
+loop executes the first visit of the newest order (setting off no earlier than ``depart_at``, and
+abandoning a move already under way only while paused or when the decision says ``retarget``);
+the safety supervisor underneath may pause the robot at any time, whatever the planner said.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ class PlanningState:
     forecast: HandForecast | None = None  # from the forecaster (positions_m filled), or None
     true_future_m: np.ndarray | None = None  # (K, 2, 3) oracle only: the real future hands
     true_future_times: np.ndarray | None = None  # (K,) seconds, for true_future_m
+    robot_q: np.ndarray | None = None  # (6,) joints now (rad), e.g. part-way along a move
+    moving_to: int | None = None  # workpiece the robot is on its way to now (still remaining)
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,12 @@ class PlanDecision:
     order: tuple[int, ...]  # workpiece indices (0-based), a permutation of state.remaining
     planned_starts: tuple[float, ...] = ()  # planned service start times (s), if known
     infeasible: tuple[int, ...] = ()  # workpieces no window allows (visited last, reported)
+    # Earliest time (s) to set off for order[0] when the robot is idle (the planner wants it to
+    # arrive as that workpiece frees up, not to wait over it); None: go at once.
+    depart_at: float | None = None
+    # The robot may abandon the move it is on for order[0] (not only while the supervisor holds
+    # it): the planner found that its current target becomes busy before it could finish there.
+    retarget: bool = False
     note: str = ""
     solve_seconds: float = 0.0
     extras: dict = field(default_factory=dict)

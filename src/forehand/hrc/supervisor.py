@@ -7,11 +7,20 @@ around its palm centre. The robot must be paused while an observed hand is
 
 * within ``distance`` of the arm or the tool (surface to surface), or
 * within ``target_distance`` (in the table plane, from the hand's sphere to the square
-  footprint) of the workpiece the robot is moving to or dwelling at,
+  footprint) of the workpiece the robot is moving to or dwelling at, once the robot is on its
+  *final approach* there: its tool tip within ``approach_distance`` of the tool tip's position
+  in that workpiece's inspection pose (always while it dwells there),
 
 and may resume once no hand has been too close for ``resume_after`` seconds (hysteresis, so a
 hand hovering at the boundary does not make the robot stutter). Unseen hands (NaN rows) are
 ignored: the supervisor acts on what the camera sees.
+
+Why the target check is limited to the final approach: the person is protected by the arm check
+everywhere; the target check keeps the robot from *arriving* where a hand works (from coming down
+over a hand that the arm check would only catch at its last few centimetres). A robot that is at
+home or still crossing the cell towards a busy workpiece endangers nobody there, and stopping it
+far away only freezes it (and, for a planner that knows the hand will have left by the time the
+robot arrives, defeats the plan). ``approach_distance = inf`` restores the check everywhere.
 """
 
 from __future__ import annotations
@@ -21,7 +30,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .ur10e import LINK_RADII, base_transform, link_frames
+from .ik import inspection_joints
+from .ur10e import LINK_RADII, base_transform, forward_kinematics, link_frames
 from .workcell import Workcell
 
 TOOL_LENGTH = 0.06  # m, the inspection camera along the flange's z axis
@@ -34,6 +44,9 @@ class SafetyConfig:
 
     distance: float = 0.20  # hand sphere to any arm link capsule or the tool
     target_distance: float = 0.20  # hand sphere to the target workpiece's footprint (xy)
+    # The target check applies while the tool tip is this close to its inspection position (the
+    # final approach and the dwell); inf = wherever the robot is.
+    approach_distance: float = 0.30
     resume_after: float = 0.3  # hands clear for this long before the robot resumes
     hand_radius: float = 0.05
 
@@ -42,7 +55,8 @@ class SafetyConfig:
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"SafetyConfig.{f.name} must be a number, got {value!r}")
-            if not (math.isfinite(value) and value >= 0):
+            finite = math.isfinite(value) or (f.name == "approach_distance" and value > 0)
+            if not (finite and value >= 0):
                 raise ValueError(f"SafetyConfig.{f.name} must be finite and >= 0, got {value}")
 
 
@@ -98,29 +112,46 @@ class SafetySupervisor:
         self.workcell = workcell
         self.config = config or SafetyConfig()
         self._footprints = [piece.footprint() for piece in workcell.workpieces]
+        self._base = base_transform(workcell.robot)
+        self._inspection_tips = np.array(
+            [self.tool_tip(q) for q in inspection_joints(workcell)]
+        ).reshape(-1, 3)
         self.paused = False
         self.safety_stops = 0
         self.paused_seconds = 0.0
         self.min_distance = math.inf
         self.last_distance = math.inf  # hand to arm at the latest update
         self.last_target_distance = math.inf
+        self.last_approach_distance = math.inf  # tool tip to the target's inspection tip
         self._last_time: float | None = None
         self._last_danger = -math.inf
 
+    def tool_tip(self, q: np.ndarray) -> np.ndarray:
+        """(3,) world position of the tool's tip at joint pose ``q``."""
+        flange = forward_kinematics(np.asarray(q, dtype=np.float64), self._base)
+        return flange[:3, 3] + TOOL_LENGTH * flange[:3, 2]
+
     def danger(self, q: np.ndarray, target_workpiece: int | None, hands_m: np.ndarray) -> bool:
-        """Whether the hands are too close now (no hysteresis; updates ``last_*`` distances)."""
+        """Whether the hands are too close now (no hysteresis; updates ``last_*`` distances).
+
+        ``last_target_distance`` is the hand-to-target distance while the target check applies
+        (on the final approach, module docstring), else inf."""
         c = self.config
         hands = np.asarray(hands_m, dtype=np.float64).reshape(-1, 3)
         self.last_distance = float(hand_arm_distance(q, hands, self.workcell, c.hand_radius))
         self.last_target_distance = math.inf
+        self.last_approach_distance = math.inf
         if target_workpiece is not None:
             if not 0 <= target_workpiece < len(self._footprints):
                 raise ValueError(
                     f"target_workpiece {target_workpiece} is not one of the workcell's "
                     f"{len(self._footprints)} workpieces"
                 )
-            footprint = self._footprints[target_workpiece]
-            self.last_target_distance = hand_footprint_distance(hands, footprint, c.hand_radius)
+            tip = self._inspection_tips[target_workpiece]
+            self.last_approach_distance = float(np.linalg.norm(self.tool_tip(q) - tip))
+            if self.last_approach_distance <= c.approach_distance:
+                footprint = self._footprints[target_workpiece]
+                self.last_target_distance = hand_footprint_distance(hands, footprint, c.hand_radius)
         return self.last_distance < c.distance or self.last_target_distance < c.target_distance
 
     def update(
