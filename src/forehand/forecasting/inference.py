@@ -35,6 +35,22 @@ def resolve_device(name: str = "auto") -> torch.device:
     return torch.device(name)
 
 
+def source_outputs(
+    model: torch.nn.Module,
+    video: torch.Tensor,
+    affine: torch.Tensor,
+    flipped: torch.Tensor,
+    device: torch.device,
+    amp: str = "off",
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """One batch of views: (B, 21) regressions in source pixels, (B, 21) existence probabilities."""
+    with autocast(device, amp):
+        outputs = model(video.to(device, non_blocking=True))
+    regression = labels_to_source(outputs["regression"].float().cpu(), affine, flipped)
+    probability = torch.sigmoid(outputs["existence_logits"].float()).cpu()
+    return regression, probability
+
+
 @torch.inference_mode()
 def predict_views(
     model: torch.nn.Module,
@@ -56,11 +72,9 @@ def predict_views(
     model.eval()
     try:
         for batch in loader:
-            with autocast(device, amp):
-                outputs = model(batch["video"].to(device, non_blocking=True))
-            regression = outputs["regression"].float().cpu()
-            probability = torch.sigmoid(outputs["existence_logits"].float()).cpu()
-            regression = labels_to_source(regression, batch["affine"], batch["flipped"])
+            regression, probability = source_outputs(
+                model, batch["video"], batch["affine"], batch["flipped"], device, amp
+            )
             for i, sid in enumerate(batch["sample_id"]):
                 yield sid, regression[i].double().numpy(), probability[i].double().numpy()
     finally:

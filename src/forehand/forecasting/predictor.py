@@ -18,12 +18,12 @@ import torch
 
 from .fhp_format import NUM_TARGETS
 from .forecast import HandForecast
-from .inference import autocast, resolve_device
+from .inference import resolve_device, source_outputs
 from .model import HandForecaster
 from .sampling import EvenViewSampler
 from .settings import from_mapping
 from .train_config import TrainConfig
-from .transforms import TransformConfig, labels_to_source, test_transforms
+from .transforms import TransformConfig, test_transforms
 
 
 class Forecaster:
@@ -88,13 +88,12 @@ class Forecaster:
             clip = frames[sampler(view, None)]
             for transform in self.transforms:
                 items.append(transform({"video": clip, "target": empty, "mask": empty}))
-        video = torch.stack([item["video"] for item in items]).to(self.device)
-        with autocast(self.device, self.amp):
-            outputs = self.model(video)  # (views x crops, 21) each
+        video = torch.stack([item["video"] for item in items])  # views x crops
         affine = torch.stack([torch.as_tensor(item["affine"]) for item in items])
         flipped = torch.tensor([bool(item["flipped"]) for item in items])
-        regression = labels_to_source(outputs["regression"].float().cpu(), affine, flipped)
-        probability = torch.sigmoid(outputs["existence_logits"].float()).cpu()
+        regression, probability = source_outputs(
+            self.model, video, affine, flipped, self.device, self.amp
+        )
         return regression.double().mean(0).numpy(), probability.double().mean(0).numpy()
 
     def predict(self, frames: np.ndarray | Sequence[np.ndarray], t0: float) -> HandForecast:
