@@ -71,7 +71,8 @@ def test_pixels_back_project_to_table_points(cell, camera):
 
 def test_parked_hand_busies_its_workpiece_for_the_whole_forecast(cell, camera):
     """A hand on workpiece 1 at every key time makes it busy from p3 to contact + hold only."""
-    config = OccupancyConfig(uncertainty_growth=0.0)  # neighbours 0.26 m away stay out of reach
+    # neighbours 0.26 m away stay out of reach; nothing is assumed after the contact's hold
+    config = OccupancyConfig(uncertainty_growth=0.0, persist_seconds=0.0)
     forecast = forecast_of(camera, piece(cell, 1), FAR, existence=(1.0, 0.0))
     busy = occupancy_intervals(forecast, cell, camera, config)
     start = T0 + OFFSETS[0] - config.time_margin
@@ -86,7 +87,7 @@ def test_hand_reaching_at_contact_busies_from_then_on(cell, camera):
     right = np.tile([0.15, -0.38], (5, 1))
     right[4] = piece(cell, 2)
     forecast = forecast_of(camera, FAR, right, existence=(0.0, 1.0))
-    config = OccupancyConfig()
+    config = OccupancyConfig(persist_seconds=0.0, uncertainty_growth=0.05, max_growth=1.0)
     busy = occupancy_intervals(forecast, cell, camera, config)
     # On the segment p -> c (u = 0..1 along it, y from -0.38 to 0) the hand's distance to the
     # footprint edge y = -0.04 is 0.34 - 0.38 u and the radius 0.15 + 0.05 t; the first t where
@@ -185,7 +186,7 @@ def test_solved_plan_never_serves_a_busy_workpiece(cell, camera):
 def test_instance_nodes_windows_and_robot_position(cell, camera):
     """Visited and current workpieces leave every cycle; node 0 departs from where the robot is."""
     forecast = forecast_of(camera, piece(cell, 1), FAR, existence=(1.0, 0.0))
-    config = OccupancyConfig(uncertainty_growth=0.0, horizon=2.0)  # busy past the horizon
+    config = OccupancyConfig(uncertainty_growth=0.0, horizon=2.0, persist_seconds=0.0)
     full = travel_time_matrix(cell)
     instance = dynamic_instance(forecast, cell, camera, T0, config, visited=(4,), robot_node=1)
     bare = travel_time_matrix(cell, include_service=False)
@@ -274,7 +275,9 @@ def test_long_gap_before_a_contact_is_a_wait_then_a_reach(cell, camera):
     ``max_move_seconds``, instead of creeping across the table for the whole gap."""
     offsets = np.array([1, 16, 31, 46, 46 + 30 * 4.5]) / 30.0  # contact 6.03 s ahead
     left = [FAR] * 4 + [piece(cell, 1)]
-    config = OccupancyConfig(uncertainty_growth=0.0, hold_after_contact=0.0, time_margin=0.0)
+    config = OccupancyConfig(
+        uncertainty_growth=0.0, hold_after_contact=0.0, time_margin=0.0, persist_seconds=0.0
+    )
     busy = occupancy_intervals(forecast_of(camera, left, FAR, (1.0, 0.0), offsets), cell,
                                camera, config)  # fmt: skip
     ((start, end),) = busy[1]

@@ -46,6 +46,7 @@ from forehand.forecasting.forecast import HandForecast
 from forehand.sequencing.dynamic import Cycle, DynamicInstance
 
 from .camera import Camera
+from .clearance import ArmClearance
 from .travel import service_times, travel_time_matrix
 from .workcell import Workcell
 
@@ -70,12 +71,18 @@ class OccupancyConfig:
     safety_radius: float = 0.15  # m: a hand point this close to a footprint occupies it
     probability_threshold: float = 0.5  # key points with lower existence probability are ignored
     time_margin: float = 0.3  # s added before and after each busy interval
-    uncertainty_growth: float = 0.05  # m per s of look-ahead added to the radius
+    uncertainty_growth: float = 0.02  # m per s of look-ahead added to the radius (or margin)
+    max_growth: float = 0.05  # m: the growth stops here (a far contact would cover the table)
     sample_spacing: float = 0.01  # m between samples along a segment between key points
     sample_interval: float = 0.05  # s between samples along a segment (and the contact hold)
     horizon: float = 10.0  # s after t0 beyond which nothing is known
     hold_after_contact: float = 1.0  # s the hand stays at its contact point
     max_move_seconds: float = 1.5  # s: a longer gap between key points is a wait, then a move
+    # With an ArmClearance (robot-aware occupancy): a hand point occupies a workpiece when the
+    # supervisor's margin while the robot serves it would be below this (m), plus the growth.
+    clearance_margin: float = 0.03
+    # s the hand is assumed to stay at its last known key point (the forecast says nothing after)
+    persist_seconds: float = 0.5
 
     def __post_init__(self) -> None:
         positive = ("sample_spacing", "sample_interval", "horizon", "max_move_seconds")
@@ -183,17 +190,35 @@ def _track(
     if hold and keys[-1] == CONTACT_KEY and config.hold_after_contact > 0:
         knots_t.append(knots_t[-1] + config.hold_after_contact)
         knots_p.append(knots_p[-1])
+    if hold and config.persist_seconds > 0:
+        knots_t.append(knots_t[-1] + config.persist_seconds)
+        knots_p.append(knots_p[-1])
+    unknown = np.full(2, np.nan)  # a break: the hand's whereabouts are not known in between
     waits_t, waits_p = [knots_t[0]], [knots_p[0]]
     for t, p in zip(knots_t[1:], knots_p[1:]):
-        if t - waits_t[-1] > config.max_move_seconds and np.any(p != waits_p[-1]):
-            waits_t.append(t - config.max_move_seconds)  # wait at the earlier point, then move
-            waits_p.append(waits_p[-1])
+        gap = t - waits_t[-1]
+        if gap > config.max_move_seconds and np.any(p != waits_p[-1]):
+            # Wait at the earlier point, then move in the last max_move_seconds; over a gap much
+            # longer than a reach, the hand is known to wait only for persist_seconds.
+            if gap > config.max_move_seconds + config.persist_seconds + 1e-9:
+                waits_t += [waits_t[-1] + config.persist_seconds, math.nan]
+                waits_p += [waits_p[-1], unknown]
+            waits_t.append(t - config.max_move_seconds)
+            waits_p.append(waits_p[-2] if np.isnan(waits_p[-1]).any() else waits_p[-1])
         waits_t.append(t)
         waits_p.append(p)
     knots_t, knots_p = waits_t, waits_p
     sample_t = [np.array([knots_t[0]])]
     sample_p = [knots_p[0][None, :]]
     for i in range(len(knots_t) - 1):
+        if np.isnan(knots_p[i]).any() or np.isnan(knots_p[i + 1]).any():
+            if np.isnan(knots_p[i + 1]).any():  # one NaN sample breaks the busy runs
+                sample_t.append(np.array([knots_t[i]]))
+                sample_p.append(unknown[None, :])
+            else:
+                sample_t.append(np.array([knots_t[i + 1]]))
+                sample_p.append(knots_p[i + 1][None, :])
+            continue
         length = float(np.linalg.norm(knots_p[i + 1] - knots_p[i]))
         duration = knots_t[i + 1] - knots_t[i]
         steps = max(
@@ -205,6 +230,43 @@ def _track(
         sample_t.append(knots_t[i] + u * duration)
         sample_p.append(knots_p[i] + u[:, None] * (knots_p[i + 1] - knots_p[i]))
     return np.concatenate(sample_t), np.concatenate(sample_p)
+
+
+Track = tuple[np.ndarray, np.ndarray]  # (times (m,), table-plane points (m, 2)); NaN = unknown
+
+
+def hand_tracks(
+    forecast: HandForecast, camera: Camera, config: OccupancyConfig | None = None,
+    height: float = 0.0,
+) -> list[Track]:  # fmt: skip
+    """Both hands' sampled tracks (the rule in the module docstring), absolute seconds."""
+    config = config or OccupancyConfig()
+    key_times = _checked_key_times(forecast)
+    points = hand_points_m(forecast, camera, height)
+    usable = _usable(forecast, points, config.probability_threshold)
+    return [_track(points[h], key_times, usable[h], True, config) for h in range(2)]
+
+
+def track_at(track: Track, times: np.ndarray, max_gap: float) -> np.ndarray:
+    """(len(times), 2) points of ``track`` at ``times``, linearly interpolated between samples
+    at most ``max_gap`` s apart; NaN outside the track, across its breaks and wider gaps."""
+    sample_t, sample_p = track
+    times = np.asarray(times, dtype=np.float64)
+    out = np.full((len(times), 2), np.nan)
+    if len(sample_t) == 0:
+        return out
+    right = np.clip(np.searchsorted(sample_t, times, side="left"), 1, max(len(sample_t) - 1, 1))
+    left = right - 1
+    if len(sample_t) == 1:
+        exact = np.isclose(times, sample_t[0])
+        out[exact] = sample_p[0]
+        return out
+    t_a, t_b = sample_t[left], sample_t[right]
+    inside = (times >= t_a - 1e-9) & (times <= t_b + 1e-9) & (t_b - t_a <= max_gap + 1e-9)
+    u = np.where(t_b > t_a, (times - t_a) / np.maximum(t_b - t_a, 1e-12), 0.0)
+    points = sample_p[left] + u[:, None] * (sample_p[right] - sample_p[left])
+    out[inside] = points[inside]
+    return out
 
 
 def merge_intervals(intervals: Sequence[Interval]) -> list[Interval]:
@@ -236,18 +298,22 @@ def _intervals(
     workcell: Workcell,
     config: OccupancyConfig,
     hold: bool = True,
+    clearance: ArmClearance | None = None,
 ) -> list[list[Interval]]:
     tracks = [_track(points[h], key_times, usable[h], hold, config) for h in range(2)]
     end = t0 + config.horizon
     busy: list[list[Interval]] = []
-    for piece in workcell.workpieces:
+    for w, piece in enumerate(workcell.workpieces):
         footprint = piece.footprint()
         raw: list[Interval] = []
         for times, samples in tracks:
             if times.size == 0:
                 continue
-            radius = config.safety_radius + config.uncertainty_growth * np.maximum(times - t0, 0)
-            near = _footprint_distance(samples, footprint) <= radius
+            growth = np.minimum(config.uncertainty_growth * np.maximum(times - t0, 0), config.max_growth)
+            if clearance is None:
+                near = _footprint_distance(samples, footprint) <= config.safety_radius + growth
+            else:
+                near = clearance.serving(w, samples) <= config.clearance_margin + growth
             raw.extend(_busy_runs(times, near, config.time_margin))
         clipped = [(a, min(b, end)) for a, b in raw if a < end]
         busy.append(merge_intervals(clipped))
@@ -262,11 +328,13 @@ def occupancy_intervals(
     *,
     last_key: int = CONTACT_KEY,
     height: float = 0.0,
+    clearance: ArmClearance | None = None,
 ) -> list[list[Interval]]:
     """Per workpiece (workcell order), its merged busy intervals in absolute seconds.
 
     Both hands, key points 0..``last_key`` only (the contact hold only with ``last_key`` = 4);
     the rule is in the module docstring. ``height``: the plane the pixels are back-projected to.
+    ``clearance``: robot-aware occupancy (see :func:`dynamic_instance`).
     """
     config = config or OccupancyConfig()
     if not 0 <= last_key < NUM_KEYS:
@@ -275,7 +343,8 @@ def occupancy_intervals(
     points = hand_points_m(forecast, camera, height)
     usable = _usable(forecast, points, config.probability_threshold)
     usable[:, last_key + 1 :] = False
-    return _intervals(points, key_times, usable, float(forecast.t0), workcell, config)
+    return _intervals(points, key_times, usable, float(forecast.t0), workcell, config,
+                      clearance=clearance)  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -344,6 +413,7 @@ def dynamic_instance(
     *,
     durations: np.ndarray | None = None,
     height: float = 0.0,
+    clearance: ArmClearance | None = None,
 ) -> DynamicInstance:
     """Our mapping: a 5-cycle D-TSPTW whose windows keep the robot off predicted hands.
 
@@ -363,6 +433,14 @@ def dynamic_instance(
     execute). Every window list ends open to +inf (beyond the horizon nothing is known), so a
     workpiece busy for the whole horizon keeps a window after it and each cycle stays feasible.
     The depot's window is [0, inf).
+
+    ``clearance`` makes the occupancy robot-aware: a hand point then occupies a workpiece when
+    the safety supervisor would stop the robot serving it (the arm at its inspection pose within
+    the supervisor's ``distance`` of the hand, or the hand within ``target_distance`` of the
+    footprint; :class:`~forehand.hrc.clearance.ArmClearance`) with less than
+    ``config.clearance_margin`` to spare, instead of within ``config.safety_radius`` of the
+    footprint. A hand at the neighbouring workpiece then blocks the service whose arm reaches
+    over it, which the footprint rule misses.
     """
     config = config or OccupancyConfig()
     n = len(workcell.workpieces)
@@ -399,7 +477,7 @@ def dynamic_instance(
     for k in range(NUM_KEYS):
         mask = usable.copy()
         mask[:, k + 1 :] = False
-        busy = _intervals(points, key_times, mask, t0, workcell, config)
+        busy = _intervals(points, key_times, mask, t0, workcell, config, clearance=clearance)
         windows = [((0.0, math.inf),)]
         for i in present:
             rel = _relative(busy[i - 1], robot_time_now)

@@ -48,6 +48,7 @@ from forehand.sequencing.problem import FEASIBILITY_TOLERANCE, ProblemData
 from forehand.sequencing.solve import solve
 
 from .camera import Camera
+from .clearance import ArmClearance
 from .motion import movej
 from .occupancy import (
     PAPER_NUM_REGIONS,
@@ -56,9 +57,12 @@ from .occupancy import (
     _intervals,
     dynamic_instance,
     free_windows,
+    hand_tracks,
     paper_instance,
+    track_at,
 )
 from .planning import PlanDecision, PlanningState
+from .supervisor import SafetyConfig
 from .travel import robot_poses, service_times, travel_time_matrix
 from .workcell import Workcell
 
@@ -352,11 +356,14 @@ class ReactivePlanner:
         exact_up_to: int = 8,
         gvns: GVNSParams | None = None,
         seed: int = 0,
+        safety: SafetyConfig | None = None,
+        robot_aware: bool = True,
     ) -> None:
         if not (math.isfinite(hold_seconds) and hold_seconds >= 0):
             raise ValueError(f"hold_seconds must be finite and non-negative, got {hold_seconds}")
         self.workcell = workcell
         self.config = config or OccupancyConfig()
+        self.clearance = ArmClearance(workcell, safety) if robot_aware else None
         self.hold_seconds = float(hold_seconds)
         self.exact_up_to = exact_up_to
         self.gvns = gvns or FAST_GVNS
@@ -365,14 +372,20 @@ class ReactivePlanner:
         self._service = service_times(workcell)
 
     def busy_now(self, hands_now_m: np.ndarray) -> np.ndarray:
-        """(n,) bool: a hand seen now is within the safety radius of the workpiece."""
+        """(n,) bool: a hand seen now would stop the robot serving the workpiece (robot-aware,
+        :class:`~forehand.hrc.clearance.ArmClearance`), or is within the safety radius of its
+        footprint (``robot_aware=False``)."""
         hands = np.asarray(hands_now_m, dtype=np.float64).reshape(-1, 3)[:, :2]
         hands = hands[np.isfinite(hands).all(axis=1)]
         busy = np.zeros(len(self.workcell.workpieces), dtype=bool)
         if len(hands):
             for w, piece in enumerate(self.workcell.workpieces):
-                distance = _footprint_distance(hands, piece.footprint())
-                busy[w] = bool((distance <= self.config.safety_radius).any())
+                if self.clearance is None:
+                    distance = _footprint_distance(hands, piece.footprint())
+                    busy[w] = bool((distance <= self.config.safety_radius).any())
+                else:
+                    margin = self.clearance.serving(w, hands)
+                    busy[w] = bool((margin <= self.config.clearance_margin).any())
         return busy
 
     def plan(self, state: PlanningState) -> PlanDecision:
@@ -430,8 +443,13 @@ class ProactivePlanner:
         hold_seconds: float = 2.0,
         delay_departure: bool = False,
         allow_retarget: bool = True,
+        safety: SafetyConfig | None = None,
+        robot_aware: bool = True,
     ) -> None:
         self.workcell = workcell
+        self.clearance = ArmClearance(workcell, safety) if robot_aware else None
+        self.max_departure_delay = 3.0  # s, see _clear_departure
+        self.departure_step = 0.2
         self.delay_departure = bool(delay_departure)
         self.allow_retarget = bool(allow_retarget)
         self.camera = camera or workcell.make_camera()
@@ -442,7 +460,10 @@ class ProactivePlanner:
         self._service = service_times(workcell)
         self._poses = robot_poses(workcell)
         self._previous: tuple[int, ...] | None = None
-        self._reactive = ReactivePlanner(workcell, config=self.config, hold_seconds=hold_seconds)
+        self._reactive = ReactivePlanner(
+            workcell, config=self.config, hold_seconds=hold_seconds, safety=safety,
+            robot_aware=robot_aware,
+        )  # fmt: skip
 
     def _start_matrix(self, state: PlanningState) -> np.ndarray:
         """The travel matrix with row 0 the move from where the robot is (``state.robot_q``,
@@ -466,7 +487,7 @@ class ProactivePlanner:
     def _instance(self, state: PlanningState, matrix: np.ndarray, visited: list[int]):
         return dynamic_instance(
             state.forecast, self.workcell, self.camera, state.time, self.config,
-            visited=visited, robot_node=0, durations=matrix,
+            visited=visited, robot_node=0, durations=matrix, clearance=self.clearance,
         )  # fmt: skip
 
     def _horizon_end(self, state: PlanningState) -> float:
@@ -512,7 +533,47 @@ class ProactivePlanner:
         decision = _decision(order, starts, late, state.time, started, note, extras)
         if depart is None or depart <= state.time + 1e-9 or not self.delay_departure:
             depart = None
+        if order and moving is None and self.clearance is not None:
+            depart = self._clear_departure(state, order[0] - 1, depart)
         return replace(decision, depart_at=depart, retarget=retarget and self.allow_retarget)
+
+    def _tracks(self, state: PlanningState) -> list:
+        return hand_tracks(state.forecast, self.camera, self.config)
+
+    def _clear_departure(
+        self, state: PlanningState, workpiece: int, depart: float | None
+    ) -> float | None:
+        """The earliest departure (from ``depart``, else now) at which the move to
+        ``workpiece`` keeps the whole arm clear of the predicted hands (by the occupancy's
+        ``clearance_margin``), trying ``departure_step`` s steps for up to ``max_departure_delay``
+        s; None (go now) or ``depart`` when the move is clear at once or never in that time.
+
+        The windows keep the *service* off the hands; this keeps the *move* there off them: an
+        arm crossing the table above a hand on its way is stopped by the supervisor as surely."""
+        if state.robot_q is None:
+            return depart
+        q0 = np.asarray(state.robot_q, dtype=np.float64)
+        robot = self.workcell.robot
+        move = movej(q0, self._poses[workpiece + 1], robot.speed, robot.acceleration)
+        offsets = np.arange(0.0, move.duration + 1e-9, 0.1)
+        qs = move.position(offsets)  # (m, 6)
+        tracks = self._tracks(state)
+        earliest = state.time if depart is None else depart
+        for delay in np.arange(0.0, self.max_departure_delay + 1e-9, self.departure_step):
+            times = earliest + delay + offsets
+            clear = True
+            for track in tracks:
+                points = track_at(track, times, max_gap=2 * self.config.sample_interval + 0.1)
+                known = np.isfinite(points).all(axis=1)
+                if known.any():
+                    margin = self.clearance.at_joints(qs[known], points[known])
+                    if (margin < self.config.clearance_margin).any():
+                        clear = False
+                        break
+            if clear:
+                chosen = earliest + delay
+                return None if chosen <= state.time + 1e-9 else float(chosen)
+        return depart
 
     @staticmethod
     def _fits(data: ProblemData, customer: int) -> bool:
@@ -552,7 +613,7 @@ class OraclePlanner(ProactivePlanner):
             raise ValueError("true_future_times must be finite and non-decreasing")
         return None
 
-    def _tracks(self, state: PlanningState) -> tuple[np.ndarray, np.ndarray]:
+    def _true_tracks(self, state: PlanningState) -> tuple[np.ndarray, np.ndarray]:
         """(2, K, 2) table-plane points and (K,) times, the hands now first if earlier."""
         future = np.asarray(state.true_future_m, dtype=np.float64)[..., :2]
         times = np.asarray(state.true_future_times, dtype=np.float64)
@@ -562,10 +623,17 @@ class OraclePlanner(ProactivePlanner):
             times = np.concatenate([[state.time], times])
         return future.transpose(1, 0, 2), times
 
+    def _tracks(self, state: PlanningState) -> list:
+        points, times = self._true_tracks(state)
+        return [(times, points[h]) for h in range(2)]
+
     def _instance(self, state: PlanningState, matrix: np.ndarray, visited: list[int]):
-        points, times = self._tracks(state)
+        points, times = self._true_tracks(state)
         usable = np.isfinite(points).all(axis=-1)
-        busy = _intervals(points, times, usable, state.time, self.workcell, self.config, hold=False)
+        busy = _intervals(
+            points, times, usable, state.time, self.workcell, self.config, hold=False,
+            clearance=self.clearance,
+        )  # fmt: skip
         n = len(self.workcell.workpieces)
         present = [i for i in range(1, n + 1) if i not in set(visited)]
         windows = [OPEN]

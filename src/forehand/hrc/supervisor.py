@@ -43,7 +43,7 @@ class SafetyConfig:
     """Distances in metres, times in seconds (see the module docstring)."""
 
     distance: float = 0.20  # hand sphere to any arm link capsule or the tool
-    target_distance: float = 0.20  # hand sphere to the target workpiece's footprint (xy)
+    target_distance: float = 0.10  # hand sphere to the target workpiece's footprint (xy)
     # The target check applies while the tool tip is this close to its inspection position (the
     # final approach and the dwell); inf = wherever the robot is.
     approach_distance: float = 0.30

@@ -1,0 +1,80 @@
+"""How close predicted hands come to what the safety supervisor would stop the robot for.
+
+The supervisor (:mod:`forehand.hrc.supervisor`) pauses the robot while a hand is within
+``distance`` of any arm link or the tool, or within ``target_distance`` of the target workpiece's
+footprint on the final approach and during the service. A planner that wants the robot never to
+be paused must therefore keep the *arm*, not just the target, away from where hands are going:
+a hand reaching for the neighbouring workpiece, or passing under the arm's path, stops the robot
+as surely as a hand on its target. :class:`ArmClearance` measures, for table-plane hand points,
+
+* :meth:`ArmClearance.serving`: the margin left while the robot serves workpiece ``w`` (the arm at
+  ``w``'s inspection pose, the target check on): negative means the supervisor would stop it;
+* :meth:`ArmClearance.at_joints`: the margin left by the arm alone at joint poses ``q``,
+  for the moves between workpieces.
+
+Forecast hands are points on the table plane (the forecaster sees an image); they are lifted to
+``hand_height`` above the table top, about a hand carried over the table (a hand lying lower is
+further from an arm above it, so this errs on the safe side for the arm).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .ik import inspection_joints
+from .supervisor import SafetyConfig, hand_arm_distance
+from .workcell import Workcell
+
+HAND_HEIGHT = 0.10  # m above the table top assumed for a forecast (2D) hand point
+
+
+def _footprint_gap(points_xy: np.ndarray, footprint: tuple[float, float, float, float]) -> np.ndarray:
+    """(m,) table-plane distance from points (m, 2) to a square footprint (0 inside it)."""
+    x0, y0, x1, y1 = footprint
+    dx = np.maximum(np.maximum(x0 - points_xy[:, 0], points_xy[:, 0] - x1), 0.0)
+    dy = np.maximum(np.maximum(y0 - points_xy[:, 1], points_xy[:, 1] - y1), 0.0)
+    return np.hypot(dx, dy)
+
+
+class ArmClearance:
+    """The supervisor's two distance checks, evaluated ahead of time for hypothetical hands."""
+
+    def __init__(
+        self,
+        workcell: Workcell,
+        safety: SafetyConfig | None = None,
+        hand_height: float = HAND_HEIGHT,
+    ) -> None:
+        self.workcell = workcell
+        self.safety = safety or SafetyConfig()
+        self.hand_height = float(hand_height)
+        self.inspection_q = inspection_joints(workcell)  # (n, 6)
+        self._footprints = [piece.footprint() for piece in workcell.workpieces]
+
+    def lift(self, points_xy: np.ndarray) -> np.ndarray:
+        """(..., 3) table-plane points (..., 2) at ``hand_height``."""
+        points_xy = np.asarray(points_xy, dtype=np.float64)
+        z = np.full(points_xy.shape[:-1] + (1,), self.hand_height)
+        return np.concatenate([points_xy, z], axis=-1)
+
+    def at_joints(self, q: np.ndarray, points_xy: np.ndarray) -> np.ndarray:
+        """(m,) arm-only margin (m) of hand points (m, 2) from the arm at joints ``q``, one pose
+        (6,) for all points or one pose per point (m, 6): the hand-to-arm surface distance minus
+        the supervisor's ``distance``; negative = the supervisor would stop the robot."""
+        hands = self.lift(points_xy)[:, None, :]  # (m, 1, 3): one hand per query
+        gap = hand_arm_distance(np.asarray(q, dtype=np.float64), hands, self.workcell,
+                                self.safety.hand_radius)  # fmt: skip
+        return gap - self.safety.distance
+
+    def serving(self, workpiece: int, points_xy: np.ndarray) -> np.ndarray:
+        """(m,) margin (m) of hand points (m, 2) while the robot serves ``workpiece``: the lesser
+        of the arm margin at its inspection pose and the target-footprint margin."""
+        if not 0 <= workpiece < len(self._footprints):
+            raise ValueError(
+                f"workpiece {workpiece} is not one of the workcell's {len(self._footprints)}"
+            )
+        points_xy = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+        arm = self.at_joints(self.inspection_q[workpiece], points_xy)
+        target = _footprint_gap(points_xy, self._footprints[workpiece])
+        target = target - self.safety.hand_radius - self.safety.target_distance
+        return np.minimum(arm, target)
