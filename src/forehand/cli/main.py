@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, fhp, sim, solve
+from . import bench, demo, fhp, sim, solve
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -15,6 +15,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+    demo.add_parser(commands)
     solve.add_parser(commands)
     bench.add_parser(commands)
     fhp.add_parser(commands)

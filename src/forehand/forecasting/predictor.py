@@ -60,7 +60,13 @@ class Forecaster:
         state = load_checkpoint(path)
         config = from_mapping(TrainConfig, tomllib.loads(state["config"]))
         model = build_model(replace(config, model=replace(config.model, pretrained=None)))
-        model.load_state_dict(state["model"])
+        try:
+            model.load_state_dict(state["model"])
+        except (KeyError, RuntimeError) as error:
+            raise ValueError(
+                f"{path}: the weights do not match the model its config describes "
+                f"(preset {config.model.preset!r}): {error}"
+            ) from None
         transform = (
             config.transform if crops is None else replace(config.transform, test_crops=crops)
         )
