@@ -85,13 +85,13 @@ def test_no_hands_makespan_is_the_travel_time_sum(workcell):
 
 
 def test_planning_state_carries_the_oracle_future(workcell):
-    """Each state has the true hands every 3 frames for 4 s, and the forecast_fn result."""
+    """Each state has the true hands every 3 frames for 8 s, and the forecast_fn result."""
     episode = generate_episode(workcell, duration_s=6.0, rng=3)
     planner = InOrder()
     calls = []
     run_episode(workcell, episode, planner, forecast_fn=lambda t: calls.append(t), max_seconds=3)
     state = planner.states[0]
-    assert state.true_future_m.shape == (40, 2, 3) and state.true_future_times.shape == (40,)
+    assert state.true_future_m.shape == (80, 2, 3) and state.true_future_times.shape == (80,)
     np.testing.assert_allclose(state.true_future_times[:3], np.array([1, 4, 7]) / 30)
     np.testing.assert_array_equal(state.true_future_m[5], observed_hands(episode, 16))
     assert calls == [s.time for s in planner.states]

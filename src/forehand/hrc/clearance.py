@@ -22,10 +22,13 @@ from __future__ import annotations
 import numpy as np
 
 from .ik import inspection_joints
-from .supervisor import SafetyConfig, hand_arm_distance
+from .supervisor import TOOL_LENGTH, SafetyConfig, hand_arm_distance
+from .ur10e import base_transform, forward_kinematics
 from .workcell import Workcell
 
-HAND_HEIGHT = 0.10  # m above the table top assumed for a forecast (2D) hand point
+# m above the table top assumed for a forecast (2D) hand point: a hand lifted mid-reach (a reach
+# arcs about 6 cm above the workpiece tops), the closest a hand gets to an arm above it.
+HAND_HEIGHT = 0.10
 
 
 def _footprint_gap(points_xy: np.ndarray, footprint: tuple[float, float, float, float]) -> np.ndarray:
@@ -50,6 +53,7 @@ class ArmClearance:
         self.hand_height = float(hand_height)
         self.inspection_q = inspection_joints(workcell)  # (n, 6)
         self._footprints = [piece.footprint() for piece in workcell.workpieces]
+        self._base = base_transform(workcell.robot)
 
     def lift(self, points_xy: np.ndarray) -> np.ndarray:
         """(..., 3) table-plane points (..., 2) at ``hand_height``."""
@@ -66,6 +70,25 @@ class ArmClearance:
                                 self.safety.hand_radius)  # fmt: skip
         return gap - self.safety.distance
 
+    def target(self, workpiece: int, points_xy: np.ndarray) -> np.ndarray:
+        """(m,) the target check's margin (m): the hand's table-plane distance to ``workpiece``'s
+        footprint minus the hand radius and the supervisor's ``target_distance``."""
+        points_xy = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+        gap = _footprint_gap(points_xy, self._footprints[workpiece])
+        return gap - self.safety.hand_radius - self.safety.target_distance
+
+    def approaching(self, workpiece: int, q: np.ndarray) -> np.ndarray:
+        """(m,) bool for joint poses ``q`` (m, 6): the tool tip is within the supervisor's
+        ``approach_distance`` of its tip at ``workpiece``'s inspection pose (the target check
+        applies there)."""
+        tips = self._tool_tips(np.asarray(q, dtype=np.float64).reshape(-1, 6))
+        goal = self._tool_tips(self.inspection_q[workpiece][None])[0]
+        return np.linalg.norm(tips - goal, axis=-1) <= self.safety.approach_distance
+
+    def _tool_tips(self, q: np.ndarray) -> np.ndarray:
+        flange = forward_kinematics(q, self._base)
+        return flange[..., :3, 3] + TOOL_LENGTH * flange[..., :3, 2]
+
     def serving(self, workpiece: int, points_xy: np.ndarray) -> np.ndarray:
         """(m,) margin (m) of hand points (m, 2) while the robot serves ``workpiece``: the lesser
         of the arm margin at its inspection pose and the target-footprint margin."""
@@ -75,6 +98,4 @@ class ArmClearance:
             )
         points_xy = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
         arm = self.at_joints(self.inspection_q[workpiece], points_xy)
-        target = _footprint_gap(points_xy, self._footprints[workpiece])
-        target = target - self.safety.hand_radius - self.safety.target_distance
-        return np.minimum(arm, target)
+        return np.minimum(arm, self.target(workpiece, points_xy))

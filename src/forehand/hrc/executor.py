@@ -90,7 +90,7 @@ def observed_hands(episode: HandEpisode, frame: int) -> np.ndarray:
 
 
 ORACLE_STEP = 3  # frames between oracle samples (0.1 s at 30 fps)
-ORACLE_HORIZON = 4.0  # seconds of true future the oracle sees
+ORACLE_HORIZON = 8.0  # seconds of true future the oracle sees
 
 
 def dense_future(episode: HandEpisode, frame: int) -> tuple[np.ndarray, np.ndarray]:

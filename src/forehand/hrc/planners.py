@@ -62,6 +62,7 @@ from .occupancy import (
     track_at,
 )
 from .planning import PlanDecision, PlanningState
+from .rollout import rollout
 from .supervisor import SafetyConfig
 from .travel import robot_poses, service_times, travel_time_matrix
 from .workcell import Workcell
@@ -445,11 +446,22 @@ class ProactivePlanner:
         allow_retarget: bool = True,
         safety: SafetyConfig | None = None,
         robot_aware: bool = True,
+        use_rollout: bool = True,
+        stop_cost: float = 1.0,
     ) -> None:
+        if not (math.isfinite(stop_cost) and stop_cost >= 0):
+            raise ValueError(f"stop_cost must be finite and non-negative, got {stop_cost}")
         self.workcell = workcell
         self.clearance = ArmClearance(workcell, safety) if robot_aware else None
         self.max_departure_delay = 3.0  # s, see _clear_departure
         self.departure_step = 0.2
+        # Rollouts (see _rollout_choice): the plan is picked by simulating the candidates.
+        self.use_rollout = bool(use_rollout)
+        self.stop_cost = float(stop_cost)  # s a predicted safety stop is worth
+        # s added to turning a moving robot to another workpiece (a rollout restarts every
+        # move from rest, so it would not see what braking and setting off again costs)
+        self.retarget_cost = 1.0
+        self.departure_delays = (0.5, 1.0, 1.5, 2.0)
         self.delay_departure = bool(delay_departure)
         self.allow_retarget = bool(allow_retarget)
         self.camera = camera or workcell.make_camera()
@@ -535,7 +547,68 @@ class ProactivePlanner:
             depart = None
         if order and moving is None and self.clearance is not None:
             depart = self._clear_departure(state, order[0] - 1, depart)
+        if order and self.use_rollout and self.clearance is not None and state.robot_q is not None:
+            chosen, delay = self._rollout_choice(state, order, moving)
+            if chosen != order:
+                order = chosen
+                plan = evaluate(data, [local[v] for v in order])
+                starts = tuple(float(x) for x in plan.start[1:-1])
+                late = tuple(v for v in order if local[v] in set(plan.late_nodes))
+                decision = _decision(order, starts, late, state.time, started, note, extras)
+            depart = None if delay <= 0 else state.time + delay
+            retarget = moving is not None and order[0] != moving + 1
         return replace(decision, depart_at=depart, retarget=retarget and self.allow_retarget)
+
+    @staticmethod
+    def _candidates(order: tuple[int, ...]) -> list[tuple[int, ...]]:
+        """Orders (node ids) to roll out: the sequencer's order first, then its 1-shift
+        neighbours (one workpiece moved elsewhere), which include every choice of first
+        workpiece; ties go to the sequencer's order."""
+        moves = {order}
+        for i, c in enumerate(order):
+            rest = order[:i] + order[i + 1 :]
+            for j in range(len(order)):
+                moves.add((*rest[:j], c, *rest[j:]))
+        moves.discard(order)
+        return [order, *sorted(moves)]
+
+    def _rollout_choice(
+        self, state: PlanningState, order: tuple[int, ...], moving: int | None
+    ) -> tuple[tuple[int, ...], float]:
+        """The candidate order (and, for an idle robot, departure delay) whose rollout against
+        the predicted hands (:mod:`forehand.hrc.rollout`) finishes first, each predicted
+        supervisor stop counted as ``stop_cost`` s."""
+        tracks = self._tracks(state)
+        gap = 2 * self.config.sample_interval + 0.1
+
+        def hands_at(times: np.ndarray) -> np.ndarray:
+            return np.stack([track_at(track, times, gap) for track in tracks], axis=1)
+
+        robot = self.workcell.robot
+        service = np.asarray(self._service, dtype=np.float64)
+        candidates = self._candidates(order)
+
+        def run(orders, delays=None):
+            return rollout(
+                self.clearance, self._poses, service, state.robot_q, state.time,
+                [[v - 1 for v in o] for o in orders], hands_at, delays,
+                speed=robot.speed, acceleration=robot.acceleration,
+            )  # fmt: skip
+
+        result = run(candidates)
+        score = result.finish + self.stop_cost * result.stops
+        if moving is not None:  # turning away stops the arm and restarts it: not free
+            score = score + self.retarget_cost * np.array([o[0] != moving + 1 for o in candidates])
+        best = [candidates[i] for i in np.argsort(score, kind="stable")[:3]]
+        chosen, chosen_score, delay = candidates[int(np.argmin(score))], float(score.min()), 0.0
+        if moving is None and self.departure_delays:
+            tries = [(o, d) for o in best for d in self.departure_delays]
+            delayed = run([o for o, _ in tries], [d for _, d in tries])
+            delayed_score = delayed.finish + self.stop_cost * delayed.stops
+            k = int(np.argmin(delayed_score))
+            if delayed_score[k] < chosen_score - 1e-6:
+                chosen, delay = tries[k]
+        return tuple(chosen), float(delay)
 
     def _tracks(self, state: PlanningState) -> list:
         return hand_tracks(state.forecast, self.camera, self.config)
@@ -557,6 +630,7 @@ class ProactivePlanner:
         move = movej(q0, self._poses[workpiece + 1], robot.speed, robot.acceleration)
         offsets = np.arange(0.0, move.duration + 1e-9, 0.1)
         qs = move.position(offsets)  # (m, 6)
+        final = self.clearance.approaching(workpiece, qs)  # the target check applies there
         tracks = self._tracks(state)
         earliest = state.time if depart is None else depart
         for delay in np.arange(0.0, self.max_departure_delay + 1e-9, self.departure_step):
@@ -567,6 +641,8 @@ class ProactivePlanner:
                 known = np.isfinite(points).all(axis=1)
                 if known.any():
                     margin = self.clearance.at_joints(qs[known], points[known])
+                    target = self.clearance.target(workpiece, points[known])
+                    margin = np.where(final[known], np.minimum(margin, target), margin)
                     if (margin < self.config.clearance_margin).any():
                         clear = False
                         break
