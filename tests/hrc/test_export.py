@@ -29,6 +29,9 @@ class FakeScene:
     def set_hands(self, left, right):
         self.left = left
 
+    def set_cue(self, lit):
+        assert all(v in (-1, 0, 1) for v in lit)
+
     def render(self, camera="overhead"):
         value = 0 if self.left is None else int(128 + 300 * self.left.position[0]) % 256
         return np.full(self.size, value, dtype=np.uint8)
@@ -133,6 +136,21 @@ def test_export_is_deterministic(tmp_path, fake_dataset):
     export_fhp(tmp_path, 3, seed=2, config=_small(), progress=False, scene_factory=FakeScene)
     for name in ("annotations/fho_hands_train.json", "loop/annotations/fho_hands_val.json"):
         assert (tmp_path / name).read_text() == (out / name).read_text()
+
+
+def test_export_in_worker_processes_writes_the_same_dataset(tmp_path, fake_dataset):
+    """workers=2 renders in spawned processes and writes what one process writes."""
+    out, report = fake_dataset
+    again = export_fhp(tmp_path, 3, seed=2, config=_small(), progress=False,
+                       scene_factory=FakeScene, workers=2)  # fmt: skip
+    assert again.frames_rendered == report.frames_rendered
+    for name in ("annotations/fho_hands_train.json", "loop/annotations/fho_hands_val.json",
+                 "cameras.json"):  # fmt: skip
+        assert (tmp_path / name).read_text() == (out / name).read_text()
+    clips = sorted(p.name for p in (out / "loop" / "cropped_videos_ant").iterdir())
+    assert sorted(p.name for p in (tmp_path / "loop" / "cropped_videos_ant").iterdir()) == clips
+    with pytest.raises(ValueError, match="workers"):
+        export_fhp(tmp_path / "x", 1, config=_small(), scene_factory=FakeScene, workers=0)
 
 
 def test_export_refuses_an_existing_dataset(tmp_path):

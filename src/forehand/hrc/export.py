@@ -7,6 +7,15 @@ time). Per episode the appearance is randomised (``random_appearance``) and the 
 position and look-at point are jittered; the jittered camera goes into the episode's Workcell,
 so the renderer and the annotation pixels (``Camera.project`` of the palm centres) agree.
 
+The pick-to-light cue is on by default (``ExportConfig.cue``): before every contact the
+workpiece the hand will touch lights up in that hand's colour (cyan left, magenta right), about
+2 s ahead (:func:`~forehand.hrc.people.cue_schedule`, drawn by :meth:`SimScene.set_cue
+<forehand.hrc.scene.SimScene.set_cue>`). Without it nothing in the frames precedes a reach, so
+the future the FHP samples ask for cannot be seen in their 2 s of video and a model trained on
+them learns no more than that hands mostly stay put. :func:`render_frames` applies it, so the
+export, :func:`~forehand.hrc.replay.replay_episode` and the planning loop's
+:func:`~forehand.hrc.forecast_feed.render_episode` show the same lights for the same episode.
+
 Layout under ``out_dir`` (``annotations/`` is written last, so its presence means complete):
 
 - ``annotations/fho_hands_{train,val,test_unannotated}.json`` and
@@ -34,6 +43,7 @@ from 2), the rest train. Each episode is one canonical clip and one video.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import time
@@ -63,7 +73,7 @@ from forehand.forecasting.synthetic import MAX_CONTACT_LEAD, PRE_FRAME_OFFSET, T
 
 from .camera import Camera
 from .episode import pixels, save_episode, visible
-from .people import HandEpisode, PeopleConfig, elbows, generate_episode
+from .people import CueConfig, HandEpisode, PeopleConfig, cue_schedule, elbows, generate_episode
 from .workcell import Workcell
 
 CONFIG_FILE = "export_config.json"
@@ -79,7 +89,8 @@ class ExportConfig:
     ``loop_stride``: frames between loop samples (0: no loop samples); ``loop_horizon``: frames
     after ``pre_45`` within which a contact counts as the loop sample's ``contact_frame``;
     ``robot``: "inspect" (tour random inspection poses) or "home" (stand still);
-    ``contact_dropout``: chance that a sample's ``contact_frame`` key is left out.
+    ``contact_dropout``: chance that a sample's ``contact_frame`` key is left out;
+    ``cue``: the pick-to-light cue rendered into the frames (``CueConfig(enabled=False)``: none).
     """
 
     width: int = 320
@@ -101,6 +112,8 @@ class ExportConfig:
     # A person working flat out (a hand at some workpiece 75 % of the time): more reaches and
     # contacts per rendered second than the loop's default person, so more to learn from.
     people: PeopleConfig = field(default_factory=lambda: BUSY_PERSON)
+    # On by default: without it the frames do not show where a hand will go (module docstring).
+    cue: CueConfig = field(default_factory=CueConfig)
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):
@@ -129,6 +142,10 @@ class ExportConfig:
             raise ValueError(f"robot must be 'inspect' or 'home', got {self.robot!r}")
         if isinstance(self.people, dict):
             object.__setattr__(self, "people", PeopleConfig(**self.people))
+        if isinstance(self.cue, dict):  # as read back from export_config.json
+            object.__setattr__(self, "cue", CueConfig(**self.cue))
+        if not isinstance(self.cue, CueConfig):
+            raise ValueError(f"cue must be a CueConfig, got {self.cue!r}")
 
     @property
     def episode_frames(self) -> int:
@@ -145,14 +162,14 @@ class ExportReport:
     out_dir: Path
     episodes: int
     frames_rendered: int
-    render_seconds: float
+    render_seconds: float  # summed over the rendering processes
     total_seconds: float
     samples: dict[str, int]  # contact samples per split file
     loop_samples: dict[str, int]
 
     @property
     def frames_per_second(self) -> float:
-        """Rendered frames per second of rendering time."""
+        """Rendered frames per second of rendering time (per process, with several workers)."""
         return self.frames_rendered / self.render_seconds if self.render_seconds > 0 else 0.0
 
     @property
@@ -205,13 +222,17 @@ def export_fhp(
     overwrite: bool = False,
     progress: bool = True,
     scene_factory: SceneFactory | None = None,
+    workers: int = 1,
 ) -> ExportReport:
     """Simulate, render and export ``episodes`` episodes as an FHP dataset under ``out_dir``.
 
     Refuses a folder that already holds a dataset (``annotations/``) unless ``overwrite``.
     ``scene_factory(workcell, appearance)`` makes the renderer (default
     :class:`~forehand.hrc.scene.SimScene`); it needs ``set_robot``, ``set_hands`` and
-    ``render``. Deterministic in ``seed``.
+    ``render``, and ``set_cue`` while ``config.cue`` is enabled. Deterministic in ``seed``,
+    whatever ``workers``: with more than one, episodes render in that many spawned processes
+    (each episode draws only from its own seeds; a CPU renderer uses about one core), and
+    ``scene_factory`` must then be picklable (a class or a module-level function).
     """
     from tqdm.auto import tqdm
 
@@ -220,30 +241,29 @@ def export_fhp(
     workcell = workcell or Workcell()
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
     out = Path(out_dir)
     _prepare(out, overwrite)
-    factory, appearance_of = _renderer(scene_factory)
     splits = split_episodes(episodes, config)
     first_clip_id = int(np.random.default_rng([seed, 7]).integers(100, 900))
+    jobs = [
+        _Job(
+            out, seed, index, workcell, config, splits[index], first_clip_id + index, scene_factory
+        )
+        for index in range(episodes)
+    ]
     done: list[_Episode] = []
     frames_rendered, render_seconds = 0, 0.0
-    bar = tqdm(range(episodes), desc="sim FHP export", unit="episode", disable=not progress)
-    for index in bar:
-        streams = [np.random.default_rng(s) for s in np.random.SeedSequence([seed, index]).spawn(5)]
-        cell = jitter_layout(jitter_camera(workcell, config, streams[0]), config, streams[0])
-        hands = generate_episode(cell, config.people, config.episode_seconds, FPS, streams[1])
-        appearance = appearance_of(streams[2], len(cell.workpieces), config)
-        robot = _robot_path(cell, config, hands.num_frames, streams[3])
-        tick = time.perf_counter()
-        frames = render_frames(cell, hands, robot, factory(cell, appearance))
-        render_seconds += time.perf_counter() - tick
-        frames_rendered += len(frames)
-        episode = _make_episode(cell, hands, splits[index], first_clip_id + index, streams[4],
-                                config)  # fmt: skip
-        _write_clips(out, episode, frames, config)
-        save_episode(out / "episodes" / f"{episode.clip_uid}.npz", hands, overwrite=True)
-        done.append(episode)
-        bar.set_postfix(fps=f"{frames_rendered / max(render_seconds, 1e-9):.1f}")
+    bar = tqdm(total=episodes, desc="sim FHP export", unit="episode", disable=not progress)
+    with _job_runner(workers) as run:
+        for episode, frames, seconds in run(_export_episode, jobs):  # in index order
+            done.append(episode)
+            frames_rendered += frames
+            render_seconds += seconds
+            bar.update()
+            bar.set_postfix(fps=f"{frames_rendered / max(render_seconds, 1e-9):.1f}")
+    bar.close()
     _write_metadata(out, done, workcell, config)
     loop = _write_annotations(out / LOOP_DIR, done, seed, loop=True)
     samples = _write_annotations(out, done, seed, loop=False)
@@ -256,6 +276,55 @@ def export_fhp(
         samples=samples,
         loop_samples=loop,
     )
+
+
+@dataclass(frozen=True)
+class _Job:
+    """Everything one episode's export needs, picklable for a worker process."""
+
+    out: Path
+    seed: int
+    index: int
+    workcell: Workcell
+    config: ExportConfig
+    split: str
+    clip_id: int
+    scene_factory: SceneFactory | None
+
+
+def _export_episode(job: _Job) -> tuple[_Episode, int, float]:
+    """Simulate, render and write episode ``job.index``: (episode, frames, render seconds)."""
+    config = job.config
+    factory, appearance_of = _renderer(job.scene_factory)
+    seeds = np.random.SeedSequence([job.seed, job.index]).spawn(5)
+    streams = [np.random.default_rng(s) for s in seeds]
+    cell = jitter_layout(jitter_camera(job.workcell, config, streams[0]), config, streams[0])
+    hands = generate_episode(cell, config.people, config.episode_seconds, FPS, streams[1])
+    appearance = appearance_of(streams[2], len(cell.workpieces), config)
+    robot = _robot_path(cell, config, hands.num_frames, streams[3])
+    tick = time.perf_counter()
+    frames = render_frames(cell, hands, robot, factory(cell, appearance), config.cue)
+    seconds = time.perf_counter() - tick
+    episode = _make_episode(cell, hands, job.split, job.clip_id, streams[4], config)
+    _write_clips(job.out, episode, frames, config)
+    save_episode(job.out / "episodes" / f"{episode.clip_uid}.npz", hands, overwrite=True)
+    return episode, len(frames), seconds
+
+
+@contextlib.contextmanager
+def _job_runner(workers: int):
+    """``run(fn, jobs)`` yielding results in job order: here, or in ``workers`` processes.
+
+    Spawned, not forked: a forked child would inherit any GL context the parent holds.
+    """
+    if workers == 1:
+        yield map
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield pool.map
 
 
 def split_episodes(count: int, config: ExportConfig) -> list[str]:
@@ -307,12 +376,30 @@ def jitter_layout(workcell: Workcell, config: ExportConfig, rng: np.random.Gener
     return workcell
 
 
+DEFAULT_CUE = CueConfig()
+
+
 def render_frames(
-    workcell: Workcell, hands: HandEpisode, robot: np.ndarray, scene: Any
+    workcell: Workcell,
+    hands: HandEpisode,
+    robot: np.ndarray,
+    scene: Any,
+    cue: CueConfig = DEFAULT_CUE,
 ) -> np.ndarray:
-    """Render every frame once, in simulation time: (T, H, W, 3) uint8."""
+    """Render every frame once, in simulation time: (T, H, W, 3) uint8.
+
+    ``cue`` (on by default) lights each contact's workpiece before the contact through
+    ``scene.set_cue``; a scene without ``set_cue`` can only render with ``cue.enabled`` False.
+    """
     from .scene import HandPose
 
+    lights = cue_schedule(hands, cue)  # all dark when the cue is off
+    can_light = callable(getattr(scene, "set_cue", None))
+    if cue.enabled and not can_light:
+        raise TypeError(
+            f"{type(scene).__name__} has no set_cue(lit), so it cannot show the pick-to-light "
+            "cue: give a scene that has one, or render with CueConfig(enabled=False)"
+        )
     camera = workcell.camera
     frames = np.empty((hands.num_frames, camera.height, camera.width, 3), dtype=np.uint8)
     elbow = elbows(workcell, hands.positions)
@@ -328,6 +415,8 @@ def render_frames(
                 for h in (0, 1)
             ]
             scene.set_hands(*poses)
+            if can_light:  # also when off, so a scene lit by an earlier use goes dark
+                scene.set_cue(lights[t])
             image = scene.render("overhead")
             if image.shape != frames.shape[1:]:
                 raise RuntimeError(f"the scene rendered {image.shape}, expected {frames.shape[1:]}")

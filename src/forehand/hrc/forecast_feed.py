@@ -4,6 +4,10 @@ The executor asks ``forecast_fn(time)`` at every planning instant. Here that ren
 overhead camera in simulation time (every frame of the episode, once, robot included when a
 joint path is given), hands the forecaster the last 2 s of frames ending at ``time`` and fills
 the forecast's table-plane positions from its pixels through the calibrated camera.
+
+The frames show the pick-to-light cue by default (:func:`~forehand.hrc.people.cue_schedule`):
+the forecaster was trained on frames with it, and it is what makes the reaches it forecasts
+visible in advance.
 """
 
 from __future__ import annotations
@@ -17,23 +21,29 @@ import numpy as np
 from forehand.forecasting.fhp_format import CLIP_FRAMES
 from forehand.forecasting.forecast import HandForecast
 
-from .people import HandEpisode
+from .people import CueConfig, HandEpisode
 from .workcell import Workcell
 
 PALM_HEIGHT = 0.03  # metres above the table top at which forecast pixels are back-projected
 
 
 def render_episode(
-    workcell: Workcell, episode: HandEpisode, robot_path: np.ndarray | None = None
+    workcell: Workcell,
+    episode: HandEpisode,
+    robot_path: np.ndarray | None = None,
+    cue: CueConfig | None = None,
 ) -> np.ndarray:
-    """(T, H, W, 3) overhead frames of the episode at the workcell camera's size."""
+    """(T, H, W, 3) overhead frames of the episode at the workcell camera's size.
+
+    ``cue``: the pick-to-light cue (default ``CueConfig()``, on, as in the training export).
+    """
     from .export import render_frames
     from .scene import SimScene
 
     if robot_path is None:
         home = np.asarray(workcell.robot.home_joints, dtype=np.float64)
         robot_path = np.repeat(home[None], episode.num_frames, axis=0)
-    return render_frames(workcell, episode, robot_path, SimScene(workcell))
+    return render_frames(workcell, episode, robot_path, SimScene(workcell), cue or CueConfig())
 
 
 def learned_forecast_fn(

@@ -21,13 +21,17 @@ warning). The hand is assumed to move along the straight segment from one usable
 the next usable one (skipping, i.e. bridging, unusable key points in between) at constant speed,
 position and time interpolated linearly, taking at most ``max_move_seconds`` (a human reach): over
 a longer gap (in practice the one before a contact seconds away) the hand waits at the earlier key
-point and moves in the last ``max_move_seconds`` before the later one, rather than creeping across
-the table for the whole gap. After the contact key point (if usable) it stays at the
-contact point for ``hold_after_contact`` seconds; before the first usable and after the last usable
-key point (or the hold) nothing is assumed. This track is sampled at most ``sample_spacing`` metres
+point for ``persist_seconds``, its whereabouts are then unknown, and it reaches the later point in
+the last ``max_move_seconds`` before it (an unknown stretch occupies nothing). After the contact
+key point (if usable) it stays at the contact point for ``hold_after_contact`` seconds, and after
+the last usable key point (or the hold) for ``persist_seconds``; before the first usable key
+point and after that nothing is assumed. This track is sampled at most ``sample_spacing`` metres
 and ``sample_interval`` seconds apart (key points are always samples). A sample at time ``t`` is
 *near* workpiece ``w`` when its distance to ``w``'s square footprint (0 inside it) is at most
-``safety_radius + uncertainty_growth * (t - t0)``. Each run of consecutive near samples, from time
+``safety_radius + growth(t)``, or, robot-aware (with an
+:class:`~forehand.hrc.clearance.ArmClearance`), when the safety supervisor's margin with the
+robot serving ``w`` would be at most ``clearance_margin + growth(t)``; ``growth(t) =
+min(uncertainty_growth * (t - t0), max_growth)``. Each run of consecutive near samples, from time
 ``t_a`` to ``t_b``, makes ``w`` busy over ``[t_a - time_margin, t_b + time_margin]``; a single near
 sample gives ``[t - time_margin, t + time_margin]``. Intervals of both hands are merged, and
 clipped at ``t0 + horizon`` (beyond it nothing is known, so nothing is busy).

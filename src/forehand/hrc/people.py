@@ -29,6 +29,22 @@ of each occupancy run in which the palm is also within the footprint grown by
 ``contact_margin`` and at most ``contact_height`` above the top. Both hands are never in one
 workpiece's occupancy region at once: the right hand's plans that would break this are
 replaced by waiting at rest.
+
+The pick-to-light cue (:func:`cue_schedule`). In this simulation nothing visible precedes a
+reach: a resting hand lies still, then sets off, and the reach lasts only 0.5-1.5 s. An FHP
+sample observes the 2 s before ``pre_45`` and asks where the hand is up to 1.5 s (and at the
+contact, up to 3 s) later, so from the frames alone the future is unobservable, and a video
+model trained on them does no better than guessing that the hands stay put. Real assembly
+cells solve the person's half of this with pick-to-light: a lamp at the bin to pick from
+lights up before the pick. So here, as in the 2D generator
+(:mod:`forehand.forecasting.synthetic`), the workpiece a hand is about to touch lights up in
+that hand's colour ``lead`` seconds before every contact (``lead`` drawn per contact from
+``CueConfig.lead_seconds``, about 2 s: inside the observed window of almost every sample whose
+contact follows within the forecast horizon) and goes off at the contact. The schedule derives
+from the episode's contacts alone (each lead from a seed of the contact's frame, hand and
+workpiece), so an export, a replay of a saved episode and the planning loop's renderer all show
+the same cue, and it draws nothing from the episode's random streams. Aborted reaches have no
+contact and so no cue: the person was not sent there.
 """
 
 from __future__ import annotations
@@ -41,6 +57,7 @@ import numpy as np
 from .workcell import Workcell
 
 LEFT, RIGHT = 0, 1
+CUE_OFF = -1  # cue_schedule's value for a dark workpiece; 0 / 1 light it for the left / right hand
 PALM_HEIGHT = 0.03  # palm centre above the surface it lies on, metres
 SHOULDER_BEHIND_EDGE = 0.25  # shoulders this far beyond the table's -y edge
 SHOULDER_HEIGHT = 0.4  # above the table top
@@ -160,6 +177,57 @@ class HandEpisode:
                     return contact
                 return None
         return None
+
+
+@dataclass(frozen=True)
+class CueConfig:
+    """The pick-to-light cue: before each contact its workpiece lights in the hand's colour.
+
+    ``lead_seconds``: range (low, high) of how long before the contact the light comes on, drawn
+    per contact; ``seed``: mixed into each contact's draw (frame, hand, workpiece), so the same
+    episode always gets the same cue; ``enabled`` False: no workpiece ever lights.
+    """
+
+    enabled: bool = True
+    lead_seconds: tuple[float, float] = (1.9, 2.3)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        lead = tuple(float(v) for v in self.lead_seconds)
+        if len(lead) != 2 or not 0.0 < lead[0] <= lead[1] or not math.isfinite(lead[1]):
+            raise ValueError(
+                f"cue lead_seconds must be a range (low, high) with 0 < low <= high, got {lead}"
+            )
+        object.__setattr__(self, "lead_seconds", lead)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"cue seed must be a non-negative integer, got {self.seed!r}")
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"cue enabled must be True or False, got {self.enabled!r}")
+
+
+def cue_lead_frames(contact: Contact, config: CueConfig, fps: float) -> int:
+    """Frames before ``contact`` at which its light comes on: drawn from the contact itself."""
+    rng = np.random.default_rng([config.seed, contact.frame, contact.hand, contact.workpiece])
+    return max(1, int(round(rng.uniform(*config.lead_seconds) * fps)))
+
+
+def cue_schedule(episode: HandEpisode, config: CueConfig | None = None) -> np.ndarray:
+    """(T, n_workpieces) int8: ``CUE_OFF`` (-1) dark, else the hand (0 left, 1 right) it is lit for.
+
+    Workpiece ``w`` of contact ``(frame, hand, w)`` is lit for ``hand`` on frames
+    ``frame - lead .. frame - 1`` (from frame 0 if that is earlier) and goes dark at the contact
+    frame, when the pick is made. Where two contacts' lights overlap on one workpiece the sooner
+    contact shows: the light always announces the next pick at that workpiece.
+    """
+    config = config or CueConfig()
+    lit = np.full((episode.num_frames, episode.num_workpieces), CUE_OFF, dtype=np.int8)
+    if not config.enabled:
+        return lit
+    # Latest contact first, so that an earlier contact overwrites it where they overlap.
+    for contact in sorted(episode.contacts, key=lambda c: c.frame, reverse=True):
+        start = max(0, contact.frame - cue_lead_frames(contact, config, episode.fps))
+        lit[start : contact.frame, contact.workpiece] = contact.hand
+    return lit
 
 
 def generate_episode(

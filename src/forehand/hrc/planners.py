@@ -8,12 +8,20 @@ safe whatever the order.
   ``hold_seconds``; the free ones are ordered first (shortest tour from the robot's pose), then
   the busy ones, each of which may start only after the hold.
 * :class:`ProactivePlanner`: the forecast's busy intervals as time windows
-  (:func:`forehand.hrc.occupancy.dynamic_instance`), solved by DynamicVNS warm-started from the
-  previous replan's order (receding horizon). The order executed is the **last** cycle's plan:
-  cycle k knows key times 0..k, windows only shrink from cycle to cycle, so only the last one
-  respects the whole forecast; the earlier cycles are the warm-start chain that leads to it.
-  The sequencer minimises travel time, for which waiting is free; the planner then picks the
-  feasible order that finishes first (:func:`earliest_finish`).
+  (:func:`forehand.hrc.occupancy.dynamic_instance`, robot-aware: a hand makes a workpiece busy
+  when the supervisor would stop the arm serving it, :mod:`forehand.hrc.clearance`), solved by
+  DynamicVNS warm-started from the previous replan's order (receding horizon). The solver's
+  order is the **last** cycle's plan: cycle k knows key times 0..k, windows only shrink from
+  cycle to cycle, so only the last one respects the whole forecast; the earlier cycles are the
+  warm-start chain that leads to it. The sequencer minimises travel time, for which waiting is
+  free; the planner re-picks the feasible order that finishes first (:func:`earliest_finish`).
+  Windows keep the *services* off the hands but not the moves between them, nor what a pause
+  does to everything after it; so the order executed is picked by **rollout**
+  (:mod:`forehand.hrc.rollout`): the sequencer's order and its 1-shift neighbours, and for an
+  idle robot the best few of them after short departure delays, are simulated against the
+  predicted hand tracks with the supervisor in the loop, and the one that gets home first wins
+  (a predicted safety stop costs ``stop_cost`` s, turning a moving robot ``retarget_cost`` s).
+  An idle robot also sets off only when its whole move is predicted clear of the hands.
 * :class:`PaperPlanner`: the paper's mapping (:func:`forehand.hrc.occupancy.paper_instance`,
   4 image regions, pixel distances) and its 5-keyframe warm-started chain; the order of the last
   keyframe's plan, region r mapped to the r-th workpiece from the left in the image.

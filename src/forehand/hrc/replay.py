@@ -1,4 +1,9 @@
-"""Replay a recorded episode (the paper's pre-recorded hand movements) as a rendered video."""
+"""Replay a recorded episode (the paper's pre-recorded hand movements) as a rendered video.
+
+The pick-to-light cue is on by default, as in the export: it derives from the saved episode's
+contacts alone (:func:`~forehand.hrc.people.cue_schedule`), so a replay of an exported
+episode with the export's ``CueConfig`` shows the lights its clips showed.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .episode import load_episode
+from .people import CueConfig
 from .workcell import Workcell
 
 
@@ -17,11 +23,13 @@ def replay_episode(
     workcell: Workcell | None = None,
     size: tuple[int, int] | None = None,
     overwrite: bool = False,
+    cue: CueConfig | None = None,
 ) -> Path:
     """Render a saved episode with the overhead camera (robot at home) into an mp4.
 
     Frames are rendered in the episode's own simulation time, one per recorded frame, so the
-    video plays at the episode's frame rate whatever the rendering speed.
+    video plays at the episode's frame rate whatever the rendering speed. ``cue``: the
+    pick-to-light cue (default ``CueConfig()``, on; ``CueConfig(enabled=False)``: none).
     """
     from forehand.forecasting.video import write_clip
 
@@ -43,5 +51,5 @@ def replay_episode(
         )
     robot = np.repeat(np.asarray(workcell.robot.home_joints)[None], episode.num_frames, axis=0)
     with SimScene(workcell) as scene:
-        frames = render_frames(workcell, episode, robot, scene)
+        frames = render_frames(workcell, episode, robot, scene, cue or CueConfig())
     return write_clip(out, frames, fps=episode.fps)

@@ -14,6 +14,15 @@ Cameras: MuJoCo cameras look along their -z with y up; our optical frame (camera
 forward and y down, so the MuJoCo camera axes are the optical x, -y and -z. The ``overhead``
 camera reproduces ``CameraConfig`` exactly (position, orientation, vertical field of view), so
 its images agree with :meth:`Camera.project` to a pixel.
+
+The pick-to-light cue (see :func:`forehand.hrc.people.cue_schedule` for why it exists): every
+workpiece has a lamp, a thin square plate ``CUE_HALO`` wider than the piece on each side, lying
+under it on the table. :meth:`SimScene.set_cue` lights a workpiece for a hand: the piece and
+its plate turn the hand's self-lit colour (``CUE_RGBS``: cyan for the left hand, magenta for
+the right, fixed, not randomised, so that the colour says which hand), seen as a bright square
+about twice the piece's side; a dark lamp is fully transparent and the piece has its own
+(randomised) colour, so a scene without lit pieces renders exactly as one without lamps. The
+cue changes only ``geom_rgba`` and ``geom_matid`` of the compiled model, frame by frame.
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ from types import ModuleType
 import numpy as np
 
 from .camera import extrinsics
+from .people import CUE_OFF
 from .workcell import Workcell
 
 # Universal Robots' published DH parameters of the UR10e (metres, radians).
@@ -47,6 +57,11 @@ PALM_HALF_LENGTH = 0.05  # palm centre to wrist, along the hand
 HANDS = ("left", "right")
 MARKER_RADIUS = 0.012
 MARKER_RGB = (1.0, 0.0, 1.0)
+# The pick-to-light colours, per hand (0 left, 1 right): saturated, self-lit, and away from
+# the workpiece palette's muted hues so a lit piece is unmistakable at 160x120.
+CUE_RGBS = ((0.0, 0.9, 1.0), (1.0, 0.1, 0.75))
+CUE_HALO = 0.025  # metres the lamp plate sticks out beyond the workpiece on each side
+CUE_PLATE_HEIGHT = 0.002  # the plate's thickness; it lies on the table top, under the piece
 
 _PALETTE = (
     (0.85, 0.25, 0.20),
@@ -206,13 +221,18 @@ def _table_xml(workcell: Workcell, rgb) -> str:
 
 
 def _workpieces_xml(workcell: Workcell, colours) -> str:
+    """Each workpiece (``wp_<name>``) and its dark, transparent cue lamp (``cue_<name>``)."""
     out = []
     for i, piece in enumerate(workcell.workpieces):
         half = (piece.size / 2, piece.size / 2, piece.height / 2)
+        plate = (piece.size / 2 + CUE_HALO, piece.size / 2 + CUE_HALO, CUE_PLATE_HEIGHT / 2)
         out.append(
             f'<geom name="wp_{piece.name}" type="box" size="{_f(half)}" '
             f'pos="{_f((*piece.position, piece.height / 2))}" '
             f'rgba="{_rgba(colours[i % len(colours)])}"/>'
+            f'<geom name="cue_{piece.name}" type="box" size="{_f(plate)}" '
+            f'pos="{_f((*piece.position, CUE_PLATE_HEIGHT / 2))}" rgba="0 0 0 0" '
+            f'material="cue" contype="0" conaffinity="0"/>'
         )
     return "".join(out)
 
@@ -335,6 +355,7 @@ def scene_xml(
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.62 0.66 0.70" rgb2="0.30 0.32 0.35"
       width="64" height="64"/>
     <material name="marker" rgba="{_rgba(MARKER_RGB)}" emission="1" specular="0"/>
+    <material name="cue" rgba="1 1 1 1" emission="1" specular="0"/>
   </asset>
   <worldbody>
     <light name="key" directional="true" castshadow="{str(look.shadows).lower()}" pos="{_f(-2 * light)}"
@@ -416,6 +437,12 @@ class SimScene:
             ]
         )
         self._flange = name(mujoco.mjtObj.mjOBJ_SITE, "flange")
+        pieces = [piece.name for piece in self.workcell.workpieces]
+        self._pieces = np.array([name(geom, f"wp_{n}") for n in pieces], dtype=int)
+        self._lamps = np.array([name(geom, f"cue_{n}") for n in pieces], dtype=int)
+        self._piece_rgba = self.model.geom_rgba[self._pieces].copy()  # the unlit colours
+        self._cue_material = name(mujoco.mjtObj.mjOBJ_MATERIAL, "cue")
+        self._cue = np.full(len(pieces), CUE_OFF, dtype=np.int8)
         self.set_robot(self.workcell.robot.home_joints)
 
     # -- posing ------------------------------------------------------------------------------
@@ -437,6 +464,33 @@ class SimScene:
         for hand, pose in zip(HANDS, (left, right)):
             self._place_hand(hand, pose)
         self._update()
+
+    def set_cue(self, lit: Sequence[int]) -> None:
+        """Light the workpieces: ``lit[w]`` is ``CUE_OFF`` (-1, dark) or the hand (0 left, 1
+        right) whose colour workpiece ``w`` and its lamp show (one row of ``cue_schedule``)."""
+        lit = np.asarray(lit).reshape(-1)
+        if len(lit) != len(self._pieces) or not np.isin(lit, (CUE_OFF, 0, 1)).all():
+            raise ValueError(
+                f"cue must give -1, 0 or 1 for each of the {len(self._pieces)} workpieces, "
+                f"got {lit.tolist()}"
+            )
+        for w, hand in enumerate(lit.astype(int)):
+            piece, lamp = self._pieces[w], self._lamps[w]
+            if hand == CUE_OFF:
+                self.model.geom_rgba[piece] = self._piece_rgba[w]
+                self.model.geom_matid[piece] = -1
+                self.model.geom_rgba[lamp] = 0.0  # transparent: drawn as if it were not there
+            else:
+                rgba = (*CUE_RGBS[hand], 1.0)
+                self.model.geom_rgba[piece] = rgba
+                self.model.geom_matid[piece] = self._cue_material  # self-lit, like a lamp
+                self.model.geom_rgba[lamp] = rgba
+        self._cue = lit.astype(np.int8)
+
+    @property
+    def cue(self) -> np.ndarray:
+        """The current cue state, one value per workpiece (see :meth:`set_cue`)."""
+        return self._cue.copy()
 
     def _update(self) -> None:
         # Positions only: bodies and geoms (kinematics), then cameras and lights (camlight).
