@@ -1,14 +1,16 @@
 """Planners on a seeded scenario suite: makespan, safety stops, interferences (simulation time).
 
-    python benchmarks/collaboration_suite.py [--episodes 20] [--seconds 40]
+    python benchmarks/collaboration_suite.py [--episodes 40] [--seconds 40]
     python benchmarks/collaboration_suite.py --forecaster src/forehand/data/forecaster_sim_xxs.pt
 
-Every planner meets the same seeded hand episodes (``people.generate_episode``) on the default
-workcell, under the same safety supervisor. The forecast-driven planners (proactive, paper) get
-a *perfect* forecast here: the true hands at the FHP key times, in the HandForecast format. This
-measures the planning side alone. With ``--forecaster`` they get the learned forecaster instead:
-every episode is rendered (160 x 120, the default forecaster's camera) and forecast from the
-last 2 s of frames at each planning instant.
+Every planner meets the same seeded hand episodes (``people.generate_episode``, seeds 0..N-1) on
+the default workcell, under the same safety supervisor (``forehand.hrc.suite.run_suite``). The
+forecast-driven planners (proactive, paper) get *perfect* forecasts by default: the true hands at
+the FHP key times, which measures the planning side alone. With ``--forecaster`` they get the
+learned forecaster on frames rendered from the overhead camera (160 x 120) instead.
+
+Seeds 0-19 are the ones the planners were developed on; the table reports them, the held-out
+seeds 20-39 and all of them separately, so a reader can see what tuning bought.
 """
 
 from __future__ import annotations
@@ -17,57 +19,37 @@ import argparse
 import statistics
 import time
 
-import numpy as np
 from _results import write_report
 
-from forehand.forecasting.forecast import HandForecast
-from forehand.hrc.executor import run_episode, true_future
-from forehand.hrc.metrics import (
-    EpisodeMetrics,
-    aggregate,
-    format_table,
-    interferences,
-    person_wait_seconds,
-)
-from forehand.hrc.people import generate_episode
-from forehand.hrc.planners import make_planner
+from forehand.hrc.metrics import aggregate, format_table
+from forehand.hrc.suite import run_suite
 from forehand.hrc.workcell import Workcell
 
-PLANNERS = ("static", "reactive", "paper", "proactive", "oracle")
+DEVELOPMENT_SEEDS = 20
 
 
-def perfect_forecast(episode, camera):
-    """forecast_fn giving the true future at the key times (existence = hand present)."""
+def targets(rows: dict) -> str:
+    """The issue's targets for proactive, measured on ``rows`` ({planner: aggregate})."""
 
-    def forecast(now: float) -> HandForecast:
-        frame = min(int(round(now * episode.fps)), episode.num_frames - 1)
-        points, times = true_future(episode, frame)  # (5, 2, 3), (5,)
-        present = np.isfinite(points[..., 0])  # (5, 2)
-        times = np.where(np.isfinite(times), times, times[3] + 1.0)
-        if times[4] < times[3]:  # a contact before p: the FHP layout has c last, keep p there
-            times[4], points[4] = times[3], points[3]
-        pixels = camera.project(np.nan_to_num(points))  # (5, 2, 2)
-        return HandForecast(
-            t0=now,
-            key_offsets=times - now,
-            positions_px=np.where(present[..., None], pixels, 0.0).transpose(1, 0, 2),
-            existence=present.T.astype(float),
-            contact_probability=float(present[4].any()),
-            frame_size=camera.size,
-            positions_m=np.nan_to_num(points[..., :2]).transpose(1, 0, 2),
-        )
+    def change(planner, other, key):
+        return 100 * (rows[planner][key] - rows[other][key]) / rows[other][key]
 
-    return forecast
+    return (
+        f"proactive vs reactive: stops {change('proactive', 'reactive', 'safety_stops_sum'):+.1f} % "
+        f"(target <= -50 %), makespan {change('proactive', 'reactive', 'makespan_mean'):+.1f} % "
+        f"(target <= -10 %); vs oracle makespan {change('proactive', 'oracle', 'makespan_mean'):+.1f} % "
+        f"(target <= +10 %); vs paper stops {change('proactive', 'paper', 'safety_stops_sum'):+.1f} %, "
+        f"makespan {change('proactive', 'paper', 'makespan_mean'):+.1f} % (target < 0)"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--seconds", type=float, default=40.0)
     parser.add_argument("--forecaster", help="checkpoint: learned forecasts instead of perfect")
     args = parser.parse_args()
-    workcell = Workcell()
-    forecaster = None
+    workcell, forecaster = Workcell(), None
     if args.forecaster:
         import dataclasses
 
@@ -76,40 +58,31 @@ def main() -> None:
         forecaster = Forecaster.from_checkpoint(args.forecaster, device="cpu")
         camera = dataclasses.replace(workcell.camera, width=160, height=120)
         workcell = dataclasses.replace(workcell, camera=camera)
-    camera = workcell.make_camera()
-    results: dict[str, list[EpisodeMetrics]] = {name: [] for name in PLANNERS}
     started = time.monotonic()
-    for seed in range(args.episodes):
-        episode = generate_episode(workcell, duration_s=args.seconds, rng=seed)
-        if forecaster is not None:
-            from forehand.hrc.forecast_feed import learned_forecast_fn, render_episode
-
-            learned = learned_forecast_fn(workcell, render_episode(workcell, episode), forecaster)
-        for name in PLANNERS:
-            planner = make_planner(name, workcell)
-            forecast_fn = None
-            if name in ("proactive", "paper"):
-                forecast_fn = learned if forecaster else perfect_forecast(episode, camera)
-            log = run_episode(workcell, episode, planner, forecast_fn=forecast_fn)
-            solve = [1e3 * s for s in log.solve_seconds] or [0.0]
-            results[name].append(
-                EpisodeMetrics(
-                    makespan=log.makespan,
-                    paused_seconds=log.paused_seconds,
-                    safety_stops=log.safety_stops,
-                    min_hand_robot_distance=log.min_distance,
-                    interferences=interferences(log.visits, episode),
-                    person_wait_seconds=person_wait_seconds(log.visits, episode, workcell),
-                    replans=len(log.solve_seconds),
-                    median_replan_ms=statistics.median(solve),
-                )
-            )
-    table = format_table({name: aggregate(rows) for name, rows in results.items()})
+    run = run_suite(workcell, episodes=args.episodes, seconds=args.seconds, forecaster=forecaster)
+    wall = time.monotonic() - started
+    groups = {"all": range(args.episodes)}
+    if args.episodes > DEVELOPMENT_SEEDS:
+        groups = {
+            f"development seeds 0-{DEVELOPMENT_SEEDS - 1}": range(DEVELOPMENT_SEEDS),
+            f"held-out seeds {DEVELOPMENT_SEEDS}-{args.episodes - 1}": range(
+                DEVELOPMENT_SEEDS, args.episodes
+            ),
+            f"all {args.episodes}": range(args.episodes),
+        }
+    sections = []
+    for title, index in groups.items():
+        rows = {name: aggregate([m[i] for i in index]) for name, m in run.metrics.items()}
+        sections.append(f"### {title}\n\n{format_table(rows)}\n\n{targets(rows)}")
+    steps = run.loop_step_ms
+    source = "learned" if forecaster else "perfect"
     body = (
         f"{args.episodes} seeded episodes of {args.seconds:.0f} s, default workcell (4 workpieces), "
-        f"planning every 1 s, {'learned' if forecaster else 'perfect'} forecasts for proactive "
-        f"and paper; "
-        f"{time.monotonic() - started:.0f} s wall.\n\n{table}"
+        f"planning every 1 s, {source} forecasts for proactive and paper; {wall:.0f} s wall.\n\n"
+        + "\n\n".join(sections)
+        + f"\n\nProactive loop step (forecast + occupancy + DynamicVNS + rollouts): median "
+        f"{statistics.median(steps):.1f} ms, 90th percentile "
+        f"{sorted(steps)[int(0.9 * len(steps))]:.1f} ms over {len(steps)} steps.\n"
     )
     print(body)
     name = "collaboration_suite_learned" if forecaster else "collaboration_suite"
