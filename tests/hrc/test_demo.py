@@ -96,3 +96,17 @@ def test_weights_that_do_not_match_their_config_are_refused(tmp_path):
     torch.save(state, path)
     with pytest.raises(ValueError, match="mismatch.pt: the weights do not match.*'XXS'"):
         load_forecaster(str(path))
+
+
+def test_a_workcell_without_four_workpieces_leaves_the_paper_planner_out(tmp_path):
+    """The paper's mapping has 4 image regions: with 3 workpieces the demo warns and runs the
+    other planners."""
+    import dataclasses
+
+    cell = Workcell()
+    three = dataclasses.replace(cell, workpieces=cell.workpieces[:3])
+    config = DemoConfig(episodes=1, seconds=4.0, forecaster="perfect", video_seconds=2.0,
+                        video_size=(160, 120), keyframes=1)  # fmt: skip
+    with pytest.warns(RuntimeWarning, match="paper planner is left out"):
+        summary = run_demo(tmp_path / "three", config, three, progress=False)
+    assert set(summary["aggregates"]) == {"static", "reactive", "proactive", "oracle"}

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import aggregate, format_table
+from .occupancy import PAPER_NUM_REGIONS
 from .suite import PLANNER_NAMES, SuiteRun, run_suite
 from .workcell import Workcell
 
@@ -122,6 +123,16 @@ def run_demo(
     started = time.perf_counter()
     forecaster, source = load_forecaster(config.forecaster)
     workcell = workcell or Workcell()
+    planners = config.planners
+    if "paper" in planners and len(workcell.workpieces) != PAPER_NUM_REGIONS:
+        warnings.warn(
+            f"the paper's mapping has {PAPER_NUM_REGIONS} image regions; this workcell has "
+            f"{len(workcell.workpieces)} workpieces, so the paper planner is left out",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        planners = tuple(p for p in planners if p != "paper")
+        config = dataclasses.replace(config, planners=planners)
     loop_cell = workcell
     if forecaster is not None:
         width, height = config.forecaster_frame
