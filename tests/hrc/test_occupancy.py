@@ -290,3 +290,19 @@ def test_long_gap_before_a_contact_is_a_wait_then_a_reach(cell, camera):
     assert busy[1][0][0] < start - 1.0
     with pytest.raises(ValueError, match="max_move_seconds"):
         OccupancyConfig(max_move_seconds=0.0)
+
+
+def test_anchoring_moves_each_seen_hand_onto_its_observed_position(cell, camera):
+    """Every key point of a seen hand shifts by (observed - p3); an unseen hand, or one whose
+    p3 is unlikely, keeps the forecast."""
+    from forehand.hrc.occupancy import anchor_to_observed
+
+    left = np.array([[0.1, -0.2], [0.12, -0.15], [0.15, -0.1], [0.18, -0.05], [0.2, 0.0]])
+    forecast = forecast_of(camera, left, FAR)
+    observed = np.array([[0.0, -0.3, 0.03], [np.nan] * 3])
+    shifted = hand_points_m(anchor_to_observed(forecast, observed, camera), camera)
+    np.testing.assert_allclose(shifted[0], left + np.array([-0.1, -0.1]), atol=1e-9)
+    np.testing.assert_allclose(shifted[1], np.tile(FAR, (5, 1)), atol=1e-9)
+    unlikely = forecast_of(camera, left, FAR, existence=(0.2, 1.0))
+    kept = hand_points_m(anchor_to_observed(unlikely, observed, camera), camera)
+    np.testing.assert_allclose(kept[0], left, atol=1e-9)

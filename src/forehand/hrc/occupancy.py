@@ -140,6 +140,25 @@ def hand_points_m(forecast: HandForecast, camera: Camera, height: float = 0.0) -
     return world[..., :2]
 
 
+def anchor_to_observed(
+    forecast: HandForecast, hands_now_m: np.ndarray, camera: Camera, threshold: float = 0.5
+) -> HandForecast:
+    """The forecast with each hand's key points shifted so that its first key point (p3, one
+    frame after the observation) lies on the hand seen now: the forecaster is kept for where
+    the hand *goes*, the perception (which the safety supervisor needs anyway, and which is
+    far more precise) for where it *is*. A hand not seen now (NaN row), or whose p3 is unlikely
+    or unknown, is left as forecast. ``hands_now_m``: (2, 3) or (2, 2) metres."""
+    points = hand_points_m(forecast, camera)  # (2, 5, 2)
+    now = np.asarray(hands_now_m, dtype=np.float64).reshape(2, -1)[:, :2]
+    existence = np.asarray(forecast.existence, dtype=np.float64)
+    for hand in range(2):
+        seen = np.isfinite(now[hand]).all()
+        first = points[hand, 0]
+        if seen and np.isfinite(first).all() and existence[hand, 0] >= threshold:
+            points[hand] += now[hand] - first
+    return forecast.with_table_positions(points)
+
+
 def _checked_key_times(forecast: HandForecast) -> np.ndarray:
     offsets = np.asarray(forecast.key_offsets, dtype=np.float64)
     if offsets.shape != (NUM_KEYS,) or not np.isfinite(offsets).all():

@@ -63,6 +63,7 @@ from .occupancy import (
     OccupancyConfig,
     _footprint_distance,
     _intervals,
+    anchor_to_observed,
     dynamic_instance,
     free_windows,
     hand_tracks,
@@ -456,6 +457,7 @@ class ProactivePlanner:
         robot_aware: bool = True,
         use_rollout: bool = True,
         stop_cost: float = 1.0,
+        anchor: bool = True,
     ) -> None:
         if not (math.isfinite(stop_cost) and stop_cost >= 0):
             raise ValueError(f"stop_cost must be finite and non-negative, got {stop_cost}")
@@ -465,6 +467,8 @@ class ProactivePlanner:
         self.departure_step = 0.2
         # Rollouts (see _rollout_choice): the plan is picked by simulating the candidates.
         self.use_rollout = bool(use_rollout)
+        # Shift each forecast hand onto the hand seen now (occupancy.anchor_to_observed).
+        self.anchor = bool(anchor)
         self.stop_cost = float(stop_cost)  # s a predicted safety stop is worth
         # s added to turning a moving robot to another workpiece (a rollout restarts every
         # move from rest, so it would not see what braking and setting off again costs)
@@ -522,6 +526,11 @@ class ProactivePlanner:
             return _fallback(self._reactive, state, started, issue)
         if not remaining:
             return _decision((), (), (), state.time, started)
+        if self.anchor and state.forecast is not None:
+            anchored = anchor_to_observed(
+                state.forecast, state.hands_now_m, self.camera, self.config.probability_threshold
+            )
+            state = replace(state, forecast=anchored)
         n = len(self.workcell.workpieces)
         visited = [i for i in range(1, n + 1) if i - 1 not in set(remaining)]
         matrix = self._start_matrix(state)
