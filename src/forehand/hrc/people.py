@@ -34,13 +34,16 @@ The pick-to-light cue (:func:`cue_schedule`). In this simulation nothing visible
 reach: a resting hand lies still, then sets off, and the reach lasts only 0.5-1.5 s. An FHP
 sample observes the 2 s before ``pre_45`` and asks where the hand is up to 1.5 s (and at the
 contact, up to 3 s) later, so from the frames alone the future is unobservable, and a video
-model trained on them does no better than guessing that the hands stay put. Real assembly
-cells solve the person's half of this with pick-to-light: a lamp at the bin to pick from
-lights up before the pick. So here, as in the 2D generator
-(:mod:`forehand.forecasting.synthetic`), the workpiece a hand is about to touch lights up in
-that hand's colour ``lead`` seconds before every contact (``lead`` drawn per contact from
-``CueConfig.lead_seconds``, about 2 s: inside the observed window of almost every sample whose
-contact follows within the forecast horizon) and goes off at the contact. The schedule derives
+model trained on them does no better than guessing that the hands stay put (on the default
+export it did worse than that). Real assembly cells solve the person's half of this with
+pick-to-light: a lamp at the bin to pick from lights up before the pick. So here, as in the 2D
+generator (:mod:`forehand.forecasting.synthetic`), the workpiece a hand is about to touch
+lights up in that hand's colour ``lead`` seconds before every contact (``lead`` drawn per
+contact from ``CueConfig.lead_seconds``, default 1.9-2.3 s) and goes off at the contact. A
+light that is on says where the hand goes, its onset when: any reach that ends within ``lead``
+of the observed window's last frame is announced inside the window (on the default export,
+loop samples whose hand was lit at some point of their window carry about 89 % of the
+no-motion guess's error). The schedule derives
 from the episode's contacts alone (each lead from a seed of the contact's frame, hand and
 workpiece), so an export, a replay of a saved episode and the planning loop's renderer all show
 the same cue, and it draws nothing from the episode's random streams. Aborted reaches have no
