@@ -51,8 +51,11 @@ class DemoConfig:
     forecaster: str = "default"  # "default" (the shipped checkpoint), "perfect", or a path
     forecaster_frame: tuple[int, int] = (160, 120)  # camera size the forecaster was trained on
     video_size: tuple[int, int] = (320, 240)
-    video_seconds: float = 30.0
+    video_seconds: float = 20.0
     keyframes: int = 4
+    # The forecaster runs on this many CPU threads: the small model gains nothing from more,
+    # and two threads stall each other when another job shares the cores.
+    torch_threads: int = 1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "planners", tuple(self.planners))
@@ -72,6 +75,8 @@ class DemoConfig:
             raise ValueError(f"demo.video_size must be even (H.264), got {self.video_size}")
         if not 1 <= self.keyframes <= 8:
             raise ValueError(f"demo.keyframes must be in 1..8, got {self.keyframes}")
+        if not (isinstance(self.torch_threads, int) and self.torch_threads >= 1):
+            raise ValueError(f"demo.torch_threads must be a whole number >= 1, got {self.torch_threads!r}")
 
 
 def default_checkpoint() -> Path:
@@ -79,7 +84,7 @@ def default_checkpoint() -> Path:
     return Path(str(resources.files("forehand") / "data" / DEFAULT_CHECKPOINT))
 
 
-def load_forecaster(spec: str):
+def load_forecaster(spec: str, threads: int | None = None):
     """(forecaster or None for perfect forecasts, a description). ``spec``: "perfect",
     "default" (the shipped checkpoint; perfect with a warning when it is absent) or a path
     (FileNotFoundError / ValueError naming it when missing or not a matching checkpoint)."""
@@ -96,8 +101,12 @@ def load_forecaster(spec: str):
         return None, "perfect forecasts (no default forecaster shipped)"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: forecaster checkpoint not found")
+    import torch
+
     from forehand.forecasting.predictor import Forecaster
 
+    if threads is not None:
+        torch.set_num_threads(threads)
     return Forecaster.from_checkpoint(path, device="cpu"), f"learned forecaster {path.name}"
 
 
@@ -121,7 +130,7 @@ def run_demo(
     out = Path(out)
     _prepare(out, overwrite)
     started = time.perf_counter()
-    forecaster, source = load_forecaster(config.forecaster)
+    forecaster, source = load_forecaster(config.forecaster, config.torch_threads)
     workcell = workcell or Workcell()
     planners = config.planners
     if "paper" in planners and len(workcell.workpieces) != PAPER_NUM_REGIONS:

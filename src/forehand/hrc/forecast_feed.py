@@ -36,14 +36,17 @@ def render_episode(
     """(T, H, W, 3) overhead frames of the episode at the workcell camera's size.
 
     ``cue``: the pick-to-light cue (default ``CueConfig()``, on, as in the training export).
+    Rendered as the training export renders (default colours, no shadows): the forecaster sees
+    what it was trained on, and a frame takes a third of the time.
     """
     from .export import render_frames
-    from .scene import SimScene
+    from .scene import Appearance, SimScene
 
     if robot_path is None:
         home = np.asarray(workcell.robot.home_joints, dtype=np.float64)
         robot_path = np.repeat(home[None], episode.num_frames, axis=0)
-    return render_frames(workcell, episode, robot_path, SimScene(workcell), cue or CueConfig())
+    scene = SimScene(workcell, Appearance(shadows=False))
+    return render_frames(workcell, episode, robot_path, scene, cue or CueConfig())
 
 
 def learned_forecast_fn(
