@@ -385,15 +385,24 @@ def render_frames(
     robot: np.ndarray,
     scene: Any,
     cue: CueConfig = DEFAULT_CUE,
+    lights: np.ndarray | None = None,
 ) -> np.ndarray:
     """Render every frame once, in simulation time: (T, H, W, 3) uint8.
 
     ``cue`` (on by default) lights each contact's workpiece before the contact through
     ``scene.set_cue``; a scene without ``set_cue`` can only render with ``cue.enabled`` False.
+    ``lights`` (T, n): the cue's state per frame, given instead of derived from ``hands`` (for
+    frames picked out of a longer episode, whose contacts lie outside them).
     """
     from .scene import HandPose
 
-    lights = cue_schedule(hands, cue)  # all dark when the cue is off
+    if lights is None:
+        lights = cue_schedule(hands, cue)  # all dark when the cue is off
+    elif np.shape(lights) != (hands.num_frames, len(workcell.workpieces)):
+        raise ValueError(
+            f"lights must be ({hands.num_frames}, {len(workcell.workpieces)}), got "
+            f"{np.shape(lights)}"
+        )
     can_light = callable(getattr(scene, "set_cue", None))
     if cue.enabled and not can_light:
         raise TypeError(

@@ -136,6 +136,8 @@ def keyframes_png(
     fig, axes = plt.subplots(1, len(frames), figsize=(3.6 * len(frames), 3.4), squeeze=False)
     for ax, image, time, forecast in zip(axes[0], frames, times, forecasts):
         ax.imshow(image)
+        ax.set_xlim(0, image.shape[1])
+        ax.set_ylim(image.shape[0], 0)  # points outside the image stay outside the panel
         truth = true_pixels(episode, time, camera)
         for h in range(2):
             ax.plot(*truth[h].T, "o-", color=np.array(TRUE_RGB) / 255, ms=4, lw=1)
@@ -249,10 +251,13 @@ def frames_at(
 ) -> np.ndarray:
     """(len(times), H, W, 3) overhead frames at ``times``, the robot where the log has it."""
     from .export import render_frames
+    from .people import cue_schedule
     from .scene import SimScene
 
     frames = np.clip(np.round(np.asarray(times) * episode.fps).astype(int), 0,
                      episode.num_frames - 1)  # fmt: skip
     steps = np.clip(np.round(frames / episode.fps / log.dt).astype(int), 0, len(log.q) - 1)
+    lights = cue_schedule(episode)[frames]  # the cue as it is in the whole episode
     with SimScene(workcell) as scene:
-        return render_frames(workcell, _select_frames(episode, frames), log.q[steps], scene)
+        return render_frames(workcell, _select_frames(episode, frames), log.q[steps], scene,
+                             lights=lights)  # fmt: skip

@@ -11,7 +11,9 @@ The forecast-driven planners (proactive, paper) get their forecasts from a *fore
   rendered from the overhead camera in simulation time (:mod:`forehand.hrc.forecast_feed`).
 
 With perfect forecasts the proactive planner's occupancy has no uncertainty growth (the future
-is known, as for the oracle); with a learned forecaster it keeps the default growth.
+is known, as for the oracle); with a learned forecaster the growth matches the default
+forecaster's error (:data:`LEARNED_OCCUPANCY`: its test M.Disp of about 12 px at 160 x 120 is
+about 0.1 m on the table).
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ from .supervisor import SafetyConfig
 from .workcell import Workcell
 
 PLANNER_NAMES = ("static", "reactive", "paper", "proactive", "oracle")
+PERFECT_OCCUPANCY = OccupancyConfig(uncertainty_growth=0.0)
+LEARNED_OCCUPANCY = OccupancyConfig(uncertainty_growth=0.05, max_growth=0.10)
 FORECAST_PLANNERS = ("proactive", "paper")
 
 
@@ -167,7 +171,6 @@ def run_suite(
     seeds = tuple(range(first_seed, first_seed + episodes))
     run = SuiteRun(planners, seeds, {name: [] for name in planners})
     run.forecast_source = "perfect" if forecaster is None else "learned"
-    perfect_config = OccupancyConfig(uncertainty_growth=0.0)
     for seed in seeds:
         episode = generate_episode(workcell, people, duration_s=seconds, rng=seed)
         learned = None
@@ -180,8 +183,8 @@ def run_suite(
             run.episodes[seed] = episode
         for name in planners:
             kwargs = {} if name in ("static", "paper") else {"safety": safety}
-            if name == "proactive" and forecaster is None:
-                kwargs["config"] = perfect_config
+            if name == "proactive":
+                kwargs["config"] = PERFECT_OCCUPANCY if forecaster is None else LEARNED_OCCUPANCY
             planner = make_planner(name, workcell, **kwargs)
             forecast_fn = None
             if name in FORECAST_PLANNERS:
