@@ -47,7 +47,9 @@ def test_without_hands_a_rollout_takes_the_nominal_time(cell, parts):
     orders = [(0, 1, 2, 3), (3, 1, 0, 2), (2,)]
     result = run(cell, parts, orders)
     for order, finish in zip(orders, result.finish):
-        assert finish - 10.0 == pytest.approx(nominal(cell, parts, order), abs=0.1 * (len(order) + 2))
+        assert finish - 10.0 == pytest.approx(
+            nominal(cell, parts, order), abs=0.1 * (len(order) + 2)
+        )
     assert (result.stops == 0).all() and (result.paused == 0).all()
     delayed = run(cell, parts, [(0, 1, 2, 3)], delays=[1.5])
     assert delayed.finish[0] == pytest.approx(result.finish[0] + 1.5, abs=0.11)

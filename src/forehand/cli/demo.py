@@ -44,8 +44,11 @@ def run_demo(args: argparse.Namespace) -> int:
         config = load_toml(DemoConfig, args.config, table="demo")
     changes = {
         name: value
-        for name, value in (("episodes", args.episodes), ("seconds", args.seconds),
-                            ("forecaster", args.forecaster))  # fmt: skip
+        for name, value in (
+            ("episodes", args.episodes),
+            ("seconds", args.seconds),
+            ("forecaster", args.forecaster),
+        )  # fmt: skip
         if value is not None
     }
     config = dataclasses.replace(config, **changes)

@@ -31,7 +31,9 @@ from .workcell import Workcell
 HAND_HEIGHT = 0.10
 
 
-def _footprint_gap(points_xy: np.ndarray, footprint: tuple[float, float, float, float]) -> np.ndarray:
+def _footprint_gap(
+    points_xy: np.ndarray, footprint: tuple[float, float, float, float]
+) -> np.ndarray:
     """(m,) table-plane distance from points (m, 2) to a square footprint (0 inside it)."""
     x0, y0, x1, y1 = footprint
     dx = np.maximum(np.maximum(x0 - points_xy[:, 0], points_xy[:, 0] - x1), 0.0)

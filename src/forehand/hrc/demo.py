@@ -76,7 +76,9 @@ class DemoConfig:
         if not 1 <= self.keyframes <= 8:
             raise ValueError(f"demo.keyframes must be in 1..8, got {self.keyframes}")
         if not (isinstance(self.torch_threads, int) and self.torch_threads >= 1):
-            raise ValueError(f"demo.torch_threads must be a whole number >= 1, got {self.torch_threads!r}")
+            raise ValueError(
+                f"demo.torch_threads must be a whole number >= 1, got {self.torch_threads!r}"
+            )
 
 
 def default_checkpoint() -> Path:
@@ -183,9 +185,7 @@ def _summary(run: SuiteRun, config: DemoConfig, source: str) -> dict:
         "forecasts": source,
         "seeds": list(run.seeds),
         "aggregates": aggregates,
-        "episodes": {
-            name: [m.as_dict() for m in rows] for name, rows in run.metrics.items()
-        },
+        "episodes": {name: [m.as_dict() for m in rows] for name, rows in run.metrics.items()},
         "loop_step_ms": {
             "median": statistics.median(steps) if steps else None,
             "p90": float(np.percentile(steps, 90)) if steps else None,

@@ -239,7 +239,8 @@ def _select_frames(episode: HandEpisode, frames: np.ndarray) -> HandEpisode:
         yaw=episode.yaw[frames],
         occupancy=episode.occupancy[frames],
         contacts=tuple(
-            dataclasses.replace(c, frame=where[c.frame]) for c in episode.contacts
+            dataclasses.replace(c, frame=where[c.frame])
+            for c in episode.contacts
             if c.frame in where
         ),
         hand_occupancy=None if episode.hand_occupancy is None else episode.hand_occupancy[frames],

@@ -116,7 +116,7 @@ def rollout(
                 margin = clearance.at_joints(q[index], points)
                 target_node = nodes[index, leg[index]]
                 final = (phase[index] == 2) | (s[index] > 0.7)
-                for k, (c, node) in enumerate(zip(index, target_node)):
+                for k, node in enumerate(target_node):
                     if node > 0 and final[k]:
                         margin[k] = min(margin[k], clearance.target(node - 1, hands[h][None])[0])
                 danger[index] |= margin < safety_margin

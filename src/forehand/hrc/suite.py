@@ -44,9 +44,7 @@ LEARNED_OCCUPANCY = OccupancyConfig(uncertainty_growth=0.05, max_growth=0.10)
 FORECAST_PLANNERS = ("proactive", "paper")
 
 
-def perfect_forecast_fn(
-    episode: HandEpisode, camera: Camera
-) -> Callable[[float], HandForecast]:
+def perfect_forecast_fn(episode: HandEpisode, camera: Camera) -> Callable[[float], HandForecast]:
     """``forecast_fn`` giving the true future at the key times (existence = hand present)."""
 
     def forecast(now: float) -> HandForecast:
