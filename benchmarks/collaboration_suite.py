@@ -22,7 +22,7 @@ import time
 from _results import write_report
 
 from forehand.hrc.metrics import aggregate, format_table
-from forehand.hrc.suite import run_suite
+from forehand.hrc.suite import run_suite, with_image_size
 from forehand.hrc.workcell import Workcell
 
 DEVELOPMENT_SEEDS = 20
@@ -51,13 +51,10 @@ def main() -> None:
     args = parser.parse_args()
     workcell, forecaster = Workcell(), None
     if args.forecaster:
-        import dataclasses
-
         from forehand.forecasting.predictor import Forecaster
 
         forecaster = Forecaster.from_checkpoint(args.forecaster, device="cpu")
-        camera = dataclasses.replace(workcell.camera, width=160, height=120)
-        workcell = dataclasses.replace(workcell, camera=camera)
+        workcell = with_image_size(workcell, (160, 120))  # the default forecaster's frames
     started = time.monotonic()
     run = run_suite(workcell, episodes=args.episodes, seconds=args.seconds, forecaster=forecaster)
     wall = time.monotonic() - started

@@ -22,23 +22,13 @@ from __future__ import annotations
 import numpy as np
 
 from .ik import inspection_joints
-from .supervisor import TOOL_LENGTH, SafetyConfig, hand_arm_distance
+from .supervisor import TOOL_LENGTH, SafetyConfig, footprint_distance, hand_arm_distance
 from .ur10e import base_transform, forward_kinematics
 from .workcell import Workcell
 
 # m above the table top assumed for a forecast (2D) hand point: a hand lifted mid-reach (a reach
 # arcs about 6 cm above the workpiece tops), the closest a hand gets to an arm above it.
 HAND_HEIGHT = 0.10
-
-
-def _footprint_gap(
-    points_xy: np.ndarray, footprint: tuple[float, float, float, float]
-) -> np.ndarray:
-    """(m,) table-plane distance from points (m, 2) to a square footprint (0 inside it)."""
-    x0, y0, x1, y1 = footprint
-    dx = np.maximum(np.maximum(x0 - points_xy[:, 0], points_xy[:, 0] - x1), 0.0)
-    dy = np.maximum(np.maximum(y0 - points_xy[:, 1], points_xy[:, 1] - y1), 0.0)
-    return np.hypot(dx, dy)
 
 
 class ArmClearance:
@@ -76,7 +66,7 @@ class ArmClearance:
         """(m,) the target check's margin (m): the hand's table-plane distance to ``workpiece``'s
         footprint minus the hand radius and the supervisor's ``target_distance``."""
         points_xy = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
-        gap = _footprint_gap(points_xy, self._footprints[workpiece])
+        gap = footprint_distance(points_xy, self._footprints[workpiece])
         return gap - self.safety.hand_radius - self.safety.target_distance
 
     def approaching(self, workpiece: int, q: np.ndarray) -> np.ndarray:

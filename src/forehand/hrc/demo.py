@@ -34,7 +34,7 @@ import numpy as np
 
 from .metrics import aggregate, format_table
 from .occupancy import PAPER_NUM_REGIONS
-from .suite import PLANNER_NAMES, SuiteRun, run_suite
+from .suite import PLANNER_NAMES, SuiteRun, run_suite, with_image_size
 from .workcell import Workcell
 
 DEFAULT_CHECKPOINT = "forecaster_sim_xxs.pt"
@@ -144,11 +144,9 @@ def run_demo(
         )
         planners = tuple(p for p in planners if p != "paper")
         config = dataclasses.replace(config, planners=planners)
-    loop_cell = workcell
-    if forecaster is not None:
-        width, height = config.forecaster_frame
-        camera = dataclasses.replace(workcell.camera, width=width, height=height)
-        loop_cell = dataclasses.replace(workcell, camera=camera)
+    loop_cell = (
+        workcell if forecaster is None else with_image_size(workcell, config.forecaster_frame)
+    )
     total = config.episodes * len(config.planners)
     video_frames = int(config.video_seconds * 30)
     bar = tqdm(total=total + video_frames, desc="forehand demo", unit="step", disable=not progress,
@@ -259,10 +257,7 @@ def _write_pictures(out: Path, run, workcell, loop_cell, config: DemoConfig, bar
     shown = "proactive" if "proactive" in run.planners else run.planners[0]
     log = run.logs[(shown, seed)]
     history = run.forecasts.get((shown, seed), [])
-    width, height = config.video_size
-    video_cell = dataclasses.replace(
-        workcell, camera=dataclasses.replace(workcell.camera, width=width, height=height)
-    )
+    video_cell = with_image_size(workcell, config.video_size)
     episode_video(out / "episode.mp4", video_cell, episode, log, history,
                   seconds=config.video_seconds, progress=lambda: bar.update(1))  # fmt: skip
     _keyframes(out / "keyframes.png", video_cell, episode, log, history, config)

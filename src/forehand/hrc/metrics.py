@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from .occupancy import OccupancyConfig, _footprint_distance
+from .occupancy import OccupancyConfig
 from .people import HandEpisode
+from .supervisor import footprint_distance
 from .workcell import Workcell
 
 Visit = tuple[int, float, float, float]
@@ -116,7 +117,7 @@ def person_wait_seconds(
         m = palms.shape[0]
         if m == 0:
             continue
-        distance = _footprint_distance(palms.reshape(-1, 2), workcell.workpieces[w].footprint())
+        distance = footprint_distance(palms.reshape(-1, 2), workcell.workpieces[w].footprint())
         near = (distance.reshape(m, 2) <= safety_radius) & present
         frames += int(near.any(axis=1).sum())
     return frames / episode.fps

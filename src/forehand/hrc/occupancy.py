@@ -51,6 +51,7 @@ from forehand.sequencing.dynamic import Cycle, DynamicInstance
 
 from .camera import Camera
 from .clearance import ArmClearance
+from .supervisor import footprint_distance
 from .travel import service_times, travel_time_matrix
 from .workcell import Workcell
 
@@ -193,14 +194,6 @@ def _usable(forecast: HandForecast, points: np.ndarray, threshold: float) -> np.
 # Busy intervals
 
 
-def _footprint_distance(points: np.ndarray, footprint: Sequence[float]) -> np.ndarray:
-    """Distance of (m, 2) points to an axis-aligned square (x0, y0, x1, y1); 0 inside."""
-    x0, y0, x1, y1 = footprint
-    dx = np.maximum(np.maximum(x0 - points[:, 0], points[:, 0] - x1), 0.0)
-    dy = np.maximum(np.maximum(y0 - points[:, 1], points[:, 1] - y1), 0.0)
-    return np.hypot(dx, dy)
-
-
 def _track(
     points: np.ndarray, times: np.ndarray, usable: np.ndarray, hold: bool, config: OccupancyConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -334,7 +327,7 @@ def _intervals(
                 continue
             growth = np.minimum(config.uncertainty_growth * np.maximum(times - t0, 0), config.max_growth)
             if clearance is None:
-                near = _footprint_distance(samples, footprint) <= config.safety_radius + growth
+                near = footprint_distance(samples, footprint) <= config.safety_radius + growth
             else:
                 near = clearance.serving(w, samples) <= config.clearance_margin + growth
             raw.extend(_busy_runs(times, near, config.time_margin))

@@ -61,7 +61,6 @@ from .motion import movej
 from .occupancy import (
     PAPER_NUM_REGIONS,
     OccupancyConfig,
-    _footprint_distance,
     _intervals,
     anchor_to_observed,
     dynamic_instance,
@@ -72,7 +71,7 @@ from .occupancy import (
 )
 from .planning import PlanDecision, PlanningState
 from .rollout import rollout
-from .supervisor import SafetyConfig
+from .supervisor import SafetyConfig, footprint_distance
 from .travel import robot_poses, service_times, travel_time_matrix
 from .workcell import Workcell
 
@@ -391,7 +390,7 @@ class ReactivePlanner:
         if len(hands):
             for w, piece in enumerate(self.workcell.workpieces):
                 if self.clearance is None:
-                    distance = _footprint_distance(hands, piece.footprint())
+                    distance = footprint_distance(hands, piece.footprint())
                     busy[w] = bool((distance <= self.config.safety_radius).any())
                 else:
                     margin = self.clearance.serving(w, hands)

@@ -24,10 +24,10 @@ from forehand.forecasting.forecast import HandForecast
 
 from .camera import Camera
 from .executor import EpisodeLog, true_future
+from .forecast_feed import PALM_HEIGHT  # forecasts are table points, drawn at palm height
 from .people import HandEpisode
 from .workcell import Workcell
 
-PALM_HEIGHT = 0.03  # forecasts are points on the table plane; drawn at palm height
 TRUE_RGB = (40, 200, 60)
 FORECAST_RGB = (40, 110, 255)
 
@@ -193,7 +193,7 @@ def episode_video(
     steps = np.clip(np.round(np.arange(count) / episode.fps / log.dt).astype(int), 0,
                     len(log.q) - 1)  # fmt: skip
     robot = log.q[steps]
-    clipped = _clip_episode(episode, count)
+    clipped = _select_frames(episode, np.arange(count))
     with SimScene(workcell) as scene:
         frames = render_frames(workcell, clipped, robot, scene)
 
@@ -220,10 +220,6 @@ def episode_video(
             yield np.asarray(image)
 
     return write_clip(path, annotated(), fps=episode.fps)
-
-
-def _clip_episode(episode: HandEpisode, count: int) -> HandEpisode:
-    return _select_frames(episode, np.arange(count))
 
 
 def _select_frames(episode: HandEpisode, frames: np.ndarray) -> HandEpisode:

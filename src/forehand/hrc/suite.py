@@ -206,9 +206,8 @@ def run_suite(
     return run
 
 
-def forecaster_workcell(workcell: Workcell, forecaster) -> Workcell:
-    """``workcell`` with its camera resized to the image size the forecaster was trained on
-    (the shipped checkpoint: 160 x 120), same pose and field of view."""
-    size = getattr(forecaster, "frame_size", None) or (160, 120)
+def with_image_size(workcell: Workcell, size: tuple[int, int]) -> Workcell:
+    """``workcell`` with its camera's image resized to ``size`` (width, height), same pose and
+    field of view: the forecaster's frames, or a video's."""
     camera = dataclasses.replace(workcell.camera, width=int(size[0]), height=int(size[1]))
     return dataclasses.replace(workcell, camera=camera)

@@ -90,16 +90,24 @@ def hand_arm_distance(
     return gap.min(axis=(-2, -1))
 
 
+def footprint_distance(
+    points_xy: np.ndarray, footprint: tuple[float, float, float, float]
+) -> np.ndarray:
+    """(m,) table-plane distance of points (m, 2) to a square footprint ``(x0, y0, x1, y1)``;
+    0 inside it, NaN for NaN points."""
+    x0, y0, x1, y1 = footprint
+    dx = np.maximum(np.maximum(x0 - points_xy[:, 0], points_xy[:, 0] - x1), 0.0)
+    dy = np.maximum(np.maximum(y0 - points_xy[:, 1], points_xy[:, 1] - y1), 0.0)
+    return np.hypot(dx, dy)
+
+
 def hand_footprint_distance(
     hands_m: np.ndarray, footprint: tuple[float, float, float, float], hand_radius: float = 0.05
 ) -> float:
     """Table-plane distance (m) from the nearest seen hand's sphere to a square footprint
     ``(x0, y0, x1, y1)``; ``inf`` when no hand is seen."""
     hands = np.asarray(hands_m, dtype=np.float64).reshape(-1, 3)
-    x0, y0, x1, y1 = footprint
-    dx = np.maximum(np.maximum(x0 - hands[:, 0], hands[:, 0] - x1), 0.0)
-    dy = np.maximum(np.maximum(y0 - hands[:, 1], hands[:, 1] - y1), 0.0)
-    gap = np.hypot(dx, dy) - hand_radius
+    gap = footprint_distance(hands[:, :2], footprint) - hand_radius
     gap = gap[np.isfinite(gap)]
     return float(gap.min()) if len(gap) else math.inf
 
