@@ -21,8 +21,8 @@ def measure(
     sizes=SIZES, frames: int = FRAMES, shadows: bool = True
 ) -> list[tuple[int, int, float, float]]:
     """(width, height, median ms per frame, median ms of render() alone) per size."""
-    from forehand.hrc.scene import Appearance, HandPose, SimScene
-    from forehand.hrc.workcell import Workcell
+    from forehand.hrc.sim.scene import Appearance, HandPose, SimScene
+    from forehand.hrc.cell.workcell import Workcell
 
     cell = Workcell()
     home = np.asarray(cell.robot.home_joints)

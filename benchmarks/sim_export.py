@@ -21,7 +21,7 @@ from _results import write_report
 
 
 def measure(size: tuple[int, int], episodes: int, seconds: float) -> dict[str, float]:
-    from forehand.hrc.export import ExportConfig, export_fhp
+    from forehand.hrc.sim.export import ExportConfig, export_fhp
 
     config = ExportConfig(width=size[0], height=size[1], episode_seconds=seconds)
     with tempfile.TemporaryDirectory() as out:

@@ -70,7 +70,7 @@ def main() -> int:
     from forehand.forecasting.predictions import read_predictions
     from forehand.forecasting.train import load_checkpoint, train, with_overrides
     from forehand.forecasting.train_config import TrainConfig
-    from forehand.hrc.export import CONFIG_FILE, ExportConfig, export_fhp
+    from forehand.hrc.sim.export import CONFIG_FILE, ExportConfig, export_fhp
 
     started_all = time.monotonic()
     export_config = ExportConfig(width=160, height=120, episode_seconds=20.0)
@@ -163,7 +163,7 @@ def main() -> int:
             "no-motion baseline's; otherwise the shipped file is left as it was and the "
             "candidate stays in the run folder. Anchored: each hand's five predicted points "
             "are shifted so that its pre_45 point lies on the hand seen there (the loop's "
-            "perception, `forehand.hrc.occupancy.anchor_to_observed`); no-motion reads the same "
+            "perception, `forehand.hrc.planning.occupancy.anchor_to_observed`); no-motion reads the same "
             "pre_45 ground truth (an oracle for that keyframe) and keeps the hand there, so the "
             "anchored model beats it only where its predicted *motion* is right. The plain "
             "model's row shows how well it also locates the hands.",
@@ -285,7 +285,7 @@ def _cue_text(config) -> str:
         f"touch lights up {low:g}-{high:g} s before the contact (drawn per contact, seed "
         f"{cue.seed}) and goes dark at the contact; the piece and a lamp plate around it turn "
         "self-lit cyan for the left hand, magenta for the right "
-        "(`forehand.hrc.people.cue_schedule`, `SimScene.set_cue`). As in real assembly cells "
+        "(`forehand.hrc.sim.people.cue_schedule`, `SimScene.set_cue`). As in real assembly cells "
         "the light tells the person what to pick next; here it also makes the reach visible "
         "in the 2 s of frames before it. The planning loop renders the same cue."
     )

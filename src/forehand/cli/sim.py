@@ -43,13 +43,13 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _workcell(path: Path | None):
-    from forehand.hrc.workcell import Workcell
+    from forehand.hrc.cell.workcell import Workcell
 
     return Workcell.from_toml(path) if path else Workcell()
 
 
 def run_snapshot(args: argparse.Namespace) -> int:
-    from forehand.hrc.snapshot import snapshot
+    from forehand.hrc.sim.snapshot import snapshot
 
     path = snapshot(_workcell(args.workcell), args.out, size=args.size, overwrite=args.overwrite)
     print(f"wrote {path} (overhead | side, each {args.size[0]}x{args.size[1]})")
@@ -57,7 +57,7 @@ def run_snapshot(args: argparse.Namespace) -> int:
 
 
 def run_replay(args: argparse.Namespace) -> int:
-    from forehand.hrc.replay import replay_episode
+    from forehand.hrc.sim.replay import replay_episode
 
     path = replay_episode(
         args.episode, args.out, _workcell(args.workcell), args.size, overwrite=args.overwrite
@@ -90,7 +90,7 @@ def _add_export_fhp(sub: argparse._SubParsersAction) -> None:
 
 
 def run_export_fhp(args: argparse.Namespace) -> int:
-    from forehand.hrc.export import ExportConfig, export_fhp
+    from forehand.hrc.sim.export import ExportConfig, export_fhp
 
     width, height = args.size
     config = ExportConfig(width=width, height=height, episode_seconds=args.episode_seconds)

@@ -1,0 +1,76 @@
+"""UR10e kinematics from Universal Robots' published DH parameters.
+
+Standard (distal) DH: joint ``i`` contributes ``Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``. The base
+frame is UR's ``base`` (z up along the shoulder-pan axis); the last frame is the tool flange
+(z out of the flange face). Everything here accepts a single pose ``(6,)`` or a batch ``(..., 6)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from forehand.hrc.cell.workcell import RobotConfig
+
+A = np.array([0.0, -0.6127, -0.57155, 0.0, 0.0, 0.0])
+D = np.array([0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655])
+ALPHA = np.array([math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0])
+
+JOINT_NAMES = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+# UR's ROS 2 description: +-360 deg, the elbow +-180 deg.
+LOWER_LIMITS = np.array(
+    [-2 * math.pi, -2 * math.pi, -math.pi, -2 * math.pi, -2 * math.pi, -2 * math.pi]
+)
+UPPER_LIMITS = -LOWER_LIMITS
+VELOCITY_LIMITS = np.radians([120.0, 120.0, 180.0, 180.0, 180.0, 180.0])  # rad/s
+
+# Capsule radii (m) of the links between successive frames, roughly the UR10e's tube sizes:
+# shoulder, upper arm, forearm, wrist 1, wrist 2, wrist 3 to the flange.
+LINK_RADII = np.array([0.075, 0.06, 0.05, 0.045, 0.045, 0.045])
+
+
+def dh_transforms(q: np.ndarray) -> np.ndarray:
+    """(..., 6, 4, 4): each joint's DH transform from frame i-1 to frame i."""
+    q = np.asarray(q, dtype=np.float64)
+    c, s = np.cos(q), np.sin(q)
+    ca, sa = np.cos(ALPHA), np.sin(ALPHA)
+    T = np.zeros(q.shape + (4, 4))
+    T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = c, -s * ca, s * sa, A * c
+    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = s, c * ca, -c * sa, A * s
+    T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa, ca, D
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def link_frames(q: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+    """(..., 7, 4, 4): the base frame then frames 1..6 (6 = flange), in the base frame or,
+    with ``base`` (world <- base, see :func:`base_transform`), in the world frame."""
+    steps = dh_transforms(q)
+    first = np.broadcast_to(
+        np.eye(4) if base is None else np.asarray(base), steps.shape[:-3] + (4, 4)
+    )
+    frames = [first]
+    for i in range(6):
+        frames.append(frames[-1] @ steps[..., i, :, :])
+    return np.stack(frames, axis=-3)
+
+
+def forward_kinematics(q: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+    """(..., 4, 4) flange pose in the base frame (or the world frame, given ``base``)."""
+    return link_frames(q, base)[..., -1, :, :]
+
+
+def base_transform(robot: RobotConfig) -> np.ndarray:
+    """World <- base: translation ``robot.base_position``, rotation ``robot.base_yaw`` about z."""
+    c, s = math.cos(robot.base_yaw), math.sin(robot.base_yaw)
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = robot.base_position
+    return T
+
+
+def within_limits(q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Whether each pose in ``q`` (..., 6) lies inside the joint position limits."""
+    q = np.asarray(q, dtype=np.float64)
+    return np.all((q >= LOWER_LIMITS - tol) & (q <= UPPER_LIMITS + tol), axis=-1)

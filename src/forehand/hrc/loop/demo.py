@@ -1,0 +1,281 @@
+"""``forehand demo``: every planner on the default scenario suite, a comparison and a report.
+
+The default workcell (4 workpieces, the paper's layout), seeded hand episodes, and the five
+planners (static, reactive, paper, proactive, oracle) under the same safety supervisor. The
+forecast-driven planners use the default forecaster that ships with the package
+(``forehand/data/forecaster_sim_xxs.pt``, trained on the simulated workcell by
+``scripts/train_default_forecaster.py``) on frames rendered from the overhead camera, or
+perfect forecasts (``forecaster = "perfect"``; also the fallback, with a warning, when no
+checkpoint ships). The report folder holds:
+
+* ``summary.json`` (settings, per-planner aggregates, per-episode metrics, loop-step timing)
+  and ``summary.csv`` (one row per planner and episode), ``comparison.md`` (the table printed);
+* ``gantt_<planner>.png``: robot visits against hand occupancy per workpiece, first episode;
+* ``keyframes.png``: overhead frames of the first episode with true (green) and forecast (blue)
+  hands at the five key times, and the proactive plan;
+* ``episode.mp4``: the first episode with the proactive robot, forecast and plan overlaid.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import statistics
+import sys
+import time
+import warnings
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from forehand.hrc.loop.metrics import aggregate, format_table
+from forehand.hrc.planning.occupancy import PAPER_NUM_REGIONS
+from forehand.hrc.loop.suite import PLANNER_NAMES, SuiteRun, run_suite, with_image_size
+from forehand.hrc.cell.workcell import Workcell
+
+DEFAULT_CHECKPOINT = "forecaster_sim_xxs.pt"
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """What ``forehand demo`` runs (loadable from TOML, ``[demo]`` keys = these fields)."""
+
+    episodes: int = 8
+    seconds: float = 30.0  # per episode
+    first_seed: int = 0
+    planners: tuple[str, ...] = PLANNER_NAMES
+    forecaster: str = "default"  # "default" (the shipped checkpoint), "perfect", or a path
+    forecaster_frame: tuple[int, int] = (160, 120)  # camera size the forecaster was trained on
+    video_size: tuple[int, int] = (320, 240)
+    video_seconds: float = 20.0
+    keyframes: int = 4
+    # The forecaster runs on this many CPU threads: the small model gains nothing from more,
+    # and two threads stall each other when another job shares the cores.
+    torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "planners", tuple(self.planners))
+        object.__setattr__(self, "forecaster_frame", tuple(int(v) for v in self.forecaster_frame))
+        object.__setattr__(self, "video_size", tuple(int(v) for v in self.video_size))
+        if not (isinstance(self.episodes, int) and self.episodes >= 1):
+            raise ValueError(f"demo.episodes must be a whole number >= 1, got {self.episodes!r}")
+        for name in ("seconds", "video_seconds"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ValueError(f"demo.{name} must be positive, got {getattr(self, name)}")
+        unknown = [p for p in self.planners if p not in PLANNER_NAMES]
+        if unknown or not self.planners:
+            raise ValueError(
+                f"demo.planners: unknown {unknown or 'none given'}; known: {', '.join(PLANNER_NAMES)}"
+            )
+        if any(v % 2 for v in self.video_size):
+            raise ValueError(f"demo.video_size must be even (H.264), got {self.video_size}")
+        if not 1 <= self.keyframes <= 8:
+            raise ValueError(f"demo.keyframes must be in 1..8, got {self.keyframes}")
+        if not (isinstance(self.torch_threads, int) and self.torch_threads >= 1):
+            raise ValueError(
+                f"demo.torch_threads must be a whole number >= 1, got {self.torch_threads!r}"
+            )
+
+
+def default_checkpoint() -> Path:
+    """Where the shipped default forecaster lies (it may be absent in a source checkout)."""
+    return Path(str(resources.files("forehand") / "data" / DEFAULT_CHECKPOINT))
+
+
+def load_forecaster(spec: str, threads: int | None = None):
+    """(forecaster or None for perfect forecasts, a description). ``spec``: "perfect",
+    "default" (the shipped checkpoint; perfect with a warning when it is absent) or a path
+    (FileNotFoundError / ValueError naming it when missing or not a matching checkpoint)."""
+    if spec == "perfect":
+        return None, "perfect forecasts (the true future at the key times)"
+    path = default_checkpoint() if spec == "default" else Path(spec)
+    if spec == "default" and not path.is_file():
+        warnings.warn(
+            f"no default forecaster at {path} (make it with `python "
+            "scripts/train_default_forecaster.py`); the demo uses perfect forecasts",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return None, "perfect forecasts (no default forecaster shipped)"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: forecaster checkpoint not found")
+    import torch
+
+    from forehand.forecasting.predictor import Forecaster
+
+    if threads is not None:
+        torch.set_num_threads(threads)
+    return Forecaster.from_checkpoint(path, device="cpu"), f"learned forecaster {path.name}"
+
+
+def _prepare(out: Path, overwrite: bool) -> None:
+    if out.exists() and any(out.iterdir()) and not overwrite:
+        raise FileExistsError(f"{out} already holds a report; pass --overwrite or pick --out")
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def run_demo(
+    out: str | Path = "forehand_demo",
+    config: DemoConfig | None = None,
+    workcell: Workcell | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> dict:
+    """Run the suite, write the report folder ``out``; returns the summary (also summary.json)."""
+    from tqdm import tqdm
+
+    config = config or DemoConfig()
+    out = Path(out)
+    _prepare(out, overwrite)
+    started = time.perf_counter()
+    forecaster, source = load_forecaster(config.forecaster, config.torch_threads)
+    workcell = workcell or Workcell()
+    planners = config.planners
+    if "paper" in planners and len(workcell.workpieces) != PAPER_NUM_REGIONS:
+        warnings.warn(
+            f"the paper's mapping has {PAPER_NUM_REGIONS} image regions; this workcell has "
+            f"{len(workcell.workpieces)} workpieces, so the paper planner is left out",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        planners = tuple(p for p in planners if p != "paper")
+        config = dataclasses.replace(config, planners=planners)
+    loop_cell = (
+        workcell if forecaster is None else with_image_size(workcell, config.forecaster_frame)
+    )
+    total = config.episodes * len(config.planners)
+    video_frames = int(config.video_seconds * 30)
+    bar = tqdm(total=total + video_frames, desc="forehand demo", unit="step", disable=not progress,
+               file=sys.stderr)  # fmt: skip
+    run = run_suite(
+        loop_cell, episodes=config.episodes, seconds=config.seconds,
+        first_seed=config.first_seed, planners=config.planners, forecaster=forecaster,
+        keep=[config.first_seed], progress=lambda _: bar.update(1),
+    )  # fmt: skip
+    summary = _summary(run, config, source)
+    table = format_table({name: aggregate(rows) for name, rows in run.metrics.items()})
+    _write_tables(out, run, summary, table)
+    _write_pictures(out, run, workcell, loop_cell, config, bar)
+    bar.close()
+    summary["wall_seconds"] = time.perf_counter() - started
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    print(f"{config.episodes} episodes of {config.seconds:.0f} s, {source}\n\n{table}\n")
+    print(_targets_text(summary))
+    print(f"\nreport: {out}/ ({summary['wall_seconds']:.0f} s)")
+    return summary
+
+
+def _json_default(value):
+    if isinstance(value, float | np.floating):
+        return None if not math.isfinite(value) else float(value)
+    raise TypeError(f"not JSON serialisable: {value!r}")
+
+
+def _summary(run: SuiteRun, config: DemoConfig, source: str) -> dict:
+    aggregates = {name: aggregate(rows) for name, rows in run.metrics.items()}
+    steps = run.loop_step_ms
+    return {
+        "config": dataclasses.asdict(config),
+        "forecasts": source,
+        "seeds": list(run.seeds),
+        "aggregates": aggregates,
+        "episodes": {name: [m.as_dict() for m in rows] for name, rows in run.metrics.items()},
+        "loop_step_ms": {
+            "median": statistics.median(steps) if steps else None,
+            "p90": float(np.percentile(steps, 90)) if steps else None,
+            "count": len(steps),
+        },
+        "targets": _targets(aggregates),
+    }
+
+
+def _targets(aggregates: dict) -> dict:
+    """The issue's targets, as measured (None where a planner did not run)."""
+
+    def get(planner, key):
+        return aggregates.get(planner, {}).get(key)
+
+    def change(a, b):  # relative change of a against b
+        return None if a is None or b is None or not b else (a - b) / b
+
+    pro, rea, ora, pap = "proactive", "reactive", "oracle", "paper"
+    return {
+        "stops_vs_reactive": change(get(pro, "safety_stops_sum"), get(rea, "safety_stops_sum")),
+        "makespan_vs_reactive": change(get(pro, "makespan_mean"), get(rea, "makespan_mean")),
+        "makespan_vs_oracle": change(get(pro, "makespan_mean"), get(ora, "makespan_mean")),
+        "stops_vs_paper": change(get(pro, "safety_stops_sum"), get(pap, "safety_stops_sum")),
+        "makespan_vs_paper": change(get(pro, "makespan_mean"), get(pap, "makespan_mean")),
+    }
+
+
+def _targets_text(summary: dict) -> str:
+    t = summary["targets"]
+    lines = ["proactive against the others (negative = better):"]
+    labels = {
+        "stops_vs_reactive": "safety stops vs reactive (target <= -50 %)",
+        "makespan_vs_reactive": "makespan vs reactive (target <= -10 %)",
+        "makespan_vs_oracle": "makespan vs oracle (target <= +10 %)",
+        "stops_vs_paper": "safety stops vs paper's mapping (target < 0)",
+        "makespan_vs_paper": "makespan vs paper's mapping (target < 0)",
+    }
+    for key, label in labels.items():
+        value = t.get(key)
+        lines.append(f"  {label}: {'n/a' if value is None else f'{100 * value:+.1f} %'}")
+    step = summary["loop_step_ms"]["median"]
+    if step is not None:
+        lines.append(f"  loop step (forecast + occupancy + replan), median: {step:.1f} ms "
+                     "(target < 100 ms)")  # fmt: skip
+    return "\n".join(lines)
+
+
+def _write_tables(out: Path, run: SuiteRun, summary: dict, table: str) -> None:
+    (out / "comparison.md").write_text(
+        f"# forehand demo\n\n{summary['forecasts']}; seeds {list(run.seeds)}\n\n{table}\n\n"
+        f"{_targets_text(summary)}\n"
+    )
+    fields = list(next(iter(run.metrics.values()))[0].as_dict())
+    with open(out / "summary.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["planner", "seed", *fields])
+        for name, rows in run.metrics.items():
+            for seed, metrics in zip(run.seeds, rows):
+                writer.writerow([name, seed, *metrics.as_dict().values()])
+
+
+def _write_pictures(out: Path, run, workcell, loop_cell, config: DemoConfig, bar) -> None:
+    from forehand.hrc.loop.report import episode_video, gantt_png
+
+    seed = run.seeds[0]
+    episode = run.episodes[seed]
+    for name in run.planners:
+        gantt_png(out / f"gantt_{name}.png", run.logs[(name, seed)], episode, workcell,
+                  f"{name}, episode {seed}")  # fmt: skip
+    shown = "proactive" if "proactive" in run.planners else run.planners[0]
+    log = run.logs[(shown, seed)]
+    history = run.forecasts.get((shown, seed), [])
+    video_cell = with_image_size(workcell, config.video_size)
+    episode_video(out / "episode.mp4", video_cell, episode, log, history,
+                  seconds=config.video_seconds, progress=lambda: bar.update(1))  # fmt: skip
+    _keyframes(out / "keyframes.png", video_cell, episode, log, history, config)
+
+
+def _keyframes(path, workcell, episode, log, history, config) -> None:
+    """Key-frame panels at planning instants spread over the episode (those with a forecast)."""
+    from forehand.hrc.loop.report import frames_at, keyframes_png
+
+    end = min(config.video_seconds, episode.num_frames / episode.fps)
+    usable = [(t, f) for t, f in history if f is not None and t < end]
+    if not usable:
+        usable = [(t, None) for t, _ in log.decisions if t < end]
+    if not usable:
+        return
+    picks = np.linspace(0, len(usable) - 1, min(config.keyframes, len(usable))).round().astype(int)
+    chosen = [usable[i] for i in picks]
+    times = [t for t, _ in chosen]
+    images = frames_at(workcell, episode, log, times)
+    keyframes_png(path, images, times, episode, [f for _, f in chosen], log,
+                  workcell.make_camera(), workcell)  # fmt: skip

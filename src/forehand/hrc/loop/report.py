@@ -1,0 +1,260 @@
+"""The demo's pictures: Gantt charts, key-frame panels and an annotated video of one episode.
+
+* :func:`gantt_png`: per workpiece, the true hand occupancy (grey) against the robot's visits
+  (travel light blue, service green) and the supervisor's pauses (red), over simulation time.
+* :func:`keyframes_png`: overhead frames at a few planning instants, like the paper's Figure 1:
+  the true hands at the five key times in green, the forecast in blue (numbered 1..5 = p3, p2,
+  p1, p, contact), the planned order written on top.
+* :func:`episode_video`: the episode rendered with the robot where it really was, the latest
+  forecast and the plan drawn over every frame.
+
+matplotlib (Agg) draws the charts; the video overlay is drawn with Pillow, which matplotlib
+depends on. Both are imported only here, so ``forehand --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from forehand.forecasting.forecast import HandForecast
+
+from forehand.hrc.cell.camera import Camera
+from forehand.hrc.loop.run import EpisodeLog, true_future
+from forehand.hrc.loop.forecast_sources import PALM_HEIGHT  # forecasts are table points, drawn at palm height
+from forehand.hrc.sim.people import HandEpisode
+from forehand.hrc.cell.workcell import Workcell
+
+TRUE_RGB = (40, 200, 60)
+FORECAST_RGB = (40, 110, 255)
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _runs(mask: np.ndarray, dt: float) -> list[tuple[float, float]]:
+    """(start, duration) in seconds of every run of True in a per-frame mask."""
+    padded = np.concatenate([[False], np.asarray(mask, bool), [False]]).astype(np.int8)
+    edges = np.diff(padded)
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [(a * dt, (b - a) * dt) for a, b in zip(starts, ends)]
+
+
+def gantt_png(
+    path: Path, log: EpisodeLog, episode: HandEpisode, workcell: Workcell, title: str
+) -> Path:
+    """Robot visits against hand occupancy per workpiece (see the module docstring)."""
+    plt = _pyplot()
+    names = [piece.name for piece in workcell.workpieces]
+    end = log.makespan if math.isfinite(log.makespan) else float(log.times[-1])
+    fig, ax = plt.subplots(figsize=(10, 0.6 * len(names) + 1.6))
+    for w in range(len(names)):
+        y = len(names) - 1 - w
+        ax.broken_barh(_runs(episode.occupancy[:, w], 1 / episode.fps), (y - 0.4, 0.8),
+                       color="0.75", label="hand occupancy" if w == 0 else None)  # fmt: skip
+    previous_end = 0.0
+    for k, visit in enumerate(log.visits):
+        y = len(names) - 1 - visit.workpiece
+        ax.broken_barh([(previous_end, visit.arrival - previous_end)], (y - 0.15, 0.3),
+                       color="#9ecae1", label="travel (and waiting)" if k == 0 else None)  # fmt: skip
+        ax.broken_barh([(visit.service_start, visit.end - visit.service_start)], (y - 0.25, 0.5),
+                       color="#31a354", label="inspection" if k == 0 else None)  # fmt: skip
+        previous_end = visit.end
+    first = True
+    for target in range(len(names)):
+        mask = log.paused & (log.target == target)
+        runs = _runs(mask, log.dt)
+        if runs:
+            y = len(names) - 1 - target
+            ax.broken_barh(runs, (y + 0.3, 0.12), color="#de2d26",
+                           label="paused by the supervisor" if first else None)  # fmt: skip
+            first = False
+    ax.axvline(end, color="k", lw=1, ls="--", label=f"makespan {end:.1f} s")
+    ax.set_yticks(range(len(names)), names[::-1])
+    ax.set_xlabel("simulation time (s)")
+    ax.set_xlim(0, max(end, 1.0) + 1.0)
+    ax.set_title(f"{title}: {log.safety_stops} safety stops, {log.paused_seconds:.1f} s paused")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.3), ncol=5, fontsize=8, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def forecast_pixels(forecast: HandForecast, camera: Camera) -> np.ndarray:
+    """(2, 5, 2) the forecast's key points in ``camera``'s pixels (NaN where unknown or unlikely):
+    its table-plane metres when filled (any camera), else its own pixels."""
+    likely = np.asarray(forecast.existence) >= 0.5
+    if forecast.positions_m is not None:
+        points = np.asarray(forecast.positions_m, dtype=np.float64)
+        world = np.concatenate([points, np.full(points.shape[:-1] + (1,), PALM_HEIGHT)], -1)
+        pixels = camera.project(world)
+    else:
+        scale = np.array([camera.size[1] / forecast.frame_size[1],
+                          camera.size[0] / forecast.frame_size[0]])  # fmt: skip
+        pixels = np.asarray(forecast.positions_px, dtype=np.float64) * scale
+    return np.where(likely[..., None], pixels, np.nan)
+
+
+def true_pixels(episode: HandEpisode, time: float, camera: Camera) -> np.ndarray:
+    """(2, 5, 2) the true hands at the five key times after ``time`` (NaN = absent)."""
+    frame = min(int(round(time * episode.fps)), episode.num_frames - 1)
+    points, _ = true_future(episode, frame)  # (5, 2, 3)
+    return camera.project(points).transpose(1, 0, 2)
+
+
+def _order_text(log: EpisodeLog, time: float, names: Sequence[str]) -> str:
+    decisions = [d for t, d in log.decisions if t <= time + 1e-9]
+    if not decisions:
+        return "plan: -"
+    order = " > ".join(names[w] for w in decisions[-1].order) or "home"
+    return f"plan: {order}"
+
+
+def keyframes_png(
+    path: Path,
+    frames: Sequence[np.ndarray],
+    times: Sequence[float],
+    episode: HandEpisode,
+    forecasts: Sequence[HandForecast | None],
+    log: EpisodeLog,
+    camera: Camera,
+    workcell: Workcell,
+) -> Path:
+    """Panels of overhead frames: true future hands green, the forecast blue (module docstring)."""
+    plt = _pyplot()
+    names = [piece.name for piece in workcell.workpieces]
+    fig, axes = plt.subplots(1, len(frames), figsize=(3.6 * len(frames), 3.4), squeeze=False)
+    for ax, image, time, forecast in zip(axes[0], frames, times, forecasts):
+        ax.imshow(image)
+        ax.set_xlim(0, image.shape[1])
+        ax.set_ylim(image.shape[0], 0)  # points outside the image stay outside the panel
+        truth = true_pixels(episode, time, camera)
+        for h in range(2):
+            ax.plot(*truth[h].T, "o-", color=np.array(TRUE_RGB) / 255, ms=4, lw=1)
+            if forecast is not None:
+                guess = forecast_pixels(forecast, camera)[h]
+                ax.plot(*guess.T, "s--", color=np.array(FORECAST_RGB) / 255, ms=4, lw=1)
+                for k, (u, v) in enumerate(guess):
+                    if np.isfinite(u):
+                        ax.annotate(str(k + 1), (u, v), color="white", fontsize=6,
+                                    ha="center", va="center")  # fmt: skip
+        ax.set_title(f"t = {time:.1f} s   {_order_text(log, time, names)}", fontsize=8)
+        ax.set_axis_off()
+    fig.suptitle("true future hands (green) and forecast (blue), key times 1-5", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _latest(history: Sequence[tuple[float, HandForecast | None]], time: float):
+    latest = None
+    for t, forecast in history:
+        if t > time + 1e-9:
+            break
+        latest = forecast
+    return latest
+
+
+def episode_video(
+    path: Path,
+    workcell: Workcell,
+    episode: HandEpisode,
+    log: EpisodeLog,
+    history: Sequence[tuple[float, HandForecast | None]],
+    seconds: float | None = None,
+    progress=None,
+) -> Path:
+    """The episode with the robot's real joint path, the latest forecast and the plan drawn on
+    (``workcell``'s camera sets the size; ``seconds`` caps the length)."""
+    from PIL import Image, ImageDraw
+
+    from forehand.forecasting.video import write_clip
+
+    from forehand.hrc.sim.export import render_frames
+    from forehand.hrc.sim.scene import SimScene
+
+    camera = workcell.make_camera()
+    names = [piece.name for piece in workcell.workpieces]
+    end = log.makespan + 1.0 if math.isfinite(log.makespan) else float(log.times[-1])
+    if seconds is not None:
+        end = min(end, seconds)
+    count = min(int(end * episode.fps), episode.num_frames)
+    steps = np.clip(np.round(np.arange(count) / episode.fps / log.dt).astype(int), 0,
+                    len(log.q) - 1)  # fmt: skip
+    robot = log.q[steps]
+    clipped = _select_frames(episode, np.arange(count))
+    with SimScene(workcell) as scene:
+        frames = render_frames(workcell, clipped, robot, scene)
+
+    def annotated():
+        for f, frame in enumerate(frames):
+            time = f / episode.fps
+            image = Image.fromarray(frame)
+            draw = ImageDraw.Draw(image)
+            forecast = _latest(history, time)
+            if forecast is not None:
+                for u, v in forecast_pixels(forecast, camera).reshape(-1, 2):
+                    if np.isfinite(u):
+                        draw.rectangle([u - 3, v - 3, u + 3, v + 3], outline=FORECAST_RGB, width=2)
+            for u, v in true_pixels(episode, time, camera)[:, 0]:
+                if np.isfinite(u):
+                    draw.ellipse([u - 3, v - 3, u + 3, v + 3], outline=TRUE_RGB, width=2)
+            step = steps[f]
+            status = "PAUSED" if log.paused[step] else ""
+            draw.rectangle([0, 0, image.width, 14], fill=(0, 0, 0))
+            draw.text((3, 1), f"{time:5.1f} s  {_order_text(log, time, names)}  {status}",
+                      fill=(255, 255, 255))  # fmt: skip
+            if progress is not None:
+                progress()
+            yield np.asarray(image)
+
+    return write_clip(path, annotated(), fps=episode.fps)
+
+
+def _select_frames(episode: HandEpisode, frames: np.ndarray) -> HandEpisode:
+    """The episode restricted to ``frames`` (for rendering just those)."""
+    import dataclasses
+
+    frames = np.asarray(frames, dtype=int)
+    where = {int(f): i for i, f in enumerate(frames)}
+    return dataclasses.replace(
+        episode,
+        positions=episode.positions[frames],
+        present=episode.present[frames],
+        yaw=episode.yaw[frames],
+        occupancy=episode.occupancy[frames],
+        contacts=tuple(
+            dataclasses.replace(c, frame=where[c.frame])
+            for c in episode.contacts
+            if c.frame in where
+        ),
+        hand_occupancy=None if episode.hand_occupancy is None else episode.hand_occupancy[frames],
+    )
+
+
+def frames_at(
+    workcell: Workcell, episode: HandEpisode, log: EpisodeLog, times: Sequence[float]
+) -> np.ndarray:
+    """(len(times), H, W, 3) overhead frames at ``times``, the robot where the log has it."""
+    from forehand.hrc.sim.export import render_frames
+    from forehand.hrc.sim.people import cue_schedule
+    from forehand.hrc.sim.scene import SimScene
+
+    frames = np.clip(np.round(np.asarray(times) * episode.fps).astype(int), 0,
+                     episode.num_frames - 1)  # fmt: skip
+    steps = np.clip(np.round(frames / episode.fps / log.dt).astype(int), 0, len(log.q) - 1)
+    lights = cue_schedule(episode)[frames]  # the cue as it is in the whole episode
+    with SimScene(workcell) as scene:
+        return render_frames(workcell, _select_frames(episode, frames), log.q[steps], scene,
+                             lights=lights)  # fmt: skip

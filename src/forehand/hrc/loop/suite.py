@@ -1,0 +1,213 @@
+"""A seeded scenario suite: every planner meets the same hand episodes, under the same supervisor.
+
+:func:`run_suite` generates episode ``seed`` for ``seed`` in ``range(first_seed, first_seed +
+episodes)`` (:func:`forehand.hrc.sim.people.generate_episode`), runs each planner on it
+(:func:`forehand.hrc.loop.run.run_episode`) and measures it (:mod:`forehand.hrc.loop.metrics`).
+The forecast-driven planners (proactive, paper) get their forecasts from a *forecast source*:
+
+* ``"perfect"``: the true hands at the FHP key times (:func:`perfect_forecast_fn`), which
+  measures the planning side alone;
+* a :class:`~forehand.forecasting.predictor.Forecaster`: the learned forecaster on frames
+  rendered from the overhead camera in simulation time (:mod:`forehand.hrc.loop.forecast_sources`).
+
+With perfect forecasts the proactive planner's occupancy has no uncertainty growth (the future
+is known, as for the oracle); with a learned forecaster the growth matches the default
+forecaster's error (:data:`LEARNED_OCCUPANCY`: its test M.Disp of about 12 px at 160 x 120 is
+about 0.1 m on the table).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import statistics
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from forehand.forecasting.forecast import HandForecast
+
+from forehand.hrc.cell.camera import Camera
+from forehand.hrc.loop.run import EpisodeLog, run_episode, true_future
+from forehand.hrc.loop.metrics import EpisodeMetrics, interferences, person_wait_seconds
+from forehand.hrc.planning.occupancy import OccupancyConfig
+from forehand.hrc.sim.people import HandEpisode, PeopleConfig, generate_episode
+from forehand.hrc.planning.planners import make_planner
+from forehand.hrc.safety.supervisor import SafetyConfig
+from forehand.hrc.cell.workcell import Workcell
+
+PLANNER_NAMES = ("static", "reactive", "paper", "proactive", "oracle")
+PERFECT_OCCUPANCY = OccupancyConfig(uncertainty_growth=0.0)
+LEARNED_OCCUPANCY = OccupancyConfig(uncertainty_growth=0.05, max_growth=0.10)
+FORECAST_PLANNERS = ("proactive", "paper")
+
+
+def perfect_forecast_fn(episode: HandEpisode, camera: Camera) -> Callable[[float], HandForecast]:
+    """``forecast_fn`` giving the true future at the key times (existence = hand present)."""
+
+    def forecast(now: float) -> HandForecast:
+        frame = min(int(round(now * episode.fps)), episode.num_frames - 1)
+        points, times = true_future(episode, frame)  # (5, 2, 3), (5,)
+        present = np.isfinite(points[..., 0])  # (5, 2)
+        times = np.where(np.isfinite(times), times, times[3] + 1.0)
+        if times[4] < times[3]:  # a contact before p: the FHP layout has c last, keep p there
+            times[4], points[4] = times[3], points[3]
+        pixels = camera.project(np.nan_to_num(points))  # (5, 2, 2)
+        return HandForecast(
+            t0=now,
+            key_offsets=times - now,
+            positions_px=np.where(present[..., None], pixels, 0.0).transpose(1, 0, 2),
+            existence=present.T.astype(float),
+            contact_probability=float(present[4].any()),
+            frame_size=camera.size,
+            positions_m=np.nan_to_num(points[..., :2]).transpose(1, 0, 2),
+        )
+
+    return forecast
+
+
+class RecordingForecast:
+    """Wraps a ``forecast_fn``; remembers every (time, forecast) it handed out, for the report,
+    and what each cost (wall seconds; a :class:`CachedForecast` reports the cost of computing
+    the answer even when it comes from the cache, so loop-step timings stay honest)."""
+
+    def __init__(self, forecast_fn: Callable[[float], HandForecast | None]) -> None:
+        self.forecast_fn = forecast_fn
+        self.history: list[tuple[float, HandForecast | None]] = []
+        self.seconds: list[float] = []
+
+    def __call__(self, now: float) -> HandForecast | None:
+        tic = time.perf_counter()
+        forecast = self.forecast_fn(now)
+        cost = getattr(self.forecast_fn, "cost", None)
+        self.seconds.append(cost(now) if cost is not None else time.perf_counter() - tic)
+        self.history.append((now, forecast))
+        return forecast
+
+
+class CachedForecast:
+    """One forecast per distinct instant, shared by the planners (same frames, same answer)."""
+
+    def __init__(self, forecast_fn: Callable[[float], HandForecast | None]) -> None:
+        self.forecast_fn = forecast_fn
+        self._cache: dict[float, tuple[HandForecast | None, float]] = {}
+
+    def __call__(self, now: float) -> HandForecast | None:
+        key = round(float(now), 6)
+        if key not in self._cache:
+            tic = time.perf_counter()
+            forecast = self.forecast_fn(now)
+            self._cache[key] = (forecast, time.perf_counter() - tic)
+        return self._cache[key][0]
+
+    def cost(self, now: float) -> float:
+        """Wall seconds the forecast for ``now`` took to compute."""
+        return self._cache[round(float(now), 6)][1]
+
+
+def episode_metrics(log: EpisodeLog, episode: HandEpisode, workcell: Workcell) -> EpisodeMetrics:
+    """The per-episode metrics of one run."""
+    solve = [1e3 * s for s in log.solve_seconds]
+    return EpisodeMetrics(
+        makespan=log.makespan,
+        paused_seconds=log.paused_seconds,
+        safety_stops=log.safety_stops,
+        min_hand_robot_distance=log.min_distance,
+        interferences=interferences(log.visits, episode),
+        person_wait_seconds=person_wait_seconds(log.visits, episode, workcell),
+        replans=len(log.solve_seconds),
+        median_replan_ms=statistics.median(solve) if solve else math.nan,
+    )
+
+
+@dataclass
+class SuiteRun:
+    """Everything a suite produced: metrics per planner (episode order), the episodes, and the
+    full logs and forecasts of the episodes listed in ``keep``."""
+
+    planners: tuple[str, ...]
+    seeds: tuple[int, ...]
+    metrics: dict[str, list[EpisodeMetrics]]
+    episodes: dict[int, HandEpisode] = field(default_factory=dict)
+    logs: dict[tuple[str, int], EpisodeLog] = field(default_factory=dict)
+    forecasts: dict[tuple[str, int], list[tuple[float, HandForecast | None]]] = field(
+        default_factory=dict
+    )
+    forecast_source: str = "perfect"
+    loop_step_ms: list[float] = field(default_factory=list)  # proactive: forecast + replan
+
+
+def run_suite(
+    workcell: Workcell,
+    *,
+    episodes: int = 20,
+    seconds: float = 40.0,
+    first_seed: int = 0,
+    planners: Iterable[str] = PLANNER_NAMES,
+    forecaster=None,
+    people: PeopleConfig | None = None,
+    safety: SafetyConfig | None = None,
+    keep: Iterable[int] = (),
+    progress: Callable[[str], None] | None = None,
+) -> SuiteRun:
+    """Run every planner on the same seeded episodes; ``forecaster`` None = perfect forecasts.
+
+    With a forecaster, ``workcell``'s camera must be the forecaster's (its image size); every
+    episode is rendered once and shared by the forecast-driven planners. ``keep``: seeds whose
+    logs and forecasts are kept (the demo's plots); ``progress`` is called after each run.
+    """
+    planners = tuple(planners)
+    unknown = [p for p in planners if p not in PLANNER_NAMES]
+    if unknown:
+        raise ValueError(f"unknown planners {unknown}; known: {', '.join(PLANNER_NAMES)}")
+    if not episodes >= 1 or not seconds > 0:
+        raise ValueError(f"episodes must be >= 1 and seconds > 0, got {episodes}, {seconds}")
+    keep = set(keep)
+    camera = workcell.make_camera()
+    seeds = tuple(range(first_seed, first_seed + episodes))
+    run = SuiteRun(planners, seeds, {name: [] for name in planners})
+    run.forecast_source = "perfect" if forecaster is None else "learned"
+    for seed in seeds:
+        episode = generate_episode(workcell, people, duration_s=seconds, rng=seed)
+        learned = None
+        if forecaster is not None and any(p in FORECAST_PLANNERS for p in planners):
+            from forehand.hrc.loop.forecast_sources import learned_forecast_fn, render_episode
+
+            frames = render_episode(workcell, episode)
+            learned = CachedForecast(learned_forecast_fn(workcell, frames, forecaster))
+        if seed in keep:
+            run.episodes[seed] = episode
+        for name in planners:
+            kwargs = {} if name in ("static", "paper") else {"safety": safety}
+            if name == "proactive":
+                kwargs["config"] = PERFECT_OCCUPANCY if forecaster is None else LEARNED_OCCUPANCY
+            planner = make_planner(name, workcell, **kwargs)
+            forecast_fn = None
+            if name in FORECAST_PLANNERS:
+                source = learned if learned is not None else perfect_forecast_fn(episode, camera)
+                forecast_fn = RecordingForecast(source)
+            log = run_episode(
+                workcell, episode, planner, forecast_fn=forecast_fn, supervisor_config=safety
+            )
+            run.metrics[name].append(episode_metrics(log, episode, workcell))
+            if name == "proactive":  # one loop step: the forecast, then occupancy + replan
+                costs = forecast_fn.seconds
+                run.loop_step_ms.extend(
+                    1e3 * (f + s) for f, s in zip(costs, log.solve_seconds, strict=True)
+                )
+            if seed in keep:
+                run.logs[(name, seed)] = log
+                if forecast_fn is not None:
+                    run.forecasts[(name, seed)] = forecast_fn.history
+            if progress is not None:
+                progress(f"{name} seed {seed}")
+    return run
+
+
+def with_image_size(workcell: Workcell, size: tuple[int, int]) -> Workcell:
+    """``workcell`` with its camera's image resized to ``size`` (width, height), same pose and
+    field of view: the forecaster's frames, or a video's."""
+    camera = dataclasses.replace(workcell.camera, width=int(size[0]), height=int(size[1]))
+    return dataclasses.replace(workcell, camera=camera)

@@ -1,0 +1,112 @@
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from forehand.forecasting.model import make_model
+from forehand.forecasting.settings import to_toml
+from forehand.forecasting.train import CHECKPOINT_FORMAT
+from forehand.forecasting.train_config import TrainConfig
+from forehand.hrc.loop.demo import DemoConfig, load_forecaster, run_demo
+from forehand.hrc.loop.metrics import aggregate
+from forehand.hrc.loop.suite import run_suite
+from forehand.hrc.cell.workcell import Workcell
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    """One short demo with perfect forecasts (fast): the report folder and its summary."""
+    out = tmp_path_factory.mktemp("demo") / "report"
+    config = DemoConfig(episodes=2, seconds=8.0, forecaster="perfect", video_seconds=4.0,
+                        video_size=(160, 120), keyframes=2)  # fmt: skip
+    summary = run_demo(out, config, progress=False)
+    return out, summary
+
+
+def test_demo_writes_every_part_of_the_report(report):
+    out, summary = report
+    planners = ("static", "reactive", "paper", "proactive", "oracle")
+    expected = {"summary.json", "summary.csv", "comparison.md", "episode.mp4", "keyframes.png"}
+    expected |= {f"gantt_{p}.png" for p in planners}
+    assert expected <= {p.name for p in out.iterdir()}
+    for name in expected - {"summary.json", "summary.csv", "comparison.md"}:
+        assert (out / name).stat().st_size > 1000, name
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved["seeds"] == [0, 1] and set(saved["aggregates"]) == set(planners)
+    assert saved["loop_step_ms"]["count"] > 0
+
+
+def test_demo_csv_rows_agree_with_the_json_aggregates(report):
+    """summary.csv has one row per planner and episode; their mean makespan is the JSON's."""
+    out, summary = report
+    with open(out / "summary.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 2 * 5
+    for planner, values in summary["aggregates"].items():
+        mine = [float(r["makespan"]) for r in rows if r["planner"] == planner]
+        assert np.mean(mine) == pytest.approx(values["makespan_mean"])
+
+
+def test_demo_refuses_to_overwrite_a_report(report):
+    out, _ = report
+    with pytest.raises(FileExistsError, match="--overwrite"):
+        run_demo(out, DemoConfig(episodes=1, seconds=2.0, forecaster="perfect"), progress=False)
+
+
+def test_suite_runs_every_planner_on_the_same_episodes():
+    """Same seeds for all planners; the supervisor holds: no planner touches a hand."""
+    run = run_suite(Workcell(), episodes=2, seconds=10.0, first_seed=5)
+    assert run.seeds == (5, 6)
+    for planner, rows in run.metrics.items():
+        assert len(rows) == 2
+        assert aggregate(rows)["min_hand_robot_distance_min"] > 0, planner
+
+
+@pytest.mark.parametrize(
+    "changes, field",
+    [({"episodes": 0}, "episodes"), ({"planners": ("proactive", "clairvoyant")}, "planners"),
+     ({"video_size": (321, 240)}, "video_size"), ({"seconds": -1.0}, "seconds")],
+)  # fmt: skip
+def test_bad_demo_settings_name_the_field(changes, field):
+    with pytest.raises(ValueError, match=f"demo.{field}"):
+        DemoConfig(**changes)
+
+
+def test_missing_checkpoint_is_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nowhere.pt"):
+        load_forecaster(str(tmp_path / "nowhere.pt"))
+
+
+def test_a_file_that_is_not_a_checkpoint_is_refused(tmp_path):
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(ValueError, match="junk.pt: not a forehand forecaster checkpoint"):
+        load_forecaster(str(junk))
+
+
+def test_weights_that_do_not_match_their_config_are_refused(tmp_path):
+    """A checkpoint whose config says XXS but whose weights are XS: named, with the preset."""
+    config = TrainConfig.from_toml(Path(__file__).parents[3] / "configs" / "fhp_sim.toml")
+    state = {"format": CHECKPOINT_FORMAT, "config": to_toml(config),
+             "model": make_model("XS").state_dict()}  # fmt: skip
+    path = tmp_path / "mismatch.pt"
+    torch.save(state, path)
+    with pytest.raises(ValueError, match="mismatch.pt: the weights do not match.*'XXS'"):
+        load_forecaster(str(path))
+
+
+def test_a_workcell_without_four_workpieces_leaves_the_paper_planner_out(tmp_path):
+    """The paper's mapping has 4 image regions: with 3 workpieces the demo warns and runs the
+    other planners."""
+    import dataclasses
+
+    cell = Workcell()
+    three = dataclasses.replace(cell, workpieces=cell.workpieces[:3])
+    config = DemoConfig(episodes=1, seconds=4.0, forecaster="perfect", video_seconds=2.0,
+                        video_size=(160, 120), keyframes=1)  # fmt: skip
+    with pytest.warns(RuntimeWarning, match="paper planner is left out"):
+        summary = run_demo(tmp_path / "three", config, three, progress=False)
+    assert set(summary["aggregates"]) == {"static", "reactive", "proactive", "oracle"}

@@ -1,0 +1,115 @@
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from forehand.hrc.loop.metrics import (
+    EpisodeMetrics,
+    aggregate,
+    format_table,
+    interferences,
+    interfering_visits,
+    person_wait_seconds,
+)
+from forehand.hrc.sim.people import HandEpisode
+from forehand.hrc.cell.workcell import Workcell
+
+FPS = 10.0  # frame f at f / 10 s
+
+
+@pytest.fixture(scope="module")
+def cell() -> Workcell:
+    """The default cell: workpieces at x = -0.45, -0.15, 0.15, 0.45 (8 cm squares), y = 0."""
+    return Workcell()
+
+
+@pytest.fixture(scope="module")
+def episode(cell) -> HandEpisode:
+    """5 s at 10 fps: the left hand rests far away except on workpiece 1 in frames 20..29
+    (2.0..2.9 s); the right hand sits on workpiece 2 all the time but is absent (out of view)."""
+    frames = 50
+    positions = np.zeros((frames, 2, 3))
+    positions[:, 0] = (0.0, -0.35, 0.03)  # 0.31 m from workpiece 1's footprint: not near
+    positions[20:30, 0] = (*cell.workpieces[1].position, 0.03)
+    positions[:, 1] = (*cell.workpieces[2].position, 0.03)
+    present = np.ones((frames, 2), dtype=bool)
+    present[:, 1] = False
+    occupancy = np.zeros((frames, 4), dtype=bool)
+    occupancy[20:30, 1] = True
+    return HandEpisode(positions, present, np.zeros((frames, 2)), (), occupancy, fps=FPS)
+
+
+@dataclass
+class Visit:
+    workpiece: int
+    arrival: float
+    start: float
+    end: float
+
+
+def test_interference_is_service_overlapping_ground_truth_occupancy(episode):
+    """Service windows that meet frames 20..29 of workpiece 1 interfere, others do not."""
+    visits = [
+        (1, 1.0, 1.5, 1.9),  # frames 15..19: ends before the hand arrives -> no
+        (1, 2.5, 2.5, 3.5),  # frames 25..35: the hand is there at 25..29 -> yes
+        Visit(2, 0.0, 2.0, 2.9),  # workpiece 2 is never occupied -> no
+        Visit(1, 2.9, 2.9, 4.0),  # frame 29 is the last occupied one -> yes (closed interval)
+        (1, 0.0, 3.0, 4.0),  # waits at the pose during the hand's stay, serves after -> no
+    ]
+    assert interferences(visits, episode) == 2
+    assert [v[2] for v in interfering_visits(visits, episode)] == [2.5, 2.9]
+
+
+def test_person_wait_counts_near_present_hands_while_the_robot_is_there(episode, cell):
+    """The hand near workpiece 1 while the robot is there counts; an absent hand does not."""
+    visits = [
+        Visit(1, 1.5, 2.2, 3.0),  # frames 15..30 at workpiece 1; the hand is near in 20..29:
+        # 10 frames = 1.0 s (the arrival-to-start wait counts too)
+        (2, 0.0, 0.0, 1.0),  # the right hand lies on workpiece 2 but is absent: 0 s
+        (0, 2.0, 2.0, 3.0),  # workpiece 0's footprint is 0.26 m from the hand: 0 s
+    ]
+    assert person_wait_seconds(visits, episode, cell) == pytest.approx(1.0)
+    # A radius of 0.3 m also reaches workpiece 0 (0.26 m): frames 20..29 again, +1.0 s.
+    assert person_wait_seconds(visits, episode, cell, safety_radius=0.3) == pytest.approx(2.0)
+
+
+def test_bad_visits_are_rejected(episode):
+    """A visit that ends before it starts, or to an unknown workpiece, is a clear error."""
+    with pytest.raises(ValueError, match="arrival <= start <= end"):
+        interferences([(1, 2.0, 1.0, 3.0)], episode)
+    with pytest.raises(ValueError, match="workpiece 9"):
+        interferences([(9, 0.0, 0.0, 1.0)], episode)
+
+
+def metrics(makespan, stops, distance, replan_ms=1.0):
+    return EpisodeMetrics(makespan, 1.0, stops, distance, 1, 0.5, 10, replan_ms)
+
+
+def test_aggregate_means_medians_sums_and_the_minimum_distance():
+    """Means and medians per metric, counts summed, NaN replan times ignored."""
+    summary = aggregate(
+        [metrics(10.0, 1, 0.4), metrics(20.0, 0, 0.3), metrics(60.0, 2, math.inf, math.nan)]
+    )
+    assert summary["episodes"] == 3
+    assert summary["makespan_mean"] == pytest.approx(30.0)  # (10 + 20 + 60) / 3
+    assert summary["makespan_median"] == pytest.approx(20.0)
+    assert summary["safety_stops_sum"] == 3
+    assert summary["interferences_sum"] == 3
+    assert summary["min_hand_robot_distance_min"] == pytest.approx(0.3)
+    assert summary["median_replan_ms_median"] == pytest.approx(1.0)  # the NaN is left out
+    with pytest.raises(ValueError, match="at least one"):
+        aggregate([])
+
+
+def test_format_table_has_one_row_per_planner():
+    """The table is Markdown with a header, a rule and one row per planner."""
+    table = format_table(
+        {
+            "proactive": aggregate([metrics(10.0, 0, 0.4)]),
+            "static": aggregate([metrics(12, 3, 0.1)]),
+        }
+    )
+    lines = table.splitlines()
+    assert len(lines) == 4 and lines[0].startswith("| planner | episodes | makespan (s)")
+    assert lines[2].startswith("| proactive | 1 | 10.00") and "| static |" in lines[3]
