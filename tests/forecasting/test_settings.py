@@ -4,8 +4,8 @@ import tomllib
 
 import pytest
 
-from forehand.forecasting.settings import SettingsError, from_mapping, load_toml, to_toml
 from forehand.forecasting.train_config import TrainConfig
+from forehand.settings import SettingsError, from_mapping, load_toml, to_toml
 
 
 def test_default_config_round_trips_through_toml():

@@ -267,7 +267,7 @@ def test_config_from_dict():
 
 def test_config_loads_through_settings():
     """The run settings loader builds a TransformConfig from a TOML-like table."""
-    from forehand.forecasting.settings import from_mapping
+    from forehand.settings import from_mapping
 
     config = from_mapping(
         TransformConfig, {"input_size": 224, "short_side": 256, "mean": [0, 0, 0]}

@@ -39,7 +39,7 @@ def run_demo(args: argparse.Namespace) -> int:
 
     config = DemoConfig()
     if args.config:
-        from forehand.forecasting.settings import load_toml
+        from forehand.settings import load_toml
 
         config = load_toml(DemoConfig, args.config, table="demo")
     changes = {

@@ -118,7 +118,7 @@ def run_prepare(args: argparse.Namespace) -> int:
 def run_train(args: argparse.Namespace) -> int:
     import tomllib
 
-    from forehand.forecasting.settings import from_mapping, to_toml
+    from forehand.settings import from_mapping, to_toml
     from forehand.forecasting.train import train
     from forehand.forecasting.train_config import TrainConfig
 

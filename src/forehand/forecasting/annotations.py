@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -23,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from forehand.atomic import write_atomic
 
 from .fhp_format import (
     CLIP_KEYS,
@@ -365,13 +366,7 @@ def write_annotations(
 
 
 def write_json_atomic(path: Path, document: Any) -> None:
-    """Write JSON through a temporary file in the same folder, then rename it into place."""
+    """Write JSON atomically (:func:`forehand.atomic.write_atomic`), creating the folder."""
+    text = json.dumps(document, allow_nan=False)  # a value JSON cannot hold fails before any file
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            json.dump(document, stream, allow_nan=False)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    write_atomic(path, text)

@@ -16,12 +16,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from forehand.settings import from_mapping
+
 from .fhp_format import NUM_TARGETS
 from .forecast import HandForecast
 from .inference import resolve_device, source_outputs
 from .model import HandForecaster
 from .sampling import EvenViewSampler
-from .settings import from_mapping
 from .train_config import TrainConfig
 from .transforms import TransformConfig, test_transforms
 

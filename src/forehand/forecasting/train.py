@@ -29,6 +29,9 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 
+from forehand.atomic import atomic_path
+from forehand.settings import to_toml
+
 from .annotations import FHPAnnotations, read_annotations
 from .dataset import FHPClipDataset
 from .fhp_format import annotation_filename
@@ -37,7 +40,6 @@ from .loss import multitask_loss
 from .metric import FHPMetrics, evaluate_predictions
 from .model import HandForecaster, make_model
 from .sampling import EvenViewSampler, TSNSampler
-from .settings import to_toml
 from .train_config import TrainConfig
 from .transforms import test_transforms, train_transform
 
@@ -163,10 +165,9 @@ def _gather(obj: Any, world: int) -> list[Any]:
 
 
 def save_atomic(state: dict[str, Any], path: Path) -> None:
-    """torch.save to a temporary file in the same folder, then rename: never half a file."""
-    temporary = path.with_name(f".{path.name}.tmp")
-    torch.save(state, temporary)
-    os.replace(temporary, path)
+    """torch.save through :func:`forehand.atomic.atomic_path`: never half a checkpoint."""
+    with atomic_path(path) as temporary:
+        torch.save(state, temporary)
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:

@@ -11,8 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from forehand.settings import load_toml
+
 from .loss import LossConfig
-from .settings import load_toml
 from .transforms import TransformConfig
 
 AMP_MODES = ("auto", "off", "bf16", "fp16")

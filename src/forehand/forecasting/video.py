@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from forehand.atomic import atomic_path
+
 from .fhp_format import CLIP_FRAMES, FPS
 
 
@@ -92,9 +94,8 @@ def write_clip(
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.stem}.tmp{path.suffix}")
     stream = None
-    try:
+    with atomic_path(path) as temporary:
         with av.open(str(temporary), "w") as container:
             for frame in frames:
                 if stream is None:
@@ -109,8 +110,4 @@ def write_clip(
             if stream is None:
                 raise ValueError(f"{path}: no frames to write")
             container.mux(stream.encode())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
     return path

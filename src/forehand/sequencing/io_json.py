@@ -20,7 +20,8 @@ Finite numbers are written with Python's shortest round-trip repr (integral valu
 integers), so ``read(write(x))`` reproduces every float bit for bit.
 
 Writers refuse to replace an existing file unless ``overwrite=True`` and write atomically
-(a temporary file in the same folder, then ``os.replace``), so a crash never leaves half a file.
+(:mod:`forehand.atomic`: a temporary file in the same folder, then a rename), so a crash never
+leaves half a file.
 Readers raise :class:`~forehand.sequencing.read.InstanceFormatError` naming the file and the
 field, e.g. ``inst.json: windows[3][0]: ready time 5 is after due time 2``.
 """
@@ -29,14 +30,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from forehand.atomic import file_exists_error, write_atomic
 
 from .dynamic import Cycle, DynamicInstance
 from .plan import Plan, evaluate
@@ -168,23 +169,8 @@ def _write_document(document: dict[str, Any], path: str | Path, overwrite: bool)
     # Serialise first: an unserialisable value must fail before anything touches the disk.
     text = _dumps(document)
     if not overwrite and path.exists():
-        raise _exists(path)
-    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            # mkstemp creates the file 0600; give it the permissions an ordinary open() would.
-            os.fchmod(stream.fileno(), 0o666 & ~_umask())
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        if overwrite:
-            os.replace(temp_name, path)
-        else:
-            _publish_exclusive(temp_name, path)
-    finally:
-        if os.path.exists(temp_name):
-            os.unlink(temp_name)
-    return path
+        raise file_exists_error(path)
+    return write_atomic(path, text, overwrite=overwrite)
 
 
 def _dumps(document: dict[str, Any]) -> str:
@@ -205,29 +191,6 @@ def _dumps(document: dict[str, Any]) -> str:
             text = compact(value)
         lines.append(f" {compact(key)}: {text}")
     return "{\n" + ",\n".join(lines) + "\n}\n"
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)  # the only portable way to read it is to set it and restore it
-    os.umask(mask)
-    return mask
-
-
-def _publish_exclusive(temp_name: str, path: Path) -> None:
-    """Move the finished file into place unless ``path`` appeared meanwhile."""
-    try:
-        # A hard link fails atomically if the target exists, closing the check-then-replace race.
-        os.link(temp_name, path)
-    except FileExistsError:
-        raise _exists(path) from None
-    except OSError:  # file system without hard links: fall back to a (racy) check
-        if path.exists():
-            raise _exists(path) from None
-        os.replace(temp_name, path)
-
-
-def _exists(path: Path) -> FileExistsError:
-    return FileExistsError(17, "file exists; pass overwrite=True to replace it", str(path))
 
 
 # ----------------------------------------------------------------------------- readers

@@ -7,13 +7,13 @@ import pytest
 import torch
 
 from forehand.forecasting.model import make_model
-from forehand.forecasting.settings import to_toml
 from forehand.forecasting.train import CHECKPOINT_FORMAT
 from forehand.forecasting.train_config import TrainConfig
 from forehand.hrc.loop.demo import DemoConfig, load_forecaster, run_demo
 from forehand.hrc.loop.metrics import aggregate
 from forehand.hrc.loop.suite import run_suite
 from forehand.hrc.cell.workcell import Workcell
+from forehand.settings import to_toml
 
 
 @pytest.fixture(scope="module")

@@ -163,12 +163,12 @@ class Workcell:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Workcell:
-        from forehand.forecasting.settings import load_toml
+        from forehand.settings import load_toml
 
         return load_toml(cls, path)
 
     def to_toml(self) -> str:
-        from forehand.forecasting.settings import to_toml
+        from forehand.settings import to_toml
 
         return to_toml(self)
 

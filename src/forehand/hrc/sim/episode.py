@@ -10,18 +10,18 @@ An episode file is a NumPy ``.npz`` archive (no pickles) holding:
   optional ``hand_occupancy`` (T, 2, n) bool.
 
 npz keeps the float64 arrays bit-exact and loads without running code. Files are written
-through a temporary name and renamed, so an interrupted save never leaves a half file.
+atomically (:mod:`forehand.atomic`), so an interrupted save never leaves a half file.
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from forehand.atomic import atomic_path
 from forehand.hrc.cell.camera import Camera
 from forehand.hrc.sim.people import Contact, HandEpisode
 
@@ -58,14 +58,8 @@ def save_episode(
         arrays["hand_occupancy"] = np.asarray(episode.hand_occupancy, dtype=bool)
     _check(arrays, path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            np.savez_compressed(stream, **arrays)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    with atomic_path(path, overwrite=overwrite) as temporary, temporary.open("wb") as stream:
+        np.savez_compressed(stream, **arrays)
     return path
 
 

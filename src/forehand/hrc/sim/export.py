@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from forehand.atomic import write_atomic
 from forehand.forecasting.annotations import (
     annotation_document,
     sample_record,
@@ -627,7 +628,7 @@ def _write_metadata(
     for root in (out, out / LOOP_DIR):
         write_json_atomic(root / "frame_sizes.json", sizes)
     write_json_atomic(out / CONFIG_FILE, config.to_dict())
-    (out / "workcell.toml").write_text(workcell.to_toml())
+    write_atomic(out / "workcell.toml", workcell.to_toml())
 
 
 def _write_annotations(root: Path, episodes: list[_Episode], seed: int, loop: bool) -> dict:

@@ -4,6 +4,9 @@ A run's configuration is a tree of frozen dataclasses. :func:`from_mapping` buil
 TOML table and rejects unknown keys by their dotted name (``optim.lr_max: unknown key``) so a
 typo never silently falls back to a default; :func:`to_toml` writes the resolved tree back, so
 every run folder holds exactly the settings it ran with.
+
+Standard library only, and shared by every part (the forecaster's training config, the workcell,
+the planners' settings): it must not import anything from the forehand subpackages.
 """
 
 from __future__ import annotations
