@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from forehand.hrc.arm.dh import UR10E_SHOULDER_HEIGHT
 from forehand.hrc.cell.camera import Camera, CameraConfig
 
 UR10E_REACH = 1.3  # metres from the shoulder axis to the flange, the published working radius
-UR10E_SHOULDER_HEIGHT = 0.1807  # d1
 MAX_WORKPIECES = 20
 
 
@@ -78,7 +78,8 @@ class Workpiece:
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """The UR10e's mounting, home pose and the speed and acceleration of its joint moves."""
+    """The UR10e's mounting, home pose, the speed and acceleration of its joint moves and the
+    deceleration of its stops."""
 
     base_position: tuple[float, float, float] = (0.0, 0.55, 0.0)  # on a pedestal at table height
     # rad about z. +pi/2 turns the base's -x axis (where the arm reaches at pan 0) towards the
@@ -89,6 +90,8 @@ class RobotConfig:
     home_joints: tuple[float, ...] = (0.0, -2.6, 2.6, -math.pi / 2, -math.pi / 2, 0.0)
     speed: float = 1.05  # rad/s, ur_rtde moveJ default; each joint is also capped by its limit
     acceleration: float = 1.4  # rad/s^2, ur_rtde moveJ default
+    # rad/s^2 of the leading joint while a Pause or Stop brings the arm to rest (UR stopJ's a)
+    stop_deceleration: float = 4.0
 
     def __post_init__(self) -> None:
         if len(self.base_position) != 3:
@@ -97,6 +100,10 @@ class RobotConfig:
             raise ValueError(f"robot.home_joints must have 6 angles, got {self.home_joints}")
         if not self.speed > 0 or not self.acceleration > 0:
             raise ValueError("robot.speed and robot.acceleration must be positive")
+        if not self.stop_deceleration > 0 or not math.isfinite(self.stop_deceleration):
+            raise ValueError(
+                f"robot.stop_deceleration must be positive and finite, got {self.stop_deceleration}"
+            )
 
 
 def _default_workpieces() -> tuple[Workpiece, ...]:
