@@ -1,4 +1,4 @@
-"""UR10e kinematics from Universal Robots' published DH parameters.
+"""UR10e kinematics from Universal Robots' published DH parameters (:mod:`forehand.hrc.arm.dh`).
 
 Standard (distal) DH: joint ``i`` contributes ``Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``. The base
 frame is UR's ``base`` (z up along the shoulder-pan axis); the last frame is the tool flange
@@ -11,11 +11,12 @@ import math
 
 import numpy as np
 
+from forehand.hrc.arm.dh import UR10E_A, UR10E_ALPHA, UR10E_D
 from forehand.hrc.cell.workcell import RobotConfig
 
-A = np.array([0.0, -0.6127, -0.57155, 0.0, 0.0, 0.0])
-D = np.array([0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655])
-ALPHA = np.array([math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0])
+A = np.array(UR10E_A)
+D = np.array(UR10E_D)
+ALPHA = np.array(UR10E_ALPHA)
 
 JOINT_NAMES = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 # UR's ROS 2 description: +-360 deg, the elbow +-180 deg.

@@ -35,14 +35,11 @@ from types import ModuleType
 
 import numpy as np
 
+from forehand.hrc.arm.dh import UR10E_A, UR10E_ALPHA, UR10E_D
 from forehand.hrc.cell.camera import extrinsics
 from forehand.hrc.sim.people import CUE_OFF
 from forehand.hrc.cell.workcell import Workcell
 
-# Universal Robots' published DH parameters of the UR10e (metres, radians).
-UR10E_A = (0.0, -0.6127, -0.57155, 0.0, 0.0, 0.0)
-UR10E_D = (0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655)
-UR10E_ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
 # Visual only: joint housing radius per link and the lateral tube offsets of the real arm
 # (along the shoulder / elbow axes), which the DH parameters fold into d4.
 _LINK_RADIUS = (0.075, 0.075, 0.06, 0.048, 0.048, 0.045)
