@@ -37,7 +37,8 @@ class EpisodeMetrics:
     makespan: float  # time the last inspection ended (or the robot got home), s
     paused_seconds: float  # robot time paused by the safety supervisor
     safety_stops: int  # times the supervisor stopped the robot
-    min_hand_robot_distance: float  # m, over the episode (inf if no hand was ever seen)
+    min_hand_robot_distance: float  # m, true hands to the arm (inf if no hand was ever there)
+    separation_violations: int  # the arm moving closer than it could stop (safety.audit)
     interferences: int  # visits served while a hand occupied the workpiece
     person_wait_seconds: float  # see the module docstring
     replans: int  # planner calls
@@ -126,7 +127,7 @@ def person_wait_seconds(
 # --------------------------------------------------------------------------------------------
 # Aggregation
 
-SUMMED = ("safety_stops", "interferences", "replans")
+SUMMED = ("safety_stops", "separation_violations", "interferences", "replans")
 
 
 def aggregate(results: Sequence[EpisodeMetrics]) -> dict[str, float]:
@@ -154,6 +155,7 @@ COLUMNS = (
     ("paused (s)", "paused_seconds_mean", "{:.2f}"),
     ("stops", "safety_stops_sum", "{:.0f}"),
     ("min dist (m)", "min_hand_robot_distance_min", "{:.3f}"),
+    ("violations", "separation_violations_sum", "{:.0f}"),
     ("interferences", "interferences_sum", "{:.0f}"),
     ("person wait (s)", "person_wait_seconds_mean", "{:.2f}"),
     ("replan (ms, median)", "median_replan_ms_median", "{:.2f}"),

@@ -1,7 +1,13 @@
-"""The collaboration loop in simulation time: hands -> (forecast) -> planner -> robot, supervised.
+"""The collaboration loop: hands -> (forecast) -> planner -> robot, supervised, on interfaces.
 
-Every frame of a :class:`~forehand.hrc.sim.people.HandEpisode` the true palm centres of that frame
-are the *observed* hands (NaN where a hand is not present, and after the episode's end). Every
+:func:`run_loop` drives only interfaces: a :class:`~forehand.hrc.arm.robot.Robot` (observe /
+send), a :class:`~forehand.hrc.perception.hands.HandSource` (hands as perception reports them),
+a :class:`~forehand.hrc.loop.clock.Clock`, a planner and an optional forecaster; the same code
+drives the simulated arm in simulation time and a real one in wall-clock time.
+:func:`run_episode` is the simulation's wiring: a simulated UR10e, a simulated tracker reporting
+a :class:`~forehand.hrc.sim.people.HandEpisode`'s hands (with noise, latency, dropouts and
+occlusion by the arm unless told otherwise) and the simulated clock; it also measures the run
+against the episode's truth (true minimum distance, separation violations). Every
 ``planning_period`` seconds, and whenever the robot has finished a visit, the loop builds a
 :class:`~forehand.hrc.planning.contract.PlanningState` and asks the planner for an order of the remaining
 workpieces. The robot visits the first workpiece of the newest order (``MoveJ`` to its inspection
@@ -18,10 +24,12 @@ the robot whatever the planner said. ``robot_node`` in the planning state is the
 last reached (0 = home, ``i`` = workpiece ``i - 1``); the current target stays in ``remaining``
 until its service ends.
 
-The oracle's ``true_future_m`` are the episode's hands every ``ORACLE_STEP`` frames over the next
-``ORACLE_HORIZON`` seconds (NaN for hands not present): the whole true future, not only the
-FHP key times, so that it bounds what any forecast could give. :func:`true_future` gives the
-key-time view (1, 16, 31, 46 frames ahead and the next contact) for perfect-forecast studies.
+The oracle planner gets the truth through its constructor, never through the planning state:
+:func:`dense_future` gives the episode's hands every ``ORACLE_STEP`` frames over the next
+``ORACLE_HORIZON`` seconds (NaN for hands not present), the whole true future, not only the FHP
+key times. It is a reference (what planning on the truth gives), not an upper bound: the
+planner's rollouts and windows are heuristics. :func:`true_future` gives the key-time view (1,
+16, 31, 46 frames ahead and the next contact) for perfect-forecast studies.
 """
 
 from __future__ import annotations
@@ -30,17 +38,24 @@ import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from forehand.forecasting.forecast import HandForecast
 
-from forehand.hrc.sim.people import HandEpisode
-from forehand.hrc.planning.contract import PlanDecision, Planner, PlanningState
-from forehand.hrc.arm.robot import Dwell, MoveJ, Pause, Resume, SimulatedUR10e, Stop
-from forehand.hrc.safety.supervisor import SafetyConfig, SafetySupervisor
+from forehand.hrc.arm.robot import Dwell, MoveJ, Pause, Resume, Robot, RobotObservation, Stop
 from forehand.hrc.arm.travel import robot_poses
+from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.loop.clock import Clock
+from forehand.hrc.perception.hands import HandReport, HandSource, HandSourceConfig
+from forehand.hrc.planning.contract import PlanDecision, Planner, PlanningState
+from forehand.hrc.safety.separation import SeparationConfig
+from forehand.hrc.safety.supervisor import SafetyConfig, SafetySupervisor
+
+if TYPE_CHECKING:
+    from forehand.hrc.sim.people import HandEpisode
 
 KEY_OFFSETS_FRAMES = (1, 16, 31, 46)
 
@@ -62,25 +77,34 @@ class EpisodeLog:
 
     planner: str
     dt: float
-    times: np.ndarray  # (N,) s
+    times: np.ndarray  # (N,) s from the loop's start
     q: np.ndarray  # (N, 6) rad
     paused: np.ndarray  # (N,) bool: the robot held by the supervisor
     target: np.ndarray  # (N,) int: workpiece moved to or dwelt at, -1 for none (home/idle)
-    hands: np.ndarray  # (N, 2, 3) observed palm centres, NaN = not seen
-    distance: np.ndarray  # (N,) hand-to-arm surface distance (m), inf = no hand seen
+    hands: np.ndarray  # (N, 2, 3) palm centres as perception reported them, NaN = not seen
+    distance: np.ndarray  # (N,) reported hand-to-arm surface distance (m), inf = no hand seen
     target_distance: np.ndarray  # (N,) hand to the target's footprint (m), inf = none
+    qd: np.ndarray | None = None  # (N, 6) rad/s
+    stopping: np.ndarray | None = None  # (N,) bool: decelerating after a pause or stop
+    required: np.ndarray | None = None  # (N,) the separation the supervisor kept (m)
     visits: list[Visit] = field(default_factory=list)
     decisions: list[tuple[float, PlanDecision]] = field(default_factory=list)
     solve_seconds: list[float] = field(default_factory=list)  # wall clock of each plan() call
     safety_stops: int = 0
     paused_seconds: float = 0.0
-    min_distance: float = math.inf
+    min_distance: float = math.inf  # reported hands (what the supervisor saw)
+    # Against the truth (run_episode): the true minimum hand-arm distance, and separation
+    # violations (onsets, seconds): the arm moving while closer than its remaining protective
+    # separation distance (forehand.hrc.safety.audit).
+    true_min_distance: float = math.nan
+    separation_violations: int = 0
+    violation_seconds: float = 0.0
     makespan: float = math.nan  # back home after the last visit; NaN when not finished
     finished: bool = False
     home_q: np.ndarray | None = None
 
 
-def observed_hands(episode: HandEpisode, frame: int) -> np.ndarray:
+def observed_hands(episode: "HandEpisode", frame: int) -> np.ndarray:
     """(2, 3) palm centres at ``frame``, NaN rows for absent hands and past the episode."""
     if not 0 <= frame < episode.num_frames:
         return np.full((2, 3), np.nan)
@@ -93,7 +117,7 @@ ORACLE_STEP = 3  # frames between oracle samples (0.1 s at 30 fps)
 ORACLE_HORIZON = 8.0  # seconds of true future the oracle sees
 
 
-def dense_future(episode: HandEpisode, frame: int) -> tuple[np.ndarray, np.ndarray]:
+def dense_future(episode: "HandEpisode", frame: int) -> tuple[np.ndarray, np.ndarray]:
     """(K, 2, 3) true hands every ORACLE_STEP frames after ``frame`` up to ORACLE_HORIZON s,
     and their (K,) absolute times; hands absent (or past the episode's end) are NaN."""
     steps = range(frame + 1, frame + 1 + int(ORACLE_HORIZON * episode.fps), ORACLE_STEP)
@@ -101,7 +125,7 @@ def dense_future(episode: HandEpisode, frame: int) -> tuple[np.ndarray, np.ndarr
     return points, np.array([f / episode.fps for f in steps])
 
 
-def true_future(episode: HandEpisode, frame: int) -> tuple[np.ndarray, np.ndarray]:
+def true_future(episode: "HandEpisode", frame: int) -> tuple[np.ndarray, np.ndarray]:
     """(5, 2, 3) hands at the FHP key offsets after ``frame`` and at the next contact, and the
     (5,) absolute times (s); NaN where unknown."""
     fps = episode.fps
@@ -118,16 +142,24 @@ def true_future(episode: HandEpisode, frame: int) -> tuple[np.ndarray, np.ndarra
     return np.stack(points), np.array(times)
 
 
-class _Loop:
-    """The state of one run (kept small: the run itself is :func:`run_episode`)."""
+def oracle_truth(episode: "HandEpisode"):
+    """The oracle planner's view of the truth: ``now -> dense_future`` of the episode."""
 
-    def __init__(self, workcell, episode, planner, planning_period, supervisor_config, forecast_fn):
-        self.workcell, self.episode, self.planner = workcell, episode, planner
+    def truth(now: float) -> tuple[np.ndarray, np.ndarray]:
+        return dense_future(episode, int(math.floor(now * episode.fps + 1e-9)))
+
+    return truth
+
+
+class _Loop:
+    """The state of one run (kept small: the run itself is :func:`run_loop`)."""
+
+    def __init__(self, workcell, robot, planner, planning_period, supervisor, forecast_fn, start):
+        self.workcell, self.robot, self.planner = workcell, robot, planner
         self.planning_period, self.forecast_fn = planning_period, forecast_fn
+        self.start = start
         self.poses = robot_poses(workcell)  # home, then each inspection pose
-        self.robot = SimulatedUR10e(workcell)
-        self.robot.connect()
-        self.supervisor = SafetySupervisor(workcell, supervisor_config)
+        self.supervisor = supervisor
         self.remaining = list(range(len(workcell.workpieces)))
         self.node = 0
         self.order: tuple[int, ...] = ()
@@ -137,25 +169,21 @@ class _Loop:
         self.phase = "idle"  # idle, moving, dwelling, homing, done
         self.arrival = math.nan
         self.service_start = math.nan
-        self.next_plan = 0.0
-        self.events_seen = 0
+        self.next_plan = start
         self.visits: list[Visit] = []
         self.decisions: list[tuple[float, PlanDecision]] = []
         self.solve_seconds: list[float] = []
         self.makespan = math.nan
+        self.paused = False
 
-    def plan(self, now: float, hands: np.ndarray) -> None:
-        frame = int(math.floor(now * self.episode.fps + 1e-9))
-        future, future_times = dense_future(self.episode, frame)
+    def plan(self, now: float, report: HandReport, obs: RobotObservation) -> None:
         state = PlanningState(
-            time=now,
+            time=now - self.start,
             robot_node=self.node,
             remaining=tuple(self.remaining),
-            hands_now_m=hands,
-            forecast=None if self.forecast_fn is None else self.forecast_fn(now),
-            true_future_m=future,
-            true_future_times=future_times,
-            robot_q=self.robot.q.copy(),
+            hands_now_m=report.positions_m.copy(),
+            forecast=None if self.forecast_fn is None else self.forecast_fn(now - self.start),
+            robot_q=obs.q.copy(),
             moving_to=self.target if self.phase == "moving" else None,
         )
         tic = _time.perf_counter()
@@ -166,30 +194,30 @@ class _Loop:
                 f"planner {getattr(self.planner, 'name', self.planner)!r} returned order "
                 f"{decision.order}, not a permutation of the remaining workpieces {state.remaining}"
             )
-        self.decisions.append((now, decision))
+        self.decisions.append((now - self.start, decision))
         self.order = tuple(decision.order)
-        self.depart_at, self.retarget = decision.depart_at, bool(decision.retarget)
+        self.retarget = bool(decision.retarget)
+        self.depart_at = None if decision.depart_at is None else decision.depart_at + self.start
         self.next_plan = now + self.planning_period
 
-    def collect_events(self) -> None:
-        """Advance the phase on the robot's exact start / finish events, in order."""
-        for event in self.robot.events[self.events_seen :]:
-            command, finish = event.command, event.kind == "finish"
+    def collect_events(self, obs: RobotObservation) -> None:
+        """Advance the phase on the robot's start / finish events since the last observation."""
+        for event in obs.events:
+            command, finish, at = event.command, event.kind == "finish", event.time - self.start
             if self.phase == "moving" and finish and isinstance(command, MoveJ):
-                self.arrival, self.phase, self.node = event.time, "dwelling", self.target + 1
+                self.arrival, self.phase, self.node = at, "dwelling", self.target + 1
             elif self.phase == "dwelling" and isinstance(command, Dwell):
                 if not finish:
-                    self.service_start = event.time
+                    self.service_start = at
                     continue
-                self.visits.append(Visit(self.target, self.arrival, self.service_start, event.time))
+                self.visits.append(Visit(self.target, self.arrival, self.service_start, at))
                 self.remaining.remove(self.target)
                 self.target, self.phase = None, "idle"
                 self.next_plan = event.time  # plan again now
             elif self.phase == "homing" and finish and isinstance(command, MoveJ):
-                self.node, self.phase, self.makespan = 0, "done", event.time
-        self.events_seen = len(self.robot.events)
+                self.node, self.phase, self.makespan = 0, "done", at
 
-    def dispatch(self, now: float) -> None:
+    def dispatch(self, now: float, obs: RobotObservation) -> None:
         if self.phase == "idle":
             if self.remaining:
                 if self.depart_at is not None and now < self.depart_at - 1e-9:
@@ -198,10 +226,11 @@ class _Loop:
             else:
                 self.target, self.phase = None, "homing"
                 self.robot.send(MoveJ(self.poses[0]))
-        elif self.phase == "moving" and self.order and (self.robot.paused or self.retarget):
+        elif self.phase == "moving" and self.order and (obs.paused or self.retarget):
             first = self.order[0]
             if first != self.target:
                 self.robot.send(Stop())
+                self.paused = False  # a stop leaves the robot unpaused
                 if self.depart_at is not None and now < self.depart_at - 1e-9:
                     self.target, self.phase = None, "idle"  # wait here for the new first
                 else:
@@ -213,91 +242,162 @@ class _Loop:
         self.robot.send(MoveJ(self.poses[workpiece + 1]))
         self.robot.send(Dwell(self.workcell.workpieces[workpiece].service_time))
 
-    def supervise(self, now: float, hands: np.ndarray) -> None:
-        hold = self.supervisor.update(now, self.robot.q, self.target, hands)
-        if hold and not self.robot.paused:
+    def supervise(self, now: float, report: HandReport, obs: RobotObservation) -> None:
+        hold = self.supervisor.update(now, obs.q, self.target, report, obs.qd)
+        if hold and not self.paused:
             self.robot.send(Pause())
-        elif not hold and self.robot.paused:
+            self.paused = True
+        elif not hold and self.paused:
             self.robot.send(Resume())
+            self.paused = False
 
-    def instant(self, now: float, hands: np.ndarray) -> None:
+    def instant(self, now: float, report: HandReport) -> RobotObservation:
         """Decide at one instant: events, planning, dispatch, supervision."""
-        self.collect_events()
+        obs = self.robot.observe()
+        self.collect_events(obs)
         if (
             self.phase != "done"
             and self.remaining
             and (now >= self.next_plan - 1e-9 or not self.decisions)
         ):
-            self.plan(now, hands)
+            self.plan(now, report, obs)
         if self.phase != "done":
-            self.dispatch(now)
-        self.supervise(now, hands)
+            self.dispatch(now, obs)
+        self.supervise(now, report, obs)
+        return obs
+
+
+def run_loop(
+    workcell: Workcell,
+    robot: Robot,
+    hands: HandSource,
+    clock: Clock,
+    planner: Planner,
+    *,
+    period: float = 1.0 / 30.0,
+    planning_period: float = 1.0,
+    supervisor: SafetySupervisor | None = None,
+    forecast_fn: Callable[[float], HandForecast | None] | None = None,
+    max_seconds: float = 120.0,
+) -> EpisodeLog:
+    """Run the loop until the robot is home after its last visit or ``max_seconds``.
+
+    Every ``period`` seconds (the camera's frame period): read the hands, observe the robot,
+    plan when due (every ``planning_period`` s and whenever a visit ends), dispatch, supervise.
+    Between steps the clock waits; when it wakes early (the robot went idle inside the step) the
+    loop decides again at that instant with the same hands. ``forecast_fn(t)`` is asked at
+    planning instants with ``t`` in seconds since the start. The robot must be connected.
+    """
+    if not period > 0 or not planning_period > 0 or not max_seconds > 0:
+        raise ValueError(
+            f"period, planning_period and max_seconds must be positive, got {period}, "
+            f"{planning_period}, {max_seconds}"
+        )
+    supervisor = supervisor or SafetySupervisor(workcell)
+    start = clock.now()
+    loop = _Loop(workcell, robot, planner, planning_period, supervisor, forecast_fn, start)
+    columns: dict[str, list] = {k: [] for k in (
+        "times", "q", "qd", "paused", "stopping", "target", "hands", "distance",
+        "target_distance", "required")}  # fmt: skip
+    step = 0
+    try:
+        while True:
+            now = start + step * period
+            report = hands.read(now)
+            obs = loop.instant(now, report)
+            for key, value in (
+                ("times", now - start), ("q", obs.q), ("qd", obs.qd), ("paused", loop.paused),
+                ("stopping", obs.stopping), ("target", -1 if loop.target is None else loop.target),
+                ("hands", report.positions_m), ("distance", supervisor.last_distance),
+                ("target_distance", supervisor.last_target_distance),
+                ("required", supervisor.last_required),
+            ):  # fmt: skip
+                columns[key].append(value)
+            if loop.phase == "done" or now - start >= max_seconds:
+                break
+            end = start + (step + 1) * period
+            woke = clock.wait_until(end)
+            while woke < end - 1e-12:  # the robot went idle inside the step: decide now
+                loop.instant(woke, report)
+                woke = clock.wait_until(end)
+            step += 1
+    except BaseException:
+        robot.send(Stop())  # whatever went wrong, the arm stops first
+        raise
+    return EpisodeLog(
+        planner=str(getattr(planner, "name", type(planner).__name__)),
+        dt=period,
+        times=np.array(columns["times"]),
+        q=np.array(columns["q"]),
+        qd=np.array(columns["qd"]),
+        paused=np.array(columns["paused"], dtype=bool),
+        stopping=np.array(columns["stopping"], dtype=bool),
+        target=np.array(columns["target"], dtype=int),
+        hands=np.array(columns["hands"]),
+        distance=np.array(columns["distance"]),
+        target_distance=np.array(columns["target_distance"]),
+        required=np.array(columns["required"]),
+        visits=loop.visits,
+        decisions=loop.decisions,
+        solve_seconds=loop.solve_seconds,
+        safety_stops=supervisor.safety_stops,
+        paused_seconds=supervisor.paused_seconds,
+        min_distance=supervisor.min_distance,
+        makespan=loop.makespan,
+        finished=loop.phase == "done",
+        home_q=loop.poses[0].copy(),
+    )
 
 
 def run_episode(
     workcell: Workcell,
-    episode: HandEpisode,
+    episode: "HandEpisode",
     planner: Planner,
     planning_period: float = 1.0,
     dt: float | None = None,
     supervisor_config: SafetyConfig | None = None,
     forecast_fn: Callable[[float], HandForecast | None] | None = None,
     max_seconds: float = 120.0,
+    hand_source: HandSourceConfig | None = None,
+    separation: SeparationConfig | None = None,
 ) -> EpisodeLog:
-    """Run the loop from t = 0 until the robot is home after its last visit or ``max_seconds``.
+    """Run the loop in simulation on ``episode``: a simulated UR10e at home, a simulated tracker
+    (``hand_source``, default :class:`HandSourceConfig`: noise, latency, dropouts, occlusion),
+    the simulated clock; then measure the run against the episode's truth.
 
-    ``dt`` is the step (default one frame of the episode, ``1 / episode.fps``); the hands of
-    frame ``floor(t * fps)`` are observed during a step. Within a step the robot is advanced to
-    the exact instant a visit ends, so the next command starts without losing time.
+    ``dt`` is the loop period (default one frame of the episode, ``1 / episode.fps``).
     """
+    from forehand.hrc.arm.robot import SimulatedUR10e
+    from forehand.hrc.perception.hands import SimulatedHandSource
+    from forehand.hrc.safety.audit import separation_audit
+    from forehand.hrc.safety.supervisor import arm_segments
+
+    from .clock import SimulatedClock
+
     dt = 1.0 / episode.fps if dt is None else float(dt)
-    if not dt > 0 or not planning_period > 0 or not max_seconds > 0:
-        raise ValueError(
-            f"dt, planning_period and max_seconds must be positive, got {dt}, "
-            f"{planning_period}, {max_seconds}"
-        )
-    loop = _Loop(workcell, episode, planner, planning_period, supervisor_config, forecast_fn)
-    robot = loop.robot
-    times, qs, paused, targets, hands_log, distance, target_distance = ([] for _ in range(7))
-    step = 0
-    while True:
-        now = step * dt
-        hands = observed_hands(episode, int(math.floor(now * episode.fps + 1e-9)))
-        loop.instant(now, hands)
-        times.append(now)
-        qs.append(robot.q.copy())
-        paused.append(robot.paused)
-        targets.append(-1 if loop.target is None else loop.target)
-        hands_log.append(hands)
-        distance.append(loop.supervisor.last_distance)
-        target_distance.append(loop.supervisor.last_target_distance)
-        if loop.phase == "done" or now >= max_seconds:
-            break
-        end = (step + 1) * dt
-        while robot.time < end - 1e-12:
-            robot.step(end - robot.time, until_idle=True)
-            if robot.time < end - 1e-12:  # the robot went idle inside the step
-                loop.instant(robot.time, hands)
-        robot.time = end  # no drift: steps are k * dt
-        step += 1
-    sup = loop.supervisor
-    return EpisodeLog(
-        planner=str(getattr(planner, "name", type(planner).__name__)),
-        dt=dt,
-        times=np.array(times),
-        q=np.array(qs),
-        paused=np.array(paused, dtype=bool),
-        target=np.array(targets, dtype=int),
-        hands=np.array(hands_log),
-        distance=np.array(distance),
-        target_distance=np.array(target_distance),
-        visits=loop.visits,
-        decisions=loop.decisions,
-        solve_seconds=loop.solve_seconds,
-        safety_stops=sup.safety_stops,
-        paused_seconds=sup.paused_seconds,
-        min_distance=sup.min_distance,
-        makespan=loop.makespan,
-        finished=loop.phase == "done",
-        home_q=loop.poses[0].copy(),
-    )
+    robot = SimulatedUR10e(workcell)
+    robot.connect()
+    base = base_transform(workcell.robot)
+
+    def capsules():
+        starts, ends, radii = arm_segments(robot.q, base)
+        return starts, ends, radii
+
+    source = SimulatedHandSource(
+        lambda frame: observed_hands(episode, frame), episode.num_frames, episode.fps,
+        hand_source, np.asarray(workcell.camera.position), capsules,
+    )  # fmt: skip
+    supervisor = SafetySupervisor(workcell, supervisor_config, separation)
+    log = run_loop(
+        workcell, robot, source, SimulatedClock(robot), planner, period=dt,
+        planning_period=planning_period, supervisor=supervisor, forecast_fn=forecast_fn,
+        max_seconds=max_seconds,
+    )  # fmt: skip
+    robot.disconnect()
+    truth = np.stack([observed_hands(episode, int(math.floor(t * episode.fps + 1e-9)))
+                      for t in log.times])  # fmt: skip
+    audit = separation_audit(workcell, log, truth, supervisor)
+    log.true_min_distance = audit.min_distance
+    log.separation_violations = audit.violations
+    log.violation_seconds = audit.violation_seconds
+    return log

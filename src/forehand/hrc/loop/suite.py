@@ -30,7 +30,8 @@ import numpy as np
 from forehand.forecasting.forecast import HandForecast
 
 from forehand.hrc.cell.camera import Camera
-from forehand.hrc.loop.run import EpisodeLog, run_episode, true_future
+from forehand.hrc.loop.run import EpisodeLog, oracle_truth, run_episode, true_future
+from forehand.hrc.perception.hands import HandSourceConfig
 from forehand.hrc.loop.metrics import EpisodeMetrics, interferences, person_wait_seconds
 from forehand.hrc.planning.occupancy import OccupancyConfig
 from forehand.hrc.sim.people import HandEpisode, PeopleConfig, generate_episode
@@ -114,7 +115,8 @@ def episode_metrics(log: EpisodeLog, episode: HandEpisode, workcell: Workcell) -
         makespan=log.makespan,
         paused_seconds=log.paused_seconds,
         safety_stops=log.safety_stops,
-        min_hand_robot_distance=log.min_distance,
+        min_hand_robot_distance=log.true_min_distance,
+        separation_violations=log.separation_violations,
         interferences=interferences(log.visits, episode),
         person_wait_seconds=person_wait_seconds(log.visits, episode, workcell),
         replans=len(log.solve_seconds),
@@ -149,6 +151,7 @@ def run_suite(
     forecaster=None,
     people: PeopleConfig | None = None,
     safety: SafetyConfig | None = None,
+    hand_source: HandSourceConfig | None = None,
     keep: Iterable[int] = (),
     progress: Callable[[str], None] | None = None,
 ) -> SuiteRun:
@@ -157,6 +160,8 @@ def run_suite(
     With a forecaster, ``workcell``'s camera must be the forecaster's (its image size); every
     episode is rendered once and shared by the forecast-driven planners. ``keep``: seeds whose
     logs and forecasts are kept (the demo's plots); ``progress`` is called after each run.
+    ``hand_source``: the simulated tracker every planner and the supervisor see the hands
+    through (default :class:`HandSourceConfig`: noise, latency, dropouts, occlusion).
     """
     planners = tuple(planners)
     unknown = [p for p in planners if p not in PLANNER_NAMES]
@@ -183,13 +188,16 @@ def run_suite(
             kwargs = {} if name in ("static", "paper") else {"safety": safety}
             if name == "proactive":
                 kwargs["config"] = PERFECT_OCCUPANCY if forecaster is None else LEARNED_OCCUPANCY
+            if name == "oracle":
+                kwargs["truth"] = oracle_truth(episode)
             planner = make_planner(name, workcell, **kwargs)
             forecast_fn = None
             if name in FORECAST_PLANNERS:
                 source = learned if learned is not None else perfect_forecast_fn(episode, camera)
                 forecast_fn = RecordingForecast(source)
             log = run_episode(
-                workcell, episode, planner, forecast_fn=forecast_fn, supervisor_config=safety
+                workcell, episode, planner, forecast_fn=forecast_fn, supervisor_config=safety,
+                hand_source=hand_source,
             )
             run.metrics[name].append(episode_metrics(log, episode, workcell))
             if name == "proactive":  # one loop step: the forecast, then occupancy + replan

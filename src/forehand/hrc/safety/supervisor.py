@@ -31,11 +31,20 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from forehand.hrc.arm.ik import inspection_joints
+from forehand.hrc.perception.hands import HandReport, segment_distance
+from forehand.hrc.safety.separation import (
+    SeparationConfig,
+    closest_point_velocity,
+    protective_distance,
+    stopping_time,
+)
 from forehand.hrc.arm.ur10e import LINK_RADII, base_transform, forward_kinematics, link_frames
 from forehand.hrc.cell.workcell import Workcell
 
 TOOL_LENGTH = 0.06  # m, the inspection camera along the flange's z axis
 TOOL_RADIUS = 0.04  # m
+DEFAULT_STOP_DECELERATION = 4.0  # rad/s^2, when the robot's configuration names none
+MOVING_SPEED = 1e-3  # rad/s: slower than this on every joint, the arm is at rest
 
 
 @dataclass(frozen=True)
@@ -114,11 +123,29 @@ def hand_footprint_distance(
 
 class SafetySupervisor:
     """Decides every step whether the robot must be paused, and keeps the run's counters:
-    ``safety_stops`` (pause onsets), ``paused_seconds`` and ``min_distance`` (hand to arm)."""
+    ``safety_stops`` (pause onsets), ``paused_seconds`` and ``min_distance`` (reported hand to
+    arm).
 
-    def __init__(self, workcell: Workcell, config: SafetyConfig | None = None) -> None:
+    Two rules, whichever is stricter (module docstring): the static clearances of
+    :class:`SafetyConfig` always, and while the arm moves the protective separation distance of
+    speed and separation monitoring (:mod:`forehand.hrc.safety.separation`), from the arm's
+    joint speeds ``qd``, its stop deceleration and the age of the hand report. A hand that was
+    seen and is no longer (occluded by the arm, a tracker dropout) is assumed where it was last
+    seen for ``SeparationConfig``'s ``hold_unseen`` seconds, coming closer at the human speed.
+    """
+
+    def __init__(
+        self,
+        workcell: Workcell,
+        config: SafetyConfig | None = None,
+        separation: SeparationConfig | None = None,
+        stop_deceleration: float | None = None,
+    ) -> None:
         self.workcell = workcell
         self.config = config or SafetyConfig()
+        self.separation = separation or SeparationConfig()
+        decel = getattr(workcell.robot, "stop_deceleration", None)
+        self.stop_deceleration = float(stop_deceleration or decel or DEFAULT_STOP_DECELERATION)
         self._footprints = [piece.footprint() for piece in workcell.workpieces]
         self._base = base_transform(workcell.robot)
         self._inspection_tips = np.array(
@@ -129,24 +156,47 @@ class SafetySupervisor:
         self.paused_seconds = 0.0
         self.min_distance = math.inf
         self.last_distance = math.inf  # hand to arm at the latest update
+        self.last_required = self.config.distance  # the separation the arm needed then
         self.last_target_distance = math.inf
         self.last_approach_distance = math.inf  # tool tip to the target's inspection tip
         self._last_time: float | None = None
         self._last_danger = -math.inf
+        self._last_seen = np.full((2, 3), np.nan)  # where each hand was last seen
+        self._last_seen_time = np.full(2, -math.inf)
+        self._camera = np.asarray(workcell.camera.position, dtype=np.float64)
 
     def tool_tip(self, q: np.ndarray) -> np.ndarray:
         """(3,) world position of the tool's tip at joint pose ``q``."""
         flange = forward_kinematics(np.asarray(q, dtype=np.float64), self._base)
         return flange[:3, 3] + TOOL_LENGTH * flange[:3, 2]
 
-    def danger(self, q: np.ndarray, target_workpiece: int | None, hands_m: np.ndarray) -> bool:
+    def danger(
+        self,
+        q: np.ndarray,
+        target_workpiece: int | None,
+        hands_m: np.ndarray,
+        qd: np.ndarray | None = None,
+        report_age: float | np.ndarray = 0.0,
+        resuming: bool = False,
+    ) -> bool:
         """Whether the hands are too close now (no hysteresis; updates ``last_*`` distances).
 
+        ``qd`` (6,) joint speeds (None or 0: the arm is at rest, only the static clearances
+        apply); ``report_age``: how old the hands are (s, one or per hand); ``resuming``: the arm is held and
+        would set off: the separation must be protective at ``resume_speed``.
         ``last_target_distance`` is the hand-to-target distance while the target check applies
         (on the final approach, module docstring), else inf."""
         c = self.config
         hands = np.asarray(hands_m, dtype=np.float64).reshape(-1, 3)
         self.last_distance = float(hand_arm_distance(q, hands, self.workcell, c.hand_radius))
+        self.last_required = c.distance
+        too_close = self.last_distance < c.distance
+        moving = qd is not None and float(np.max(np.abs(qd))) > MOVING_SPEED
+        if (moving or resuming) and np.isfinite(hands).all(axis=1).any():
+            qd = np.zeros(6) if qd is None else np.asarray(qd, dtype=np.float64)
+            gap, required = self._separation(q, qd, hands, report_age, resuming)
+            self.last_required = max(c.distance, float(required[np.argmin(gap - required)]))
+            too_close |= bool(np.any(gap < required))
         self.last_target_distance = math.inf
         self.last_approach_distance = math.inf
         if target_workpiece is not None:
@@ -160,19 +210,79 @@ class SafetySupervisor:
             if self.last_approach_distance <= c.approach_distance:
                 footprint = self._footprints[target_workpiece]
                 self.last_target_distance = hand_footprint_distance(hands, footprint, c.hand_radius)
-        return self.last_distance < c.distance or self.last_target_distance < c.target_distance
+        return too_close or self.last_target_distance < c.target_distance
+
+    def _separation(self, q, qd, hands, report_age, resuming):
+        """Per seen hand and arm capsule: the surface gap (m) and the protective separation
+        distance the arm needs there (m)."""
+        sep = self.separation
+        starts, ends, radii = arm_segments(q, self._base)
+        h = 0.01  # s: capsule velocities by a forward difference along qd
+        starts2, ends2, _ = arm_segments(q + h * qd, self._base)
+        stop = float(stopping_time(qd, self.stop_deceleration))
+        ages = np.broadcast_to(np.asarray(report_age, dtype=np.float64), (len(hands),))
+        gaps, required = [], []
+        for point, age in zip(hands, ages):
+            if not np.isfinite(point).all():
+                continue
+            reaction = sep.reaction_time + max(0.0, float(age) - sep.perception_latency)
+            velocity, direction = closest_point_velocity(starts, ends, starts2, ends2, h, point)
+            toward = np.sum(velocity * direction, axis=-1)  # (S,) m/s toward the hand
+            if resuming:
+                toward = np.maximum(toward, sep.resume_speed)
+                stop_s = sep.resume_speed / max(self.stop_deceleration, 1e-9)  # about 1 m lever
+            else:
+                stop_s = stop
+            required.append(protective_distance(toward, stop_s, sep, reaction))
+            axis_gap = _point_segment_distance(point, starts, ends) - radii - self.config.hand_radius
+            gaps.append(axis_gap)
+        return np.concatenate(gaps), np.concatenate(required)
+
+    def _remembered(self, time: float, hands: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """The seen hands, plus lost hands at their last position: for ``hold_unseen`` s, or up
+        to ``hold_occluded`` s while the arm hides that position from the camera."""
+        seen = np.isfinite(hands).all(axis=1)
+        self._last_seen[seen] = hands[seen]
+        self._last_seen_time[seen] = time
+        age = time - self._last_seen_time
+        lost = ~seen & (age <= self.separation.hold_occluded)
+        for h in np.flatnonzero(lost & (age > self.separation.hold_unseen)):
+            lost[h] = self._hidden_by_arm(self._last_seen[h], q)
+        out = hands.copy()
+        out[lost] = self._last_seen[lost]
+        return out, np.where(lost, age, 0.0)
+
+    def _hidden_by_arm(self, point: np.ndarray, q: np.ndarray) -> bool:
+        """Whether the arm at ``q`` is between the overhead camera and ``point``."""
+        starts, ends, radii = arm_segments(q, self._base)
+        gap = segment_distance(self._camera, point, starts, ends)
+        return bool(np.any(gap < radii + self.config.hand_radius))
 
     def update(
-        self, time: float, q: np.ndarray, target_workpiece: int | None, hands_m: np.ndarray
+        self,
+        time: float,
+        q: np.ndarray,
+        target_workpiece: int | None,
+        hands_m: np.ndarray | HandReport,
+        qd: np.ndarray | None = None,
     ) -> bool:
-        """Observe the hands at ``time`` (s); returns True while the robot must be paused."""
+        """Observe the hands at ``time`` (s): a :class:`HandReport` (its age counts in the
+        reaction time) or (2, 3) positions seen now; ``qd`` the arm's joint speeds (None: at
+        rest). Returns True while the robot must be paused."""
         if self._last_time is not None:
             if time < self._last_time:
                 raise ValueError(f"time went backwards: {time} after {self._last_time}")
             if self.paused:
                 self.paused_seconds += time - self._last_time
         self._last_time = time
-        too_close = self.danger(q, target_workpiece, hands_m)
+        if isinstance(hands_m, HandReport):
+            age, hands = max(0.0, time - hands_m.time), hands_m.positions_m
+        else:
+            age, hands = 0.0, np.asarray(hands_m, dtype=np.float64).reshape(-1, 3)
+        if hands.shape == (2, 3):  # one report of both hands: remember the lost ones
+            hands, lost_for = self._remembered(time - age, hands, q)
+            age = age + lost_for
+        too_close = self.danger(q, target_workpiece, hands, qd, age, resuming=self.paused)
         self.min_distance = min(self.min_distance, self.last_distance)
         if too_close:
             self._last_danger = time
@@ -182,3 +292,11 @@ class SafetySupervisor:
         elif self.paused and time - self._last_danger >= self.config.resume_after - 1e-9:
             self.paused = False
         return self.paused
+
+
+def _point_segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(S,) distance from ``point`` (3,) to each segment a-b (S, 3)."""
+    d = b - a
+    length2 = np.maximum(np.sum(d * d, axis=-1), 1e-18)
+    t = np.clip(np.sum((point - a) * d, axis=-1) / length2, 0.0, 1.0)
+    return np.linalg.norm(point - (a + t[:, None] * d), axis=-1)

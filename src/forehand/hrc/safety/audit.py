@@ -1,0 +1,85 @@
+"""Was the person safe? A run's arm states measured against the true hands, after the fact.
+
+The supervisor acts on what perception reports (late, noisy, with dropouts); this audit uses the
+truth. At every logged step where the arm moves it asks whether the arm could still stop before
+reaching a hand that comes toward it at the human speed: the true separation must be at least
+
+    v_h (T_r' + T_s) + v_r T_r' + v_r T_s / 2 + C + Z_r
+
+with ``T_s`` the arm's remaining stopping time (from its joint speeds), ``v_r`` the speed of
+its nearest point toward the hand, and ``T_r'`` the reaction still ahead: one supervisor period
+plus the controller's latency while nothing has been commanded, none once the arm is stopping.
+The perception terms of the protective separation distance (its latency in ``T_r``, ``Z_d``)
+are left out: they are there to cover the difference between the reports and this truth. Below
+that distance is a *separation violation*; the audit counts their onsets and seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from forehand.hrc.arm.ur10e import base_transform
+from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.safety.separation import stopping_time
+from forehand.hrc.safety.supervisor import MOVING_SPEED, SafetySupervisor, arm_segments
+
+
+@dataclass(frozen=True)
+class SeparationAudit:
+    min_distance: float  # m, true hands to the arm's surface over the run (inf: never seen)
+    violations: int  # onsets of separation violations
+    violation_seconds: float
+    closest_margin: float  # m, the smallest (true separation - required) while moving
+
+
+def separation_audit(
+    workcell: Workcell, log, true_hands: np.ndarray, supervisor: SafetySupervisor
+) -> SeparationAudit:
+    """Audit an :class:`~forehand.hrc.loop.run.EpisodeLog` (``q``, ``qd``, ``stopping``,
+    ``dt``) against ``true_hands`` (N, 2, 3), NaN rows for hands not there."""
+    sep, hand_radius = supervisor.separation, supervisor.config.hand_radius
+    q, qd = np.asarray(log.q, dtype=np.float64), np.asarray(log.qd, dtype=np.float64)
+    hands = np.asarray(true_hands, dtype=np.float64)
+    if hands.shape != (len(q), 2, 3):
+        raise ValueError(f"true_hands must be ({len(q)}, 2, 3), got {hands.shape}")
+    base = base_transform(workcell.robot)
+    h = 0.01
+    starts, ends, radii = arm_segments(q, base)  # (N, S, 3)
+    starts2, ends2, _ = arm_segments(q + h * qd, base)
+    p = hands[:, :, None, :]  # (N, 2, 1, 3)
+    a, d = starts[:, None], (ends - starts)[:, None]  # (N, 1, S, 3)
+    length2 = np.maximum(np.sum(d * d, axis=-1), 1e-18)
+    t = np.clip(np.sum((p - a) * d, axis=-1) / length2, 0.0, 1.0)  # (N, 2, S)
+    here = a + t[..., None] * d
+    there = starts2[:, None] + t[..., None] * (ends2 - starts2)[:, None]
+    offset = p - here
+    distance = np.linalg.norm(offset, axis=-1)
+    gap = distance - radii - hand_radius  # (N, 2, S)
+    toward = np.sum((there - here) / h * offset, axis=-1) / np.maximum(distance, 1e-9)
+    toward = np.maximum(np.nan_to_num(toward), 0.0)
+    stop = stopping_time(qd, supervisor.stop_deceleration)[:, None, None]  # (N, 1, 1)
+    stopping = np.asarray(log.stopping, dtype=bool)[:, None, None]
+    reaction = np.where(stopping, 0.0, sep.supervisor_period + sep.robot_latency)
+    required = (
+        sep.human_speed * (reaction + stop)
+        + toward * reaction
+        + 0.5 * toward * stop
+        + sep.intrusion
+        + sep.robot_uncertainty
+    )
+    seen = np.isfinite(gap)
+    moving = np.max(np.abs(qd), axis=-1) > MOVING_SPEED  # (N,)
+    margin = np.where(seen, gap - required, np.inf).min(axis=(1, 2))  # (N,)
+    violated = moving & (margin < 0)
+    onsets = int(np.sum(violated & ~np.concatenate([[False], violated[:-1]])))
+    true_gap = np.where(seen, gap, np.inf).min(axis=(1, 2))
+    closest = margin[moving].min() if moving.any() else math.inf
+    return SeparationAudit(
+        min_distance=float(true_gap.min()) if len(true_gap) else math.inf,
+        violations=onsets,
+        violation_seconds=float(violated.sum() * log.dt),
+        closest_margin=float(closest),
+    )
