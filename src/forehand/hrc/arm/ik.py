@@ -6,6 +6,9 @@ check it), so targets only need the world -> base change. Among the solutions, a
 2 pi shifts of each joint that the +-360 deg limits allow, :func:`solve_ik` keeps those inside
 the joint limits that hold the arm above the table, and returns the one closest to a reference
 pose in max joint distance (ties by the sum), which is what sets a movej's duration.
+
+``ur_analytic_ik`` (the ``sim`` extra) is imported only when a pose is solved, so the planning
+and safety code that imports this module loads without it.
 """
 
 from __future__ import annotations
@@ -13,7 +16,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from ur_analytic_ik import ur10e as _analytic
 
 from forehand.hrc.arm.collision import arm_clears_table
 from forehand.hrc.arm.ur10e import LOWER_LIMITS, UPPER_LIMITS, base_transform, forward_kinematics
@@ -50,8 +52,16 @@ def inspection_pose(workpiece: Workpiece, robot: RobotConfig) -> np.ndarray:
 
 def ik_solutions(target_world: np.ndarray, robot: RobotConfig) -> np.ndarray:
     """(k, 6) all closed-form solutions (k <= 8, angles in (-pi, pi]) for a world flange pose."""
+    try:
+        from ur_analytic_ik import ur10e as analytic  # lazy: a compiled extra, see the module doc
+    except ImportError as error:
+        raise ImportError(
+            f"solving the UR10e's inverse kinematics needs ur_analytic_ik ({error}); "
+            "install forehand's sim extra: pip install 'forehand[sim]'"
+        ) from None
+
     target_base = np.linalg.solve(base_transform(robot), np.asarray(target_world, dtype=float))
-    solutions = _analytic.inverse_kinematics(np.ascontiguousarray(target_base))
+    solutions = analytic.inverse_kinematics(np.ascontiguousarray(target_base))
     solutions = np.array(solutions, dtype=np.float64).reshape(-1, 6)
     return solutions[np.all(np.isfinite(solutions), axis=1)]
 
