@@ -34,7 +34,9 @@ class Import:
 
 def _file(module: str) -> str:
     path = SRC / Path(*module.split("."))
-    return str((path / "__init__.py" if path.is_dir() else path.with_suffix(".py")).relative_to(SRC.parent))
+    return str(
+        (path / "__init__.py" if path.is_dir() else path.with_suffix(".py")).relative_to(SRC.parent)
+    )
 
 
 def _module_name(path: Path) -> str:
@@ -150,7 +152,10 @@ def test_the_reader_sees_module_level_lazy_and_relative_imports():
 def test_relative_imports_resolve_against_the_package():
     tree = ast.parse("from . import a\nfrom ..b import c\n")
     first, second = tree.body
-    assert _targets(first, "forehand.hrc.arm.ik", False) == ["forehand.hrc.arm", "forehand.hrc.arm.a"]
+    assert _targets(first, "forehand.hrc.arm.ik", False) == [
+        "forehand.hrc.arm",
+        "forehand.hrc.arm.a",
+    ]
     assert _targets(second, "forehand.hrc.arm", True) == ["forehand.hrc.b", "forehand.hrc.b.c"]
 
 

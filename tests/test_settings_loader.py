@@ -53,7 +53,9 @@ def test_lists_become_tuples_and_ints_floats():
 
 
 def test_unknown_key_names_its_dotted_path():
-    with pytest.raises(SettingsError, match=r"^gripper\.colour: unknown key \(known: name, width\)$"):
+    with pytest.raises(
+        SettingsError, match=r"^gripper\.colour: unknown key \(known: name, width\)$"
+    ):
         from_mapping(Cell, {"gripper": {"colour": "red"}})
 
 

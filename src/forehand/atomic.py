@@ -46,7 +46,9 @@ def atomic_path(path: str | os.PathLike[str], *, overwrite: bool = True) -> Iter
         temporary.unlink(missing_ok=True)  # after a failure; after os.replace it is gone
 
 
-def write_atomic(path: str | os.PathLike[str], data: bytes | str, *, overwrite: bool = True) -> Path:
+def write_atomic(
+    path: str | os.PathLike[str], data: bytes | str, *, overwrite: bool = True
+) -> Path:
     """Write ``data`` (text as UTF-8) to ``path`` atomically; see :func:`atomic_path`."""
     path = Path(path)
     payload = data.encode("utf-8") if isinstance(data, str) else bytes(data)
@@ -57,7 +59,9 @@ def write_atomic(path: str | os.PathLike[str], data: bytes | str, *, overwrite: 
 
 def file_exists_error(path: str | os.PathLike[str]) -> FileExistsError:
     """The error a refused overwrite raises: ``[Errno 17] file exists; ...: '<path>'``."""
-    return FileExistsError(errno.EEXIST, "file exists; pass overwrite=True to replace it", str(path))
+    return FileExistsError(
+        errno.EEXIST, "file exists; pass overwrite=True to replace it", str(path)
+    )
 
 
 def _create_temporary(path: Path) -> Path:
