@@ -5,7 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from forehand.hrc.loop.run import observed_hands, run_episode, true_future
+from forehand.hrc.loop.run import observed_hands, oracle_truth, run_episode, true_future
+from forehand.hrc.perception.hands import HandSourceConfig
+
+PERFECT = HandSourceConfig.perfect()  # the truth at once: exact expectations
 from forehand.hrc.sim.people import HandEpisode, generate_episode
 from forehand.hrc.planning.planners import OraclePlanner
 from forehand.hrc.planning.contract import PlanDecision
@@ -69,7 +72,7 @@ def still_hand(workcell, seconds, start, where, fps=30.0):
 def test_no_hands_makespan_is_the_travel_time_sum(workcell):
     """Without hands the robot visits every workpiece once, in order, and is home at the sum."""
     planner = InOrder()
-    log = run_episode(workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), planner)
+    log = run_episode(workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), planner, hand_source=PERFECT)
     durations = travel_time_matrix(workcell)
     route = [0, 1, 2, 3, 4, 0]
     expected = sum(durations[a, b] for a, b in zip(route, route[1:]))
@@ -84,16 +87,19 @@ def test_no_hands_makespan_is_the_travel_time_sum(workcell):
     assert planner.states[0].robot_node == 0 and planner.states[0].remaining == (0, 1, 2, 3)
 
 
-def test_planning_state_carries_the_oracle_future(workcell):
-    """Each state has the true hands every 3 frames for 8 s, and the forecast_fn result."""
+def test_oracle_truth_is_the_dense_future_and_states_carry_none(workcell):
+    """The oracle's truth (its constructor's) is the true hands every 3 frames for 8 s; the
+    planning state carries only what perception and the forecaster give."""
     episode = generate_episode(workcell, duration_s=6.0, rng=3)
     planner = InOrder()
     calls = []
-    run_episode(workcell, episode, planner, forecast_fn=lambda t: calls.append(t), max_seconds=3)
-    state = planner.states[0]
-    assert state.true_future_m.shape == (80, 2, 3) and state.true_future_times.shape == (80,)
-    np.testing.assert_allclose(state.true_future_times[:3], np.array([1, 4, 7]) / 30)
-    np.testing.assert_array_equal(state.true_future_m[5], observed_hands(episode, 16))
+    run_episode(workcell, episode, planner, forecast_fn=lambda t: calls.append(t), max_seconds=3,
+                hand_source=PERFECT)  # fmt: skip
+    assert not hasattr(planner.states[0], "true_future_m")
+    future, times = oracle_truth(episode)(0.0)
+    assert future.shape == (80, 2, 3) and times.shape == (80,)
+    np.testing.assert_allclose(times[:3], np.array([1, 4, 7]) / 30)
+    np.testing.assert_array_equal(future[5], observed_hands(episode, 16))
     assert calls == [s.time for s in planner.states]
     future, times = true_future(episode, episode.num_frames)
     assert np.isnan(future).all() and math.isnan(times[-1])
@@ -104,7 +110,7 @@ def test_robot_waits_for_a_hand_on_its_target(workcell):
     home) until the episode (and hand) ends."""
     piece = workcell.workpieces[0]
     episode = still_hand(workcell, 6.0, 0.0, [*piece.position, 0.07])
-    log = run_episode(workcell, episode, InOrder())
+    log = run_episode(workcell, episode, InOrder(), hand_source=PERFECT)
     assert log.finished and log.visits[0].workpiece == 0
     assert log.visits[0].arrival > 6.0
     assert log.safety_stops == 1
@@ -118,7 +124,7 @@ def test_paused_robot_is_retargeted(workcell):
     """A hand arriving at the target while the robot moves: the planner's new first is taken."""
     piece = workcell.workpieces[0]
     episode = still_hand(workcell, 30.0, 0.5, [*piece.position, 0.07])
-    log = run_episode(workcell, episode, AvoidHands(workcell), planning_period=0.5)
+    log = run_episode(workcell, episode, AvoidHands(workcell), planning_period=0.5, hand_source=PERFECT)
     assert [v.workpiece for v in log.visits][0] != 0
     assert 0 not in [v.workpiece for v in log.visits][:3]
 
@@ -126,28 +132,31 @@ def test_paused_robot_is_retargeted(workcell):
 def test_bad_order_is_rejected(workcell):
     """An order that is not a permutation of the remaining workpieces names the planner."""
     with pytest.raises(ValueError, match="'bad'"):
-        run_episode(workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), Shuffled())
+        run_episode(workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), Shuffled(), hand_source=PERFECT)
 
 
 @pytest.mark.parametrize(
     "seed, planner", [(seed, "in-order") for seed in range(6)] + [(0, "oracle"), (1, "oracle")]
 )
 def test_safety_property(workcell, seed, planner):
-    """With random hands no link ever touches a hand, and the robot never moves while a hand is
-    within the safety distance of the arm or (on its final approach) of its target; also with
-    a planner that re-targets moving robots (the oracle)."""
+    """With random hands, seen through the default (noisy, late, occluded) tracker, no link
+    ever touches a hand and the arm never moves closer than it could stop (no separation
+    violation); whenever a reported hand is within the static clearances the robot is held, and
+    an arm that still moves then is decelerating; also with a planner that re-targets moving
+    robots (the oracle)."""
     config = SafetyConfig()
     episode = generate_episode(workcell, duration_s=20.0, rng=seed)
-    chosen = InOrder() if planner == "in-order" else OraclePlanner(workcell)
+    chosen = InOrder() if planner == "in-order" else OraclePlanner(
+        workcell, truth=oracle_truth(episode))
     log = run_episode(workcell, episode, chosen, supervisor_config=config)
     assert log.finished and sorted(v.workpiece for v in log.visits) == [0, 1, 2, 3]
-    assert log.min_distance > 0 and np.all(log.distance > 0)
+    assert log.true_min_distance > 0 and log.separation_violations == 0
     moving = np.any(log.q[1:] != log.q[:-1], axis=1)
     close = (log.distance[:-1] < config.distance) | (
         log.target_distance[:-1] < config.target_distance
     )
-    assert not np.any(moving & close)
     assert np.all(log.paused[:-1][close])
+    assert not np.any(moving & close & ~log.stopping[1:])
 
 
 class TurnAway:
@@ -172,17 +181,17 @@ def test_retarget_turns_a_moving_robot_without_a_pause(workcell):
     """A decision with ``retarget`` re-targets a robot mid-move (no supervisor hold needed);
     without it the robot keeps its target."""
     empty = still_hand(workcell, 1.0, 5.0, [0, 0, 0])
-    log = run_episode(workcell, empty, TurnAway(at=0.5), planning_period=0.5)
+    log = run_episode(workcell, empty, TurnAway(at=0.5), planning_period=0.5, hand_source=PERFECT)
     assert [v.workpiece for v in log.visits][0] == 3 and log.safety_stops == 0
     assert np.any(log.target[: int(0.5 * 30)] == 0)  # it was on its way to 0 first
-    kept = run_episode(workcell, empty, TurnAway(at=0.5, retarget=False), planning_period=0.5)
+    kept = run_episode(workcell, empty, TurnAway(at=0.5, retarget=False), planning_period=0.5, hand_source=PERFECT)
     assert [v.workpiece for v in kept.visits][0] == 0
 
 
 def test_idle_robot_sets_off_at_depart_at(workcell):
     """An idle robot waits where it is until the decision's ``depart_at``."""
     empty = still_hand(workcell, 1.0, 5.0, [0, 0, 0])
-    log = run_episode(workcell, empty, TurnAway(at=math.inf, depart=1.5))
+    log = run_episode(workcell, empty, TurnAway(at=math.inf, depart=1.5), hand_source=PERFECT)
     moving = np.flatnonzero(np.any(log.q[1:] != log.q[:-1], axis=1))
     assert log.times[moving[0]] == pytest.approx(1.5, abs=1.0 / 30 + 1e-9)
     assert log.finished and log.safety_stops == 0

@@ -164,6 +164,7 @@ class SafetySupervisor:
         self._last_seen = np.full((2, 3), np.nan)  # where each hand was last seen
         self._last_seen_time = np.full(2, -math.inf)
         self._camera = np.asarray(workcell.camera.position, dtype=np.float64)
+        self._pause_qd = np.zeros(6)  # joint speeds when the current pause began
 
     def tool_tip(self, q: np.ndarray) -> np.ndarray:
         """(3,) world position of the tool's tip at joint pose ``q``."""
@@ -182,8 +183,10 @@ class SafetySupervisor:
         """Whether the hands are too close now (no hysteresis; updates ``last_*`` distances).
 
         ``qd`` (6,) joint speeds (None or 0: the arm is at rest, only the static clearances
-        apply); ``report_age``: how old the hands are (s, one or per hand); ``resuming``: the arm is held and
-        would set off: the separation must be protective at ``resume_speed``.
+        apply); ``report_age``: how old the hands are (s, one or per hand); ``resuming``: the
+        arm is held and would set off again: the separation must be protective for the arm
+        moving as it did when the pause began (``qd``), and at least at ``resume_speed`` toward
+        the hand, so that a resumed arm does not stop again as soon as it is up to speed.
         ``last_target_distance`` is the hand-to-target distance while the target check applies
         (on the final approach, module docstring), else inf."""
         c = self.config
@@ -192,7 +195,7 @@ class SafetySupervisor:
         self.last_required = c.distance
         too_close = self.last_distance < c.distance
         moving = qd is not None and float(np.max(np.abs(qd))) > MOVING_SPEED
-        if (moving or resuming) and np.isfinite(hands).all(axis=1).any():
+        if moving and np.isfinite(hands).all(axis=1).any():
             qd = np.zeros(6) if qd is None else np.asarray(qd, dtype=np.float64)
             gap, required = self._separation(q, qd, hands, report_age, resuming)
             self.last_required = max(c.distance, float(required[np.argmin(gap - required)]))
@@ -230,7 +233,8 @@ class SafetySupervisor:
             toward = np.sum(velocity * direction, axis=-1)  # (S,) m/s toward the hand
             if resuming:
                 toward = np.maximum(toward, sep.resume_speed)
-                stop_s = sep.resume_speed / max(self.stop_deceleration, 1e-9)  # about 1 m lever
+                # the stop from the speed it had, or from resume_speed at about a 1 m lever
+                stop_s = max(stop, sep.resume_speed / self.stop_deceleration)
             else:
                 stop_s = stop
             required.append(protective_distance(toward, stop_s, sep, reaction))
@@ -282,13 +286,18 @@ class SafetySupervisor:
         if hands.shape == (2, 3):  # one report of both hands: remember the lost ones
             hands, lost_for = self._remembered(time - age, hands, q)
             age = age + lost_for
-        too_close = self.danger(q, target_workpiece, hands, qd, age, resuming=self.paused)
+        if self.paused:  # would it be safe to move again as it moved before the pause?
+            resume_qd = self._pause_qd if float(np.max(np.abs(self._pause_qd))) > 0 else None
+            too_close = self.danger(q, target_workpiece, hands, resume_qd, age, resuming=True)
+        else:
+            too_close = self.danger(q, target_workpiece, hands, qd, age)
         self.min_distance = min(self.min_distance, self.last_distance)
         if too_close:
             self._last_danger = time
             if not self.paused:
                 self.paused = True
                 self.safety_stops += 1
+                self._pause_qd = np.zeros(6) if qd is None else np.asarray(qd, dtype=np.float64)
         elif self.paused and time - self._last_danger >= self.config.resume_after - 1e-9:
             self.paused = False
         return self.paused

@@ -1,0 +1,83 @@
+"""The protective separation distance of ISO/TS 15066 and the supervisor that keeps it."""
+
+import numpy as np
+import pytest
+
+from forehand.hrc.arm.ik import inspection_joints
+from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.perception.hands import HandReport
+from forehand.hrc.safety.separation import SeparationConfig, protective_distance, stopping_time
+from forehand.hrc.safety.supervisor import SafetySupervisor, hand_arm_distance
+
+
+def test_protective_distance_adds_up_the_standard_terms():
+    c = SeparationConfig()
+    t_r = 0.05 + 1 / 30 + 0.008
+    # v_r = 1 m/s, T_s = 0.25 s: S_h + S_r + S_s + C + Z_d + Z_r
+    expected = 1.6 * (t_r + 0.25) + 1.0 * t_r + 0.5 * 1.0 * 0.25 + 0.05 + 0.03 + 0.005
+    assert protective_distance(1.0, 0.25, c) == pytest.approx(expected, abs=1e-12)
+    # moving away counts as standing still; after the reaction only the stop remains
+    assert protective_distance(-2.0, 0.0, c) == pytest.approx(1.6 * t_r + 0.085)
+    assert protective_distance(1.0, 0.25, c, reaction_left=0.0) == pytest.approx(
+        1.6 * 0.25 + 0.125 + 0.085
+    )
+
+
+def test_stopping_time_is_set_by_the_fastest_joint():
+    assert stopping_time(np.array([0.2, -1.05, 0, 0, 0, 0]), 2.0) == pytest.approx(0.525)
+    with pytest.raises(ValueError, match="deceleration must be positive"):
+        stopping_time(np.zeros(6), 0.0)
+
+
+def test_config_is_validated():
+    with pytest.raises(ValueError, match="SeparationConfig.human_speed"):
+        SeparationConfig(human_speed=-1.0)
+
+
+@pytest.fixture(scope="module")
+def workcell():
+    return Workcell()
+
+
+def hand_at_distance(workcell, q, target):
+    """A hand on the person's side, on a line under the arm, ``target`` m from its surface."""
+    for y in np.linspace(-0.39, 0.3, 2000):
+        hand = np.array([[-0.15, y, 0.05], [np.nan] * 3])
+        if hand_arm_distance(q, hand, workcell) <= target:
+            return hand
+    raise AssertionError("no such hand")
+
+
+def test_a_fast_arm_stops_for_a_hand_a_still_arm_keeps_working_beside(workcell):
+    """The same hand 0.3 m from the arm: beyond the static 0.2 m clearance, so a dwelling arm
+    keeps going; inside the protective separation of an arm moving at 1 rad/s, so it stops."""
+    q = inspection_joints(workcell)[1]
+    hand = hand_at_distance(workcell, q, 0.30)
+    still = SafetySupervisor(workcell)
+    assert not still.update(0.0, q, None, hand, qd=np.zeros(6))
+    moving = SafetySupervisor(workcell)
+    assert moving.update(0.0, q, None, hand, qd=np.array([1.0, 0, 0, 0, 0, 0]))
+    assert moving.last_required > 0.30
+
+
+def test_an_old_report_needs_more_room(workcell):
+    q = inspection_joints(workcell)[1]
+    qd = np.array([0.3, 0, 0, 0, 0, 0])
+    hand = hand_at_distance(workcell, q, 0.35)
+    fresh = SafetySupervisor(workcell)
+    fresh.update(1.0, q, None, HandReport(0.95, hand, np.array([True, False]), np.ones(2)), qd)
+    stale = SafetySupervisor(workcell)
+    stale.update(1.0, q, None, HandReport(0.5, hand, np.array([True, False]), np.ones(2)), qd)
+    assert stale.last_required == pytest.approx(fresh.last_required + 1.6 * 0.45, abs=0.05)
+
+
+def test_a_hand_hidden_under_the_arm_is_not_forgotten(workcell):
+    """Seen under the arm, then lost (occluded): held for hold_occluded s, not hold_unseen."""
+    q = inspection_joints(workcell)[1]
+    piece = workcell.workpieces[1]
+    under = np.array([[*piece.position, 0.07], [np.nan] * 3])
+    gone = np.full((2, 3), np.nan)
+    supervisor = SafetySupervisor(workcell)
+    assert supervisor.update(0.0, q, 1, under)
+    held = [supervisor.update(t, q, 1, gone) for t in np.arange(0.1, 6.0, 0.1)]
+    assert all(held[:45]) and not held[-1]  # 5 s remembered, then released
