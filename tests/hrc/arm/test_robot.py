@@ -291,6 +291,18 @@ def test_stop_decelerates_then_drops_the_command_and_the_queue(robot, target, tr
     assert on_the_path(robot.q, trajectory)
 
 
+def test_a_resume_after_a_stop_does_not_revive_the_move(robot, target):
+    """Pause and Resume while a Stop decelerates: at rest the move is dropped all the same."""
+    robot.send(MoveJ(target))
+    robot.advance_to(1.0)
+    robot.send(Stop())
+    robot.send(Pause())
+    robot.send(Resume())
+    robot.advance_to(3.0)
+    assert not robot.busy and not robot.paused
+    assert kinds(robot.events) == [("start", "MoveJ")]
+
+
 def test_stop_while_paused_at_rest_is_idle_at_once(robot, target):
     """Pause, wait for rest, then Stop: idle and not paused immediately, the arm still."""
     robot.send(MoveJ(target))

@@ -180,6 +180,19 @@ def test_stop_sends_stopJ_and_drops_the_queue(arm, robot, targets):
     assert len(moves(arm)) == 1
 
 
+def test_a_resume_after_a_stop_does_not_revive_the_move(arm, robot, targets):
+    """Pause and Resume while a Stop decelerates: the dropped move is never re-sent."""
+    robot.send(MoveJ(targets[0]))
+    run(arm, robot, 1.0)
+    robot.send(Stop())
+    robot.send(Pause())
+    robot.send(Resume())
+    run(arm, robot, 1.0)
+    observation = robot.observe()
+    assert not observation.busy and not observation.paused and len(moves(arm)) == 1
+    assert [call[0] for call in arm.calls].count("stopJ") == 1
+
+
 def test_a_dwell_runs_on_the_clock_and_a_paused_one_keeps_its_time_left(arm, robot):
     """Dwell(1.0) paused after 0.4 s finishes 0.6 s after Resume; no stopJ for a still arm."""
     robot.send(Dwell(1.0))

@@ -629,7 +629,7 @@ class URRTDERobot:
             if not self._paused:
                 return
             self._paused = False
-            if isinstance(active, MoveJ):
+            if isinstance(active, MoveJ) and not self._dropping:
                 if self._stopping:
                     self._resend = True  # the poll re-sends it once the arm is steady
                 else:
