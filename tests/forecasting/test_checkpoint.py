@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from forehand.forecasting.checkpoint import load_pretrained
+from forehand.forecasting.checkpoint import CheckpointError, load_pretrained, load_weights
 from forehand.forecasting.model import make_model
 from forehand.forecasting.uniformer import PRESETS, UniFormer
 
@@ -191,3 +191,59 @@ def test_file_without_a_state_dict_is_rejected(tmp_path):
     torch.save({"epoch": 3, "lr": 0.1}, path)
     with pytest.raises(ValueError, match="notes.pt: no state dict found"):
         load_pretrained(make_model("XXS"), path)
+
+
+class _NotAWeight:
+    """A class the weights-only unpickler refuses (any Python object but tensors and plain data)."""
+
+
+def _torch_advice_is_left_out(message: str) -> None:
+    assert "weights_only" not in message and "trusted source" not in message
+    assert "safe_globals" not in message and "\x1b[" not in message
+
+
+@pytest.mark.parametrize(
+    "content, reason",
+    [
+        ({"model": {"w": _NotAWeight()}}, "it holds Python objects, not only tensors"),
+        (b"not a checkpoint at all", "not a torch checkpoint (Unsupported operand"),
+    ],
+)
+def test_a_file_torch_refuses_names_the_file_and_the_reason(tmp_path, content, reason):
+    """A file weights-only loading refuses: the file and why, not torch's unsafe-load advice."""
+    path = tmp_path / "suspect.pt"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        torch.save(content, path)
+    with pytest.raises(CheckpointError) as error:
+        load_pretrained(make_model("XXS"), path)
+    message = str(error.value)
+    assert message.startswith(f"{path}: cannot load the checkpoint: {reason}")
+    _torch_advice_is_left_out(message)
+    if "Python objects" in reason:
+        assert "_NotAWeight" in message  # the offending class is named
+
+
+def test_a_truncated_file_keeps_torchs_reason(tmp_path):
+    path = tmp_path / "cut.pt"
+    torch.save({"w": torch.zeros(64)}, path)
+    path.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(
+        CheckpointError, match=r"cut\.pt: cannot load the checkpoint: .*zip archive"
+    ):
+        load_weights(path)
+    with pytest.raises(FileNotFoundError, match=r"gone\.pt: checkpoint not found"):
+        load_weights(tmp_path / "gone.pt")
+
+
+def test_forecaster_checkpoint_errors_leave_torchs_advice_out(tmp_path):
+    """train.load_checkpoint (the Forecaster's and resume's loader) words it the same way."""
+    from forehand.forecasting.train import load_checkpoint
+
+    path = tmp_path / "run.pt"
+    torch.save({"format": "x", "model": _NotAWeight()}, path)
+    with pytest.raises(ValueError) as error:
+        load_checkpoint(path)
+    assert str(error.value).startswith(f"{path}: not a forehand forecaster checkpoint (it holds")
+    _torch_advice_is_left_out(str(error.value))

@@ -7,6 +7,10 @@ A checkpoint file holds a state dict, or a dict with the state dict under "model
 public code: a kernel that differs only in its temporal size (a 2D kernel, or one frame deep) is
 inflated, repeated over time and divided by the time size, so it answers a still clip as the 2D
 kernel answered the image; a head with another number of outputs is dropped.
+
+Files load with ``torch.load(..., weights_only=True)`` (:func:`load_weights`): no code runs from
+a checkpoint. A file that cannot be loaded so is an error naming the file and torch's reason,
+without torch's advice to retry with the unsafe loader.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import torch
 import torch.nn as nn
@@ -24,6 +29,52 @@ from .uniformer import PRESETS
 WRAPPERS = ("model", "model_state", "state_dict")
 PREFIXES = ("module.", "backbone.")
 NOT_BACKBONE = ("head.weight", "head.bias", "offset", "scale")
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+# torch's advice on how to load the file anyway: retry unsafely, allowlist globals, read the docs.
+_ADVICE = re.compile(r"weights_only|trust(ed)? (the )?source|safe_globals|documentation of torch")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be loaded; the message names the file and the reason."""
+
+
+def load_weights(path: str | Path) -> Any:
+    """``torch.load`` of a checkpoint on the CPU, weights only (no code runs from the file).
+
+    Raises FileNotFoundError or :class:`CheckpointError` naming the file and the reason.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: checkpoint not found")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # truncated, not a torch file, or holding non-tensor objects
+        raise CheckpointError(
+            f"{path}: cannot load the checkpoint: {load_error_reason(error)}"
+        ) from None
+
+
+def load_error_reason(error: BaseException) -> str:
+    """What went wrong in ``torch.load``, without its advice to load with weights_only=False.
+
+    A weights-only refusal is summarised and the unpickler's own line kept (``Unsupported
+    global: GLOBAL mymodule.MyClass ...``: the file holds Python objects; ``Unsupported operand
+    110``: it is no torch file); any other error is torch's message less the sentences that
+    advise loading the file anyway.
+    """
+    text = _ANSI.sub("", str(error))
+    marker = "WeightsUnpickler error:"
+    refused = marker in text
+    if refused:
+        text = text.split(marker, 1)[1]
+    # torch's lines and sentences; a line break ends a sentence too ("Unsupported operand 110")
+    sentences = [s for line in text.splitlines() for s in re.split(r"(?<=[.!?])\s+", line.strip())]
+    reason = " ".join(s for s in sentences if s and not _ADVICE.search(s)).rstrip(".")
+    if not refused:
+        return reason or type(error).__name__
+    if reason.startswith("Unsupported global"):
+        return f"it holds Python objects, not only tensors and plain containers ({reason})"
+    return f"not a torch checkpoint ({reason or type(error).__name__})"
 
 
 @dataclass
@@ -44,7 +95,7 @@ def _state_dict(source: str | Path | Mapping[str, object]) -> tuple[dict, str]:
     name = "state dict"
     if isinstance(source, str | Path):
         name = str(source)
-        source = torch.load(source, map_location="cpu", weights_only=True)
+        source = load_weights(source)
     if not isinstance(source, Mapping):
         raise ValueError(f"{name}: expected a dict, got {type(source).__name__}")
     for key in WRAPPERS:

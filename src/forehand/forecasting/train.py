@@ -33,6 +33,7 @@ from forehand.atomic import atomic_path
 from forehand.settings import to_toml
 
 from .annotations import FHPAnnotations, read_annotations
+from .checkpoint import load_error_reason
 from .dataset import FHPClipDataset
 from .fhp_format import annotation_filename
 from .inference import autocast, predict_dataset, resolve_device
@@ -178,7 +179,8 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # truncated, not a torch file, or holding non-tensor objects
-        raise ValueError(f"{path}: not a forehand forecaster checkpoint ({error})") from None
+        reason = load_error_reason(error)  # torch's message without its weights_only=False advice
+        raise ValueError(f"{path}: not a forehand forecaster checkpoint ({reason})") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path}: not a forehand forecaster checkpoint")
     return state
