@@ -32,7 +32,11 @@ class DirtyTreeError(RuntimeError):
 def parse_args(
     parser: argparse.ArgumentParser, args: list[str] | None = None
 ) -> argparse.Namespace:
-    """``parser.parse_args`` with ``--allow-dirty``, and the tree checked now, not after the run."""
+    """``parser.parse_args`` with ``--allow-dirty``, and the tree checked now, not after the run.
+
+    Runs that write no result file are not checked: smoke runs (``--quick``) and a script's
+    own worker processes (``--worker``).
+    """
     parser.add_argument(
         "--allow-dirty",
         action="store_true",
@@ -41,7 +45,8 @@ def parse_args(
     namespace = parser.parse_args(args)
     if namespace.allow_dirty:
         os.environ[ALLOW_DIRTY_VARIABLE] = "1"  # the final write_report, and worker processes
-    commit(namespace.allow_dirty)
+    if not (getattr(namespace, "quick", False) or getattr(namespace, "worker", None)):
+        commit(namespace.allow_dirty)
     return namespace
 
 

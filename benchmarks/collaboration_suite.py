@@ -19,7 +19,7 @@ import argparse
 import statistics
 import time
 
-from _results import write_report
+from _results import parse_args, write_report
 
 from forehand.hrc.loop.metrics import aggregate, format_table
 from forehand.hrc.loop.suite import run_suite, with_image_size
@@ -48,7 +48,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--seconds", type=float, default=40.0)
     parser.add_argument("--forecaster", help="checkpoint: learned forecasts instead of perfect")
-    args = parser.parse_args()
+    args = parse_args(parser)
     workcell, forecaster = Workcell(), None
     if args.forecaster:
         from forehand.forecasting.predictor import Forecaster

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from _results import SHARED_TSPTW, write_report
+from _results import SHARED_TSPTW, parse_args, write_report
 
 from forehand.sequencing.bench.dynamic import (
     build_sequences,
@@ -24,7 +24,7 @@ def main() -> None:
     parser.add_argument("--sequences", type=int, default=1)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--time-cap", type=float, default=5.0)
-    args = parser.parse_args()
+    args = parse_args(parser)
     tours = read_best_tours(SHARED_TSPTW / "best_known_tours" / f"{args.set}.txt")
     sections = []
     for pattern in args.patterns.split(","):

@@ -17,7 +17,7 @@ import sys
 import time
 
 import torch
-from _results import write_report
+from _results import parse_args, write_report
 
 from forehand.forecasting.inference import autocast
 from forehand.forecasting.loss import multitask_loss
@@ -80,7 +80,7 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("--size", type=int, default=320)
     parser.add_argument("--repeats", type=int, default=20)
-    args = parser.parse_args()
+    args = parse_args(parser)
     if not torch.cuda.is_available():
         print("no CUDA device: this benchmark needs a GPU", file=sys.stderr)
         return 1

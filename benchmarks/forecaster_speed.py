@@ -117,7 +117,9 @@ def main() -> None:
     parser.add_argument("--no-train", action="store_true", help="skip training throughput")
     parser.add_argument("--quick", action="store_true", help="smoke run, writes no file")
     parser.add_argument("--worker", nargs=5, help=argparse.SUPPRESS)
-    args = parser.parse_args()
+    from _results import parse_args
+
+    args = parse_args(parser)
     if args.worker:
         preset, frames, size, mode, repeats = args.worker
         print(json.dumps(worker(preset, int(frames), int(size), mode, int(repeats))))

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from _results import RESULTS, SHARED_TSPTW, write_report
+from _results import RESULTS, SHARED_TSPTW, parse_args, write_report
 
 from forehand.sequencing.bench.tsptw import (
     best_known_table,
@@ -43,7 +43,7 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=10.0)
     parser.add_argument("--solvers", default="forehand,pyvrp,ortools")
     parser.add_argument("--resume", action="store_true")
-    args = parser.parse_args()
+    args = parse_args(parser)
     best_known = best_known_table(SHARED_TSPTW / "best_known.csv")
     cases = []
     for name in INSTANCES:

@@ -18,7 +18,7 @@ import statistics
 import time
 
 import numpy as np
-from _results import write_report
+from _results import parse_args, write_report
 
 from forehand.sequencing import Cycle, DynamicInstance
 from forehand.sequencing.dynamic_vns import DynamicVNSParams, solve_dynamic
@@ -54,7 +54,7 @@ def workcell(n: int, rng: np.random.Generator, shift: float = 0.0) -> DynamicIns
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--instances", type=int, default=40, help="workcells per size")
-    args = parser.parse_args()
+    args = parse_args(parser)
     params = DynamicVNSParams()  # real-time warm settings: 1 start, short shaking
     rng = np.random.default_rng(0)
     solve_dynamic(workcell(10, rng), params=params)  # compile / load the kernels

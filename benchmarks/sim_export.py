@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 
-from _results import write_report
+from _results import parse_args, write_report
 
 
 def measure(size: tuple[int, int], episodes: int, seconds: float) -> dict[str, float]:
@@ -43,7 +43,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--sizes", nargs="+", default=["160x120", "320x240"])
     parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
+    args = parse_args(parser)
     episodes, seconds = (1, 5.0) if args.quick else (args.episodes, args.seconds)
     table = [
         "| size | render frames/s | export frames/s | samples | samples/min | render share "

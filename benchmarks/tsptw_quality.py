@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import argparse
 
-from _results import RESULTS, SHARED_TSPTW, write_report
+from _results import RESULTS, SHARED_TSPTW, parse_args, write_report
 
 from forehand.sequencing.bench.tsptw import (
     best_known_table,
@@ -38,7 +38,7 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=None, help="override the protocol")
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--summary-only", action="store_true", help="summarise existing CSVs")
-    args = parser.parse_args()
+    args = parse_args(parser)
     best_known = best_known_table(SHARED_TSPTW / "best_known.csv")
     seeds = [int(s) for s in args.seeds.split(",")]
     rows = []

@@ -52,7 +52,9 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--overwrite", action="store_true")
-    args = parser.parse_args()
+    from _results import parse_args
+
+    args = parse_args(parser)
     if SHIPPED.exists() and not args.overwrite:
         print(f"{SHIPPED} exists; pass --overwrite to replace it", file=sys.stderr)
         return 2

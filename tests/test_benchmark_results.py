@@ -77,3 +77,19 @@ def test_the_allow_dirty_flag_checks_the_tree_before_the_run(results, monkeypatc
     monkeypatch.setenv(results.ALLOW_DIRTY_VARIABLE, "")  # restored after the test
     args = results.parse_args(argparse.ArgumentParser(), ["--allow-dirty"])
     assert args.allow_dirty and results.commit() == f"{results.sha}+dirty"
+
+
+def test_smoke_runs_are_not_checked(results):
+    """--quick writes no result, so a dirty tree does not stop it."""
+    import argparse
+
+    (results.repo / "code.py").write_text("x = 2\n")
+
+    def parser() -> argparse.ArgumentParser:
+        parser = argparse.ArgumentParser()
+        parser.add_argument("--quick", action="store_true")
+        return parser
+
+    assert results.parse_args(parser(), ["--quick"]).quick
+    with pytest.raises(results.DirtyTreeError):
+        results.parse_args(parser(), [])
