@@ -20,6 +20,13 @@ NUM_TARGETS = 21
 CONTACT_KEYFRAME = 4
 # Frames from pre_45 to each keyframe except the contact frame (whose offset is the delay).
 KEYFRAME_OFFSETS_FRAMES: tuple[int, ...] = (0, 15, 30, 45)
+PRE_FRAME_OFFSET = KEYFRAME_OFFSETS_FRAMES[-1]  # pre_frame - pre_45, in frames
+# Ego4D's pre_frame lies up to 1 s before the contact; forehand's exported contact samples draw
+# contact_frame - pre_frame from 0..MAX_CONTACT_LEAD frames.
+MAX_CONTACT_LEAD = 30
+# Ego4D scores its test split on its server; datasets forehand makes also ship the annotated
+# test split under this name (forehand.forecasting.evaluate scores "test" against it).
+TEST_GROUNDTRUTH = "fho_hands_test_groundtruth.json"
 
 TOP_LEVEL_KEYS: tuple[str, ...] = ("version", "date", "description", "manifest", "split", "clips")
 CLIP_KEYS: tuple[str, ...] = ("clip_id", "clip_uid", "video_uid", "frames")

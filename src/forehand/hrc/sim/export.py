@@ -20,9 +20,8 @@ Layout under ``out_dir`` (``annotations/`` is written last, so its presence mean
 
 - ``annotations/fho_hands_{train,val,test_unannotated}.json`` and
   ``annotations/fho_hands_test_groundtruth.json``, ``cropped_videos_ant/<sample_id>.mp4``:
-  the *contact* samples, exactly as :mod:`forehand.forecasting.synthetic` makes them: for every
-  contact, ``pre_frame = contact - randint(0..30)``, ``pre_15/30/45 = pre_frame - 15/30/45``,
-  the clip is the 60 frames before ``pre_45``; a hand that is withdrawn or outside the image is
+  the *contact* samples: for every contact, ``pre_frame = contact - randint(0..30)``,
+  ``pre_15/30/45 = pre_frame - 15/30/45``, the clip is the 60 frames before ``pre_45``; a hand that is withdrawn or outside the image is
   missing in all three Ego4D ways (absent from ``boxes``, no ``boxes``, no ``contact_frame``).
   The test file has no boxes and no ``contact_frame``; its ground truth is the separate file.
 - ``loop/`` is a second complete FHP dataset root with the same file names: the *loop* samples
@@ -67,10 +66,12 @@ from forehand.forecasting.fhp_format import (
     FPS,
     KEYFRAME_OFFSETS_FRAMES,
     KEYFRAMES,
+    MAX_CONTACT_LEAD,
+    PRE_FRAME_OFFSET,
+    TEST_GROUNDTRUTH,
     annotation_filename,
     sample_id,
 )
-from forehand.forecasting.synthetic import MAX_CONTACT_LEAD, PRE_FRAME_OFFSET, TEST_GROUNDTRUTH
 
 from forehand.hrc.cell.camera import Camera
 from forehand.hrc.sim.episode import pixels, save_episode, visible
