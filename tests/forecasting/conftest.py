@@ -1,4 +1,4 @@
-"""Shared fixtures of the forecasting tests: one tiny synthetic FHP dataset per session."""
+"""Shared fixtures of the forecasting tests: one tiny FHP dataset per session."""
 
 from __future__ import annotations
 
@@ -6,27 +6,21 @@ import importlib.util
 
 import pytest
 
-from forehand.forecasting.synthetic import SyntheticConfig, SyntheticDataset, make_synthetic_dataset
-
 # The forecaster needs the optional extra [forecast] (torch, PyAV); without it these tests are
 # not collected, so the rest of the project still installs and tests on its own.
 if importlib.util.find_spec("torch") is None or importlib.util.find_spec("av") is None:
     collect_ignore_glob = ["test_*.py"]
-
-
-TINY_SYNTHETIC = SyntheticConfig(
-    frame_size=(128, 96), train_clips=3, val_clips=2, test_clips=2, episode_seconds=10.0, seed=7
-)
+else:
+    from tiny_fhp import TinyClip, TinyDataset, make_clips, write_dataset
 
 
 @pytest.fixture(scope="session")
-def synthetic_config() -> SyntheticConfig:
-    """The settings of ``synthetic_dataset`` (3 train, 2 val, 2 test clips of 10 s, 128x96)."""
-    return TINY_SYNTHETIC
+def tiny_clips() -> list[TinyClip]:
+    """The clips of ``synthetic_dataset``: 3 train, 2 val, 2 test of 255 frames at 128x96."""
+    return make_clips(seed=7)
 
 
 @pytest.fixture(scope="session")
-def synthetic_dataset(tmp_path_factory, synthetic_config) -> SyntheticDataset:
-    """A tiny synthetic FHP dataset on disk (about 25 samples); treat it as read-only."""
-    root = tmp_path_factory.mktemp("synthetic_fhp")
-    return make_synthetic_dataset(root, synthetic_config, progress=False)
+def synthetic_dataset(tmp_path_factory, tiny_clips) -> TinyDataset:
+    """A tiny FHP dataset on disk (28 samples, 4 per clip); treat it as read-only."""
+    return write_dataset(tmp_path_factory.mktemp("tiny_fhp"), tiny_clips)

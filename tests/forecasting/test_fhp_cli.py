@@ -129,7 +129,8 @@ def test_evaluate_names_a_missing_sample(synthetic_dataset, tmp_path):
     path.write_text(json.dumps({"1_2": [1.0] * 20}))
     out = forehand("fhp", "evaluate", "--annotations", str(annotations), "--predictions", str(path))
     assert out.returncode == 2
-    assert "7 of 7 samples have no prediction, e.g. " in out.stderr
+    count = synthetic_dataset.num_samples["val"]
+    assert f"{count} of {count} samples have no prediction, e.g. " in out.stderr
 
 
 def test_baselines_command_prints_both(synthetic_dataset):

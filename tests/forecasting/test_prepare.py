@@ -32,7 +32,7 @@ def _samples_by_clip(dataset):
 
 @pytest.fixture(scope="module")
 def prepared(synthetic_dataset, tmp_path_factory):
-    """Every synthetic sample cut from the synthetic canonical clips."""
+    """Every sample of the tiny dataset cut from its canonical clips."""
     out = tmp_path_factory.mktemp("prepared")
     report = prepare_clips(
         _annotation_files(synthetic_dataset), synthetic_dataset.clips_dir, out, progress=False

@@ -1,4 +1,4 @@
-"""Training on the tiny synthetic dataset: it runs, logs, checkpoints, resumes exactly."""
+"""Training on the tiny FHP dataset: it runs, logs, checkpoints, resumes exactly."""
 
 import json
 import math

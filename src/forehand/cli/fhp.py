@@ -1,7 +1,8 @@
-"""``forehand fhp``: the hand forecaster on Ego4D FHP-format data (or the synthetic workcell).
+"""``forehand fhp``: the hand forecaster on Ego4D FHP-format data.
 
 Each command is a thin wrapper over a library function in ``forehand.forecasting``; torch and
-PyAV are imported only when a command runs.
+PyAV are imported only when a command runs. Simulated FHP data comes from the workcell
+simulator: ``forehand sim export-fhp``.
 """
 
 from __future__ import annotations
@@ -17,19 +18,10 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     fhp = commands.add_parser(
         "fhp",
         help="hand forecasting on Ego4D FHP-format data",
-        description="Future Hand Prediction: make or prepare data, train, predict, evaluate.",
+        description="Future Hand Prediction: prepare data, train, predict, evaluate "
+        "(simulated data: forehand sim export-fhp).",
     )
     sub = fhp.add_subparsers(dest="fhp_command", metavar="COMMAND", required=True)
-
-    p = sub.add_parser("synth", help="write a synthetic FHP-format dataset")
-    p.add_argument("--out", type=Path, required=True, help="dataset folder to create")
-    p.add_argument("--config", type=Path, help="TOML with a [synthetic] table")
-    p.add_argument("--train-clips", type=int)
-    p.add_argument("--val-clips", type=int)
-    p.add_argument("--test-clips", type=int)
-    p.add_argument("--seed", type=int)
-    p.add_argument("--overwrite", action="store_true", help="replace a dataset already there")
-    p.set_defaults(run=run_synth)
 
     p = sub.add_parser("prepare", help="cut the 60-frame sample clips from canonical Ego4D clips")
     p.add_argument("--annotations", type=Path, nargs="+", required=True, metavar="JSON")
@@ -85,28 +77,6 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run_baselines)
 
 
-def run_synth(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
-    from forehand.forecasting.synthetic import SyntheticConfig, make_synthetic_dataset
-
-    config = SyntheticConfig.from_toml(args.config) if args.config else SyntheticConfig()
-    changes = {
-        name: value
-        for name, value in (
-            ("train_clips", args.train_clips),
-            ("val_clips", args.val_clips),
-            ("test_clips", args.test_clips),
-            ("seed", args.seed),
-        )
-        if value is not None
-    }
-    dataset = make_synthetic_dataset(args.out, replace(config, **changes), overwrite=args.overwrite)
-    counts = ", ".join(f"{split} {n}" for split, n in dataset.num_samples.items())
-    print(f"wrote {args.out}: samples {counts}")
-    return 0
-
-
 def run_prepare(args: argparse.Namespace) -> int:
     from forehand.forecasting.prepare import prepare_clips
 
@@ -118,9 +88,9 @@ def run_prepare(args: argparse.Namespace) -> int:
 def run_train(args: argparse.Namespace) -> int:
     import tomllib
 
-    from forehand.settings import from_mapping, to_toml
     from forehand.forecasting.train import train
     from forehand.forecasting.train_config import TrainConfig
+    from forehand.settings import from_mapping, to_toml
 
     config = TrainConfig.from_toml(args.config) if args.config else TrainConfig()
     table = tomllib.loads(to_toml(config))
