@@ -1,15 +1,20 @@
 """Offscreen rendering speed of the MuJoCo workcell (EGL; on the CPU through Mesa llvmpipe).
 
-    python benchmarks/render_speed.py
+    python benchmarks/render_speed.py [--frames 20] [--allow-dirty]
 
-Per image size: the median of 20 frames of the overhead camera, each after moving the arm and
-the hands (``set_robot`` + ``set_hands`` + ``render``), after two warm-up frames.
+Per image size and shadow setting: the median of ``--frames`` frames of the overhead camera,
+each after moving the arm and the hands (``set_robot`` + ``set_hands`` + ``render``), after
+two warm-up frames. Shadow settings: off (the forecaster's frames and the demo's report), the
+key light's shadows with the scene's shadow map (``SHADOW_MAP_SIZE``), and with a map twice
+as fine, the size used before, to show what the choice saves.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -17,17 +22,32 @@ SIZES = ((160, 120), (320, 240), (640, 480))
 FRAMES = 20
 
 
+@contextmanager
+def _shadow_map(size: int | None):
+    """The scene's shadow map side set to ``size`` while scenes are built (None: as it is)."""
+    from forehand.hrc.sim import scene
+
+    before = scene.SHADOW_MAP_SIZE
+    scene.SHADOW_MAP_SIZE = before if size is None else int(size)
+    try:
+        yield scene.SHADOW_MAP_SIZE
+    finally:
+        scene.SHADOW_MAP_SIZE = before
+
+
 def measure(
-    sizes=SIZES, frames: int = FRAMES, shadows: bool = True
+    sizes=SIZES, frames: int = FRAMES, shadows: bool = True, shadow_map: int | None = None
 ) -> list[tuple[int, int, float, float]]:
     """(width, height, median ms per frame, median ms of render() alone) per size."""
-    from forehand.hrc.sim.scene import Appearance, HandPose, SimScene
     from forehand.hrc.cell.workcell import Workcell
+    from forehand.hrc.sim.scene import Appearance, HandPose, SimScene
 
     cell = Workcell()
     home = np.asarray(cell.robot.home_joints)
     rows = []
-    with SimScene(cell, Appearance(shadows=shadows)) as scene:
+    with _shadow_map(shadow_map):
+        scene = SimScene(cell, Appearance(shadows=shadows))
+    with scene:
         for width, height in sizes:
             total, render_only = [], []
             for k in range(frames + 2):
@@ -60,10 +80,21 @@ def table(rows) -> str:
 
 
 def main() -> None:
-    from _results import write_report
+    from _results import parse_args, write_report
 
-    body = (
-        "shadows on\n\n" + table(measure()) + "\n\nshadows off\n\n" + table(measure(shadows=False))
+    from forehand.hrc.sim.scene import SHADOW_MAP_SIZE
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=int, default=FRAMES, help="frames measured per row")
+    args = parse_args(parser)
+    settings = [
+        ("shadows off", False, None),
+        (f"shadows on, {SHADOW_MAP_SIZE} shadow map (the scene's)", True, None),
+        (f"shadows on, {2 * SHADOW_MAP_SIZE} shadow map", True, 2 * SHADOW_MAP_SIZE),
+    ]
+    body = "\n\n".join(
+        f"{label}\n\n" + table(measure(frames=args.frames, shadows=on, shadow_map=size))
+        for label, on, size in settings
     )
     print(body)
     write_report("render_speed", "MuJoCo workcell rendering speed (overhead camera, EGL)", body)

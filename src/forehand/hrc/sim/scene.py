@@ -80,6 +80,13 @@ def _mujoco() -> ModuleType:
     return mujoco
 
 
+# Side of the key light's shadow map (MuJoCo's default is 4096). On the CPU (Mesa llvmpipe)
+# the shadow pass is most of a shadowed frame: about 40 ms a frame at 1024 against 50 ms at
+# 2048 and 12 ms without shadows (benchmarks/render_speed.py), and at our image sizes (up to
+# 640 x 480) a finer map shows no more.
+SHADOW_MAP_SIZE = 1024
+
+
 @dataclass(frozen=True)
 class Appearance:
     """Colours and light of a rendered scene (the domain-randomised part)."""
@@ -90,7 +97,7 @@ class Appearance:
     light_intensity: float = 0.7  # diffuse of the key light, 0..1
     light_direction: tuple[float, float, float] = (0.3, 0.4, -1.0)  # world, pointing down
     workpiece_rgbs: tuple[tuple[float, float, float], ...] = _PALETTE  # cycled over the pieces
-    shadows: bool = True  # the key light's shadows; about half the CPU rendering time
+    shadows: bool = True  # the key light's shadows: about 3/4 of a frame's CPU rendering time
 
     def __post_init__(self) -> None:
         for name in ("table_rgb", "skin_rgb", "floor_rgb", "light_direction"):
@@ -346,7 +353,7 @@ def scene_xml(
     <global offwidth="{off_w}" offheight="{off_h}"/>
     <headlight ambient="{_f([ambient] * 3)}" diffuse="0.25 0.25 0.25" specular="0.05 0.05 0.05"/>
     <map znear="0.005" zfar="20"/>
-    <quality shadowsize="2048"/>
+    <quality shadowsize="{SHADOW_MAP_SIZE}"/>
   </visual>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.62 0.66 0.70" rgb2="0.30 0.32 0.35"
