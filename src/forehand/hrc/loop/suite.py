@@ -33,6 +33,7 @@ from forehand.hrc.cell.camera import Camera
 from forehand.hrc.loop.run import EpisodeLog, oracle_truth, run_episode, true_future
 from forehand.hrc.perception.hands import HandSourceConfig
 from forehand.hrc.loop.metrics import EpisodeMetrics, interferences, person_wait_seconds
+from forehand.hrc.loop.timing import TimeLedger
 from forehand.hrc.planning.occupancy import OccupancyConfig
 from forehand.hrc.sim.people import HandEpisode, PeopleConfig, generate_episode
 from forehand.hrc.planning.planners import make_planner
@@ -72,16 +73,23 @@ def perfect_forecast_fn(episode: HandEpisode, camera: Camera) -> Callable[[float
 class RecordingForecast:
     """Wraps a ``forecast_fn``; remembers every (time, forecast) it handed out, for the report,
     and what each cost (wall seconds; a :class:`CachedForecast` reports the cost of computing
-    the answer even when it comes from the cache, so loop-step timings stay honest)."""
+    the answer even when it comes from the cache, so loop-step timings stay honest). The
+    time it really takes counts as ``forecast`` in ``ledger`` (its frames' rendering apart)."""
 
-    def __init__(self, forecast_fn: Callable[[float], HandForecast | None]) -> None:
+    def __init__(
+        self,
+        forecast_fn: Callable[[float], HandForecast | None],
+        ledger: TimeLedger | None = None,
+    ) -> None:
         self.forecast_fn = forecast_fn
+        self.ledger = ledger if ledger is not None else TimeLedger()
         self.history: list[tuple[float, HandForecast | None]] = []
         self.seconds: list[float] = []
 
     def __call__(self, now: float) -> HandForecast | None:
         tic = time.perf_counter()
-        forecast = self.forecast_fn(now)
+        with self.ledger.part("forecast"):
+            forecast = self.forecast_fn(now)
         cost = getattr(self.forecast_fn, "cost", None)
         self.seconds.append(cost(now) if cost is not None else time.perf_counter() - tic)
         self.history.append((now, forecast))
@@ -89,7 +97,9 @@ class RecordingForecast:
 
 
 class CachedForecast:
-    """One forecast per distinct instant, shared by the planners (same frames, same answer)."""
+    """One forecast per distinct instant, shared by the planners (same frames, same answer).
+    Its cost is the forecast's ``last_seconds`` where it has one (a learned forecast without
+    rendering its frames, which a camera delivers), else the wall time of the call."""
 
     def __init__(self, forecast_fn: Callable[[float], HandForecast | None]) -> None:
         self.forecast_fn = forecast_fn
@@ -100,7 +110,8 @@ class CachedForecast:
         if key not in self._cache:
             tic = time.perf_counter()
             forecast = self.forecast_fn(now)
-            self._cache[key] = (forecast, time.perf_counter() - tic)
+            cost = getattr(self.forecast_fn, "last_seconds", None)
+            self._cache[key] = (forecast, time.perf_counter() - tic if cost is None else cost)
         return self._cache[key][0]
 
     def cost(self, now: float) -> float:
@@ -154,12 +165,15 @@ def run_suite(
     hand_source: HandSourceConfig | None = None,
     keep: Iterable[int] = (),
     progress: Callable[[str], None] | None = None,
+    ledger: TimeLedger | None = None,
 ) -> SuiteRun:
     """Run every planner on the same seeded episodes; ``forecaster`` None = perfect forecasts.
 
     With a forecaster, ``workcell``'s camera must be the forecaster's (its image size); every
-    episode is rendered once and shared by the forecast-driven planners. ``keep``: seeds whose
-    logs and forecasts are kept (the demo's plots); ``progress`` is called after each run.
+    episode's frames are rendered once, only those the forecaster samples, and shared by the
+    forecast-driven planners. ``keep``: seeds whose logs and forecasts are kept (the demo's
+    plots); ``progress`` is called after each run. ``ledger``: where the time went
+    (``render``, ``forecast``, and ``plan``: the rest of the episode runs).
     ``hand_source``: the simulated tracker every planner and the supervisor see the hands
     through (default :class:`HandSourceConfig`: noise, latency, dropouts, occlusion).
     """
@@ -170,6 +184,7 @@ def run_suite(
     if not episodes >= 1 or not seconds > 0:
         raise ValueError(f"episodes must be >= 1 and seconds > 0, got {episodes}, {seconds}")
     keep = set(keep)
+    ledger = ledger if ledger is not None else TimeLedger()
     camera = workcell.make_camera()
     seeds = tuple(range(first_seed, first_seed + episodes))
     run = SuiteRun(planners, seeds, {name: [] for name in planners})
@@ -178,9 +193,10 @@ def run_suite(
         episode = generate_episode(workcell, people, duration_s=seconds, rng=seed)
         learned = None
         if forecaster is not None and any(p in FORECAST_PLANNERS for p in planners):
-            from forehand.hrc.loop.forecast_sources import learned_forecast_fn, render_episode
+            from forehand.hrc.loop.episode_frames import EpisodeFrames
+            from forehand.hrc.loop.forecast_sources import learned_forecast_fn
 
-            frames = render_episode(workcell, episode)
+            frames = EpisodeFrames(workcell, episode, ledger=ledger)  # rendered when sampled
             learned = CachedForecast(learned_forecast_fn(workcell, frames, forecaster))
         if seed in keep:
             run.episodes[seed] = episode
@@ -194,11 +210,13 @@ def run_suite(
             forecast_fn = None
             if name in FORECAST_PLANNERS:
                 source = learned if learned is not None else perfect_forecast_fn(episode, camera)
-                forecast_fn = RecordingForecast(source)
+                forecast_fn = RecordingForecast(source, ledger)
+            started = ledger.start("plan")  # the episode run, less its forecasts and frames
             log = run_episode(
                 workcell, episode, planner, forecast_fn=forecast_fn, supervisor_config=safety,
                 hand_source=hand_source,
             )
+            ledger.stop(started)
             run.metrics[name].append(episode_metrics(log, episode, workcell))
             if name == "proactive":  # one loop step: the forecast, then occupancy + replan
                 costs = forecast_fn.seconds
@@ -211,6 +229,8 @@ def run_suite(
                     run.forecasts[(name, seed)] = forecast_fn.history
             if progress is not None:
                 progress(f"{name} seed {seed}")
+        if learned is not None:
+            frames.close()
     return run
 
 
