@@ -9,10 +9,10 @@ import torch
 from forehand.forecasting.model import make_model
 from forehand.forecasting.train import CHECKPOINT_FORMAT
 from forehand.forecasting.train_config import TrainConfig
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.loop.demo import DemoConfig, load_forecaster, run_demo
 from forehand.hrc.loop.metrics import aggregate
 from forehand.hrc.loop.suite import run_suite
-from forehand.hrc.cell.workcell import Workcell
 from forehand.settings import to_toml
 
 
@@ -50,6 +50,20 @@ def test_demo_csv_rows_agree_with_the_json_aggregates(report):
         assert np.mean(mine) == pytest.approx(values["makespan_mean"])
 
 
+def test_demo_says_where_its_time_went(report):
+    """summary.json splits the wall time into render, forecast, plan, report and other; the
+    parts add up to it, and each part that ran took time."""
+    out, summary = report
+    saved = json.loads((out / "summary.json").read_text())
+    parts = saved["time"]
+    assert list(parts) == ["render", "forecast", "plan", "report", "other"]
+    assert sum(p["seconds"] for p in parts.values()) == pytest.approx(saved["wall_seconds"])
+    assert sum(p["percent"] for p in parts.values()) == pytest.approx(100.0)
+    for name in ("render", "forecast", "plan", "report"):  # video frames; perfect forecasts
+        assert parts[name]["seconds"] > 0, name
+    assert parts["other"]["seconds"] >= 0
+
+
 def test_demo_refuses_to_overwrite_a_report(report):
     out, _ = report
     with pytest.raises(FileExistsError, match="--overwrite"):
@@ -68,7 +82,8 @@ def test_suite_runs_every_planner_on_the_same_episodes():
 @pytest.mark.parametrize(
     "changes, field",
     [({"episodes": 0}, "episodes"), ({"planners": ("proactive", "clairvoyant")}, "planners"),
-     ({"video_size": (321, 240)}, "video_size"), ({"seconds": -1.0}, "seconds")],
+     ({"video_size": (321, 240)}, "video_size"), ({"seconds": -1.0}, "seconds"),
+     ({"video_shadows": "yes"}, "video_shadows")],
 )  # fmt: skip
 def test_bad_demo_settings_name_the_field(changes, field):
     with pytest.raises(ValueError, match=f"demo.{field}"):

@@ -8,12 +8,18 @@ forecast-driven planners use the default forecaster that ships with the package
 perfect forecasts (``forecaster = "perfect"``; also the fallback, with a warning, when no
 checkpoint ships). The report folder holds:
 
-* ``summary.json`` (settings, per-planner aggregates, per-episode metrics, loop-step timing)
-  and ``summary.csv`` (one row per planner and episode), ``comparison.md`` (the table printed);
+* ``summary.json`` (settings, per-planner aggregates, per-episode metrics, loop-step timing,
+  and where the demo's time went: render, forecast, plan, report, other) and ``summary.csv``
+  (one row per planner and episode), ``comparison.md`` (the table printed);
 * ``gantt_<planner>.png``: robot visits against hand occupancy per workpiece, first episode;
 * ``keyframes.png``: overhead frames of the first episode with true (green) and forecast (blue)
   hands at the five key times, and the proactive plan;
 * ``episode.mp4``: the first episode with the proactive robot, forecast and plan overlaid.
+
+Rendering is what a demo on the CPU spends its time on, so only what is looked at is
+rendered: the frames the forecaster samples (8 of every 2 s window, at the 160 x 120 it was
+trained on, each episode once for all planners), the key frames and the video's frames,
+without shadows unless ``video_shadows`` (see :mod:`forehand.hrc.loop.report`).
 """
 
 from __future__ import annotations
@@ -32,12 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
-from forehand.hrc.loop.metrics import aggregate, format_table
-from forehand.hrc.planning.occupancy import PAPER_NUM_REGIONS
-from forehand.hrc.loop.suite import PLANNER_NAMES, SuiteRun, run_suite, with_image_size
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.loop.metrics import aggregate, format_table
+from forehand.hrc.loop.suite import PLANNER_NAMES, SuiteRun, run_suite, with_image_size
+from forehand.hrc.loop.timing import TimeLedger, format_breakdown
+from forehand.hrc.planning.occupancy import PAPER_NUM_REGIONS
 
 DEFAULT_CHECKPOINT = "forecaster_sim_xxs.pt"
+TIME_PARTS = ("render", "forecast", "plan", "report")  # summary["time"], then "other"
 
 
 @dataclass(frozen=True)
@@ -49,9 +57,13 @@ class DemoConfig:
     first_seed: int = 0
     planners: tuple[str, ...] = PLANNER_NAMES
     forecaster: str = "default"  # "default" (the shipped checkpoint), "perfect", or a path
-    forecaster_frame: tuple[int, int] = (160, 120)  # camera size the forecaster was trained on
+    # The camera size the forecaster was trained on (scripts/train_default_forecaster.py
+    # exports 160 x 120; the checkpoint records only the network's 112 px input).
+    forecaster_frame: tuple[int, int] = (160, 120)
     video_size: tuple[int, int] = (320, 240)
     video_seconds: float = 20.0
+    # The key light's shadows in the video and key frames: three times the rendering time.
+    video_shadows: bool = False
     keyframes: int = 4
     # The forecaster runs on this many CPU threads: the small model gains nothing from more,
     # and two threads stall each other when another job shares the cores.
@@ -73,6 +85,10 @@ class DemoConfig:
             )
         if any(v % 2 for v in self.video_size):
             raise ValueError(f"demo.video_size must be even (H.264), got {self.video_size}")
+        if not isinstance(self.video_shadows, bool):
+            raise ValueError(
+                f"demo.video_shadows must be true or false, got {self.video_shadows!r}"
+            )
         if not 1 <= self.keyframes <= 8:
             raise ValueError(f"demo.keyframes must be in 1..8, got {self.keyframes}")
         if not (isinstance(self.torch_threads, int) and self.torch_threads >= 1):
@@ -132,6 +148,7 @@ def run_demo(
     out = Path(out)
     _prepare(out, overwrite)
     started = time.perf_counter()
+    ledger = TimeLedger()
     forecaster, source = load_forecaster(config.forecaster, config.torch_threads)
     workcell = workcell or Workcell()
     planners = config.planners
@@ -154,18 +171,21 @@ def run_demo(
     run = run_suite(
         loop_cell, episodes=config.episodes, seconds=config.seconds,
         first_seed=config.first_seed, planners=config.planners, forecaster=forecaster,
-        keep=[config.first_seed], progress=lambda _: bar.update(1),
+        keep=[config.first_seed], progress=lambda _: bar.update(1), ledger=ledger,
     )  # fmt: skip
     summary = _summary(run, config, source)
     table = format_table({name: aggregate(rows) for name, rows in run.metrics.items()})
-    _write_tables(out, run, summary, table)
-    _write_pictures(out, run, workcell, loop_cell, config, bar)
+    with ledger.part("report"):
+        _write_tables(out, run, summary, table)
+        _write_pictures(out, run, workcell, config, bar, ledger)
     bar.close()
     summary["wall_seconds"] = time.perf_counter() - started
+    summary["time"] = ledger.breakdown(summary["wall_seconds"], TIME_PARTS)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
     print(f"{config.episodes} episodes of {config.seconds:.0f} s, {source}\n\n{table}\n")
     print(_targets_text(summary))
-    print(f"\nreport: {out}/ ({summary['wall_seconds']:.0f} s)")
+    print(f"\n{format_breakdown(summary['time'], summary['wall_seconds'])}")
+    print(f"report: {out}/ ({summary['wall_seconds']:.0f} s)")
     return summary
 
 
@@ -246,7 +266,7 @@ def _write_tables(out: Path, run: SuiteRun, summary: dict, table: str) -> None:
                 writer.writerow([name, seed, *metrics.as_dict().values()])
 
 
-def _write_pictures(out: Path, run, workcell, loop_cell, config: DemoConfig, bar) -> None:
+def _write_pictures(out: Path, run, workcell, config: DemoConfig, bar, ledger) -> None:
     from forehand.hrc.loop.report import episode_video, gantt_png
 
     seed = run.seeds[0]
@@ -259,11 +279,12 @@ def _write_pictures(out: Path, run, workcell, loop_cell, config: DemoConfig, bar
     history = run.forecasts.get((shown, seed), [])
     video_cell = with_image_size(workcell, config.video_size)
     episode_video(out / "episode.mp4", video_cell, episode, log, history,
-                  seconds=config.video_seconds, progress=lambda: bar.update(1))  # fmt: skip
-    _keyframes(out / "keyframes.png", video_cell, episode, log, history, config)
+                  seconds=config.video_seconds, progress=lambda: bar.update(1),
+                  shadows=config.video_shadows, ledger=ledger)  # fmt: skip
+    _keyframes(out / "keyframes.png", video_cell, episode, log, history, config, ledger)
 
 
-def _keyframes(path, workcell, episode, log, history, config) -> None:
+def _keyframes(path, workcell, episode, log, history, config, ledger) -> None:
     """Key-frame panels at planning instants spread over the episode (those with a forecast)."""
     from forehand.hrc.loop.report import frames_at, keyframes_png
 
@@ -276,6 +297,6 @@ def _keyframes(path, workcell, episode, log, history, config) -> None:
     picks = np.linspace(0, len(usable) - 1, min(config.keyframes, len(usable))).round().astype(int)
     chosen = [usable[i] for i in picks]
     times = [t for t, _ in chosen]
-    images = frames_at(workcell, episode, log, times)
+    images = frames_at(workcell, episode, log, times, config.video_shadows, ledger)
     keyframes_png(path, images, times, episode, [f for _, f in chosen], log,
                   workcell.make_camera(), workcell)  # fmt: skip

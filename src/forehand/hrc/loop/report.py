@@ -8,6 +8,11 @@
 * :func:`episode_video`: the episode rendered with the robot where it really was, the latest
   forecast and the plan drawn over every frame.
 
+Only the frames shown are rendered, without the key light's shadows by default: on the CPU
+(Mesa llvmpipe) a shadowed frame takes three times as long (about 40 ms against 12 ms, with
+a 1024 shadow map), shadows at these image sizes are blocky and add nothing the charts
+need, and the forecaster's own frames have none either, so the report shows what it saw.
+
 matplotlib (Agg) draws the charts; the video overlay is drawn with Pillow, which matplotlib
 depends on. Both are imported only here, so ``forehand --help`` stays fast.
 """
@@ -21,12 +26,15 @@ from pathlib import Path
 import numpy as np
 
 from forehand.forecasting.forecast import HandForecast
-
 from forehand.hrc.cell.camera import Camera
-from forehand.hrc.loop.run import EpisodeLog, true_future
-from forehand.hrc.loop.forecast_sources import PALM_HEIGHT  # forecasts are table points, drawn at palm height
-from forehand.hrc.sim.people import HandEpisode
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.loop.episode_frames import EpisodeFrames
+
+# Forecasts are table points, drawn at palm height.
+from forehand.hrc.loop.forecast_sources import PALM_HEIGHT
+from forehand.hrc.loop.run import EpisodeLog, true_future
+from forehand.hrc.loop.timing import TimeLedger
+from forehand.hrc.sim.people import HandEpisode
 
 TRUE_RGB = (40, 200, 60)
 FORECAST_RGB = (40, 110, 255)
@@ -174,15 +182,16 @@ def episode_video(
     history: Sequence[tuple[float, HandForecast | None]],
     seconds: float | None = None,
     progress=None,
+    shadows: bool = False,
+    ledger: TimeLedger | None = None,
 ) -> Path:
     """The episode with the robot's real joint path, the latest forecast and the plan drawn on
-    (``workcell``'s camera sets the size; ``seconds`` caps the length)."""
+    (``workcell``'s camera sets the size; ``seconds`` caps the length). Frames are rendered a
+    second at a time as they are written; ``shadows``: the key light's shadows (three times
+    the rendering time on the CPU); ``ledger`` counts the rendering as ``render``."""
     from PIL import Image, ImageDraw
 
     from forehand.forecasting.video import write_clip
-
-    from forehand.hrc.sim.export import render_frames
-    from forehand.hrc.sim.scene import SimScene
 
     camera = workcell.make_camera()
     names = [piece.name for piece in workcell.workpieces]
@@ -190,71 +199,66 @@ def episode_video(
     if seconds is not None:
         end = min(end, seconds)
     count = min(int(end * episode.fps), episode.num_frames)
-    steps = np.clip(np.round(np.arange(count) / episode.fps / log.dt).astype(int), 0,
-                    len(log.q) - 1)  # fmt: skip
-    robot = log.q[steps]
-    clipped = _select_frames(episode, np.arange(count))
-    with SimScene(workcell) as scene:
-        frames = render_frames(workcell, clipped, robot, scene)
+    steps = _log_steps(episode, log, np.arange(episode.num_frames))
+    frames = _episode_frames(workcell, episode, log.q[steps], shadows, ledger)
+    chunk = max(int(round(episode.fps)), 1)
+
+    def annotate(frame: np.ndarray, f: int) -> np.ndarray:
+        time = f / episode.fps
+        image = Image.fromarray(frame)
+        draw = ImageDraw.Draw(image)
+        forecast = _latest(history, time)
+        if forecast is not None:
+            for u, v in forecast_pixels(forecast, camera).reshape(-1, 2):
+                if np.isfinite(u):
+                    draw.rectangle([u - 3, v - 3, u + 3, v + 3], outline=FORECAST_RGB, width=2)
+        for u, v in true_pixels(episode, time, camera)[:, 0]:
+            if np.isfinite(u):
+                draw.ellipse([u - 3, v - 3, u + 3, v + 3], outline=TRUE_RGB, width=2)
+        status = "PAUSED" if log.paused[steps[f]] else ""
+        draw.rectangle([0, 0, image.width, 14], fill=(0, 0, 0))
+        draw.text((3, 1), f"{time:5.1f} s  {_order_text(log, time, names)}  {status}",
+                  fill=(255, 255, 255))  # fmt: skip
+        return np.asarray(image)
 
     def annotated():
-        for f, frame in enumerate(frames):
-            time = f / episode.fps
-            image = Image.fromarray(frame)
-            draw = ImageDraw.Draw(image)
-            forecast = _latest(history, time)
-            if forecast is not None:
-                for u, v in forecast_pixels(forecast, camera).reshape(-1, 2):
-                    if np.isfinite(u):
-                        draw.rectangle([u - 3, v - 3, u + 3, v + 3], outline=FORECAST_RGB, width=2)
-            for u, v in true_pixels(episode, time, camera)[:, 0]:
-                if np.isfinite(u):
-                    draw.ellipse([u - 3, v - 3, u + 3, v + 3], outline=TRUE_RGB, width=2)
-            step = steps[f]
-            status = "PAUSED" if log.paused[step] else ""
-            draw.rectangle([0, 0, image.width, 14], fill=(0, 0, 0))
-            draw.text((3, 1), f"{time:5.1f} s  {_order_text(log, time, names)}  {status}",
-                      fill=(255, 255, 255))  # fmt: skip
-            if progress is not None:
-                progress()
-            yield np.asarray(image)
+        for first in range(0, count, chunk):
+            images = frames.render(range(first, min(first + chunk, count)))
+            for f, frame in enumerate(images, start=first):
+                yield annotate(frame, f)
+                if progress is not None:
+                    progress()
 
-    return write_clip(path, annotated(), fps=episode.fps)
+    try:
+        return write_clip(path, annotated(), fps=episode.fps)
+    finally:
+        frames.close()
 
 
-def _select_frames(episode: HandEpisode, frames: np.ndarray) -> HandEpisode:
-    """The episode restricted to ``frames`` (for rendering just those)."""
-    import dataclasses
+def _log_steps(episode: HandEpisode, log: EpisodeLog, frames: np.ndarray) -> np.ndarray:
+    """The log's step at each of the episode's ``frames`` (the last step after the log ends)."""
+    return np.clip(np.round(np.asarray(frames) / episode.fps / log.dt).astype(int), 0,
+                   len(log.q) - 1)  # fmt: skip
 
-    frames = np.asarray(frames, dtype=int)
-    where = {int(f): i for i, f in enumerate(frames)}
-    return dataclasses.replace(
-        episode,
-        positions=episode.positions[frames],
-        present=episode.present[frames],
-        yaw=episode.yaw[frames],
-        occupancy=episode.occupancy[frames],
-        contacts=tuple(
-            dataclasses.replace(c, frame=where[c.frame])
-            for c in episode.contacts
-            if c.frame in where
-        ),
-        hand_occupancy=None if episode.hand_occupancy is None else episode.hand_occupancy[frames],
-    )
+
+def _episode_frames(workcell, episode, robot_path, shadows: bool, ledger) -> EpisodeFrames:
+    from forehand.hrc.sim.scene import Appearance
+
+    return EpisodeFrames(workcell, episode, robot_path, Appearance(shadows=shadows), ledger=ledger)
 
 
 def frames_at(
-    workcell: Workcell, episode: HandEpisode, log: EpisodeLog, times: Sequence[float]
+    workcell: Workcell,
+    episode: HandEpisode,
+    log: EpisodeLog,
+    times: Sequence[float],
+    shadows: bool = False,
+    ledger: TimeLedger | None = None,
 ) -> np.ndarray:
-    """(len(times), H, W, 3) overhead frames at ``times``, the robot where the log has it."""
-    from forehand.hrc.sim.export import render_frames
-    from forehand.hrc.sim.people import cue_schedule
-    from forehand.hrc.sim.scene import SimScene
-
+    """(len(times), H, W, 3) overhead frames at ``times``, the robot where the log has it (just
+    those frames are rendered; ``shadows`` and ``ledger`` as for :func:`episode_video`)."""
     frames = np.clip(np.round(np.asarray(times) * episode.fps).astype(int), 0,
                      episode.num_frames - 1)  # fmt: skip
-    steps = np.clip(np.round(frames / episode.fps / log.dt).astype(int), 0, len(log.q) - 1)
-    lights = cue_schedule(episode)[frames]  # the cue as it is in the whole episode
-    with SimScene(workcell) as scene:
-        return render_frames(workcell, _select_frames(episode, frames), log.q[steps], scene,
-                             lights=lights)  # fmt: skip
+    steps = _log_steps(episode, log, np.arange(episode.num_frames))
+    with _episode_frames(workcell, episode, log.q[steps], shadows, ledger) as source:
+        return source.render(frames)
