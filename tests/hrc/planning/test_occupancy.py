@@ -3,70 +3,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from planning_cases import FAR, OFFSETS, T0, forecast_of, piece
 
 from forehand.forecasting.forecast import HandForecast
-from forehand.hrc.planning.occupancy import (
-    OccupancyConfig,
-    dynamic_instance,
-    free_windows,
-    hand_points_m,
-    occupancy_intervals,
-    paper_durations,
-    paper_instance,
-    paper_regions,
-)
 from forehand.hrc.arm.travel import service_times, travel_time_matrix
-from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.planning.occupancy import OccupancyConfig, dynamic_instance, occupancy_intervals
 from forehand.sequencing.dynamic_vns import solve_dynamic
 from forehand.sequencing.plan import evaluate
-
-T0 = 100.0
-# p3, p2, p1, p at 1, 16, 31, 46 frames (30 fps) after t0; contact at 2.0 s.
-OFFSETS = np.array([1, 16, 31, 46, 60]) / 30.0
-FAR = (0.0, -0.35)  # 0.33 m from the footprints of workpieces 1 and 2, farther from 0 and 3
-
-
-@pytest.fixture(scope="module")
-def cell() -> Workcell:
-    """The default cell: workpieces at x = -0.45, -0.15, 0.15, 0.45 (8 cm squares), y = 0."""
-    return Workcell()
-
-
-@pytest.fixture(scope="module")
-def camera(cell):
-    return cell.make_camera()
-
-
-def forecast_of(camera, left, right, existence=(1.0, 1.0), offsets=OFFSETS, t0=T0):
-    """A forecast whose pixels are the projections of table points (5 per hand, metres)."""
-    world = np.zeros((2, 5, 3))
-    world[0, :, :2] = np.broadcast_to(np.asarray(left, dtype=float), (5, 2))
-    world[1, :, :2] = np.broadcast_to(np.asarray(right, dtype=float), (5, 2))
-    pixels = camera.project(world)
-    exist = np.empty((2, 5))
-    exist[0], exist[1] = existence
-    return HandForecast(
-        t0=t0,
-        key_offsets=np.asarray(offsets, dtype=float),
-        positions_px=pixels,
-        existence=exist,
-        contact_probability=0.9,
-        frame_size=camera.size,
-    )
-
-
-def piece(cell, i):
-    return cell.workpieces[i].position
-
-
-def test_pixels_back_project_to_table_points(cell, camera):
-    """hand_points_m recovers the table points the pixels were projected from."""
-    forecast = forecast_of(camera, piece(cell, 1), FAR)
-    points = hand_points_m(forecast, camera)
-    np.testing.assert_allclose(points[0], np.tile(piece(cell, 1), (5, 1)), atol=1e-9)
-    np.testing.assert_allclose(points[1], np.tile(FAR, (5, 1)), atol=1e-9)
-    metres = forecast.with_table_positions(np.ones((2, 5, 2)))
-    np.testing.assert_allclose(hand_points_m(metres, camera), 1.0)
 
 
 def test_parked_hand_busies_its_workpiece_for_the_whole_forecast(cell, camera):
@@ -140,21 +83,6 @@ def test_uncertainty_growth_widens_later_intervals(cell, camera):
     assert grown[0] > flat[0] and grown[1] > flat[1]
 
 
-def test_free_windows_are_exact_start_windows():
-    """The complement of the busy intervals, shortened by the service time, on a worked case."""
-    busy = [(5.0, 6.0), (2.0, 3.0), (3.5, 4.0), (-1.0, 0.5), (9.0, 12.0)]
-    # Clipped to [0, 10] and sorted: (0, 0.5) (2, 3) (3.5, 4) (5, 6) (9, 10).
-    # Free gaps with s = 1: (0.5, 2) -> [0.5, 1]; (3, 3.5) shorter than s -> dropped;
-    # (4, 5) -> [4, 4] (just fits); (6, 9) -> [6, 8]; after the horizon (10, inf) -> [10, inf).
-    windows = free_windows(busy, 0.0, 10.0, service_time=1.0)
-    assert windows == [(0.5, 1.0), (4.0, 4.0), (6.0, 8.0), (10.0, math.inf)]
-    # No service time: the gaps themselves; nothing busy: one window open to +inf.
-    assert free_windows([(2.0, 3.0)], 0.0, 10.0) == [(0.0, 2.0), (3.0, math.inf)]
-    assert free_windows([], 1.5, 10.0, 2.0) == [(1.5, math.inf)]
-    with pytest.raises(ValueError, match="service_time"):
-        free_windows([], 0.0, 1.0, -1.0)
-
-
 def test_solved_plan_never_serves_a_busy_workpiece(cell, camera):
     """solve_dynamic's plan starts workpiece 1's service only after its busy interval."""
     forecast = forecast_of(camera, piece(cell, 1), FAR, existence=(1.0, 0.0))
@@ -210,38 +138,6 @@ def cycle_windows(instance, k, node):
     return list(cycle.windows[cycle.nodes.index(node)])
 
 
-def test_paper_mapping_reproduces_the_reference():
-    """Regions, 40 px squares, [0, 5000] / [5000, 20000] windows and pixel distances as specified."""
-    np.testing.assert_array_equal(
-        paper_regions(),
-        [[0, 100, 80, 200], [80, 100, 160, 200], [160, 100, 240, 200], [240, 100, 320, 200]],
-    )
-    pixels = np.zeros((2, 5, 2))
-    pixels[0, 0] = (40, 150)  # key 0: region 0
-    pixels[1, 1] = (160, 150)  # key 1: square x 140..180 overlaps regions 1 and 2
-    # key 2: both hands (0, 0) = no hand -> all free
-    pixels[0, 3] = (100, 219)  # key 3: square y 199..239 overlaps region 1 by 1 px
-    pixels[1, 4] = (60, 220)  # key 4: square y 200..240 only touches the regions: free
-    forecast = HandForecast(T0, OFFSETS, pixels, np.full((2, 5), 0.1), 0.5, (320, 320))
-    instance = paper_instance(forecast)
-    occupied = {0: {1}, 1: {2, 3}, 2: set(), 3: {2}, 4: set()}
-    for k, cycle in enumerate(instance.cycles):
-        assert cycle.nodes == (0, 1, 2, 3, 4)
-        assert cycle.windows[0] == ((0.0, 20000.0),)
-        for node, windows in zip(cycle.nodes[1:], cycle.windows[1:]):
-            expected = (5000.0, 20000.0) if node in occupied[k] else (0.0, 5000.0)
-            assert windows == (expected,), (k, node)
-    # Depot (160, 80), centres (40 + 80 r, 150): floor(hypot(120, 70)) = 138, hypot(40, 70) -> 80.
-    d = paper_durations()
-    assert d[0, 1] == d[0, 4] == 138 and d[0, 2] == d[0, 3] == 80
-    assert d[1, 2] == 80 and d[1, 4] == 240
-    np.testing.assert_array_equal(instance.durations, d)
-    variant = paper_instance(forecast, visited=(2,))
-    assert all(c.nodes == (0, 1, 3, 4) for c in variant.cycles)
-    with pytest.raises(ValueError, match="640"):
-        paper_instance(HandForecast(T0, OFFSETS, pixels, np.ones((2, 5)), 0.5, (480, 640)))
-
-
 def test_nan_hand_point_is_skipped_with_a_warning(cell, camera):
     """A NaN key point is unknown: skipped with a warning, the track bridges over it."""
     config = OccupancyConfig(uncertainty_growth=0.0)
@@ -290,19 +186,3 @@ def test_long_gap_before_a_contact_is_a_wait_then_a_reach(cell, camera):
     assert busy[1][0][0] < start - 1.0
     with pytest.raises(ValueError, match="max_move_seconds"):
         OccupancyConfig(max_move_seconds=0.0)
-
-
-def test_anchoring_moves_each_seen_hand_onto_its_observed_position(cell, camera):
-    """Every key point of a seen hand shifts by (observed - p3); an unseen hand, or one whose
-    p3 is unlikely, keeps the forecast."""
-    from forehand.hrc.planning.occupancy import anchor_to_observed
-
-    left = np.array([[0.1, -0.2], [0.12, -0.15], [0.15, -0.1], [0.18, -0.05], [0.2, 0.0]])
-    forecast = forecast_of(camera, left, FAR)
-    observed = np.array([[0.0, -0.3, 0.03], [np.nan] * 3])
-    shifted = hand_points_m(anchor_to_observed(forecast, observed, camera), camera)
-    np.testing.assert_allclose(shifted[0], left + np.array([-0.1, -0.1]), atol=1e-9)
-    np.testing.assert_allclose(shifted[1], np.tile(FAR, (5, 1)), atol=1e-9)
-    unlikely = forecast_of(camera, left, FAR, existence=(0.2, 1.0))
-    kept = hand_points_m(anchor_to_observed(unlikely, observed, camera), camera)
-    np.testing.assert_allclose(kept[0], left, atol=1e-9)

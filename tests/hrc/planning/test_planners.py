@@ -6,21 +6,19 @@ import numpy as np
 import pytest
 
 from forehand.forecasting.forecast import HandForecast
-from forehand.hrc.planning.occupancy import OccupancyConfig, occupancy_intervals, paper_instance
-from forehand.hrc.planning.planners import (
-    PLANNERS,
-    OraclePlanner,
-    PaperPlanner,
-    ProactivePlanner,
-    ReactivePlanner,
-    StaticPlanner,
-    _solve_tsptw,
-    earliest_finish,
-    make_planner,
-)
-from forehand.hrc.planning.contract import PlanningState
 from forehand.hrc.arm.travel import travel_time_matrix
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.planning.common import solve_tsptw
+from forehand.hrc.planning.contract import PlanningState
+from forehand.hrc.planning.earliest_finish import earliest_finish
+from forehand.hrc.planning.occupancy import OccupancyConfig, occupancy_intervals
+from forehand.hrc.planning.oracle import OraclePlanner
+from forehand.hrc.planning.paper_mapping import paper_instance
+from forehand.hrc.planning.paper_planner import PaperPlanner
+from forehand.hrc.planning.proactive import ProactivePlanner
+from forehand.hrc.planning.reactive import ReactivePlanner
+from forehand.hrc.planning.registry import PLANNERS, make_planner
+from forehand.hrc.planning.static import StaticPlanner
 from forehand.sequencing.plan import evaluate
 from forehand.sequencing.problem import ProblemData
 
@@ -68,13 +66,10 @@ def test_every_planner_returns_a_permutation_of_the_remaining(cell):
     future = np.tile([*on_piece(cell, 1), 0.03], (20, 2, 1))
     times = np.linspace(0.0, 2.0, 20)
     for name in PLANNERS:
-        planner = make_planner(name, cell)
+        kwargs = {"truth": lambda now: (future, now + times)} if name == "oracle" else {}
+        planner = make_planner(name, cell, **kwargs)
         for remaining, robot_node in [((0, 1, 2, 3), 0), ((3, 1), 1), ((2,), 4), ((), 2)]:
-            state = state_of(
-                remaining, robot_node, forecast=forecast, true_future_m=future,
-                true_future_times=times,
-            )  # fmt: skip
-            decision = planner.plan(state)
+            decision = planner.plan(state_of(remaining, robot_node, forecast=forecast))
             assert sorted(decision.order) == sorted(remaining), name
             assert decision.solve_seconds >= 0
 
@@ -116,7 +111,7 @@ def test_proactive_and_oracle_avoid_a_workpiece_about_to_be_occupied(cell):
     times = np.arange(0.0, 3.01, 0.1)  # the hand really stays on workpiece 0 for 3 s
     future = np.full((len(times), 2, 3), np.nan)
     future[:, 0] = [*on_piece(cell, 0), 0.03]
-    oracle = OraclePlanner(cell).plan(state_of(true_future_m=future, true_future_times=times))
+    oracle = OraclePlanner(cell, truth=lambda now: (future, times)).plan(state_of())
     assert oracle.order[0] != 0
     assert oracle.planned_starts[oracle.order.index(0)] >= 3.0
 
@@ -151,7 +146,7 @@ def test_infeasible_workpieces_are_visited_last_and_reported():
     """A workpiece whose window has closed goes after the feasible ones and is listed."""
     matrix = np.array([[0, 1, 1, 1], [1, 0, 1, 1], [1, 1, 0, 1], [1, 1, 1, 0]], dtype=float)
     windows = [((0.0, math.inf),), ((0.0, 0.5),), ((0.0, math.inf),)]  # node 2 due before 1 s
-    order, starts, infeasible = _solve_tsptw(
+    order, starts, infeasible = solve_tsptw(
         matrix, [1, 2, 3], windows, exact_up_to=8, gvns=None, seed=0
     )
     assert order[-1] == 2 and infeasible == (2,)

@@ -1,11 +1,14 @@
+import itertools
+
 import numpy as np
 import pytest
 
-from forehand.hrc.safety.clearance import ArmClearance
 from forehand.hrc.arm.motion import movej
-from forehand.hrc.planning.rollout import rollout
-from forehand.hrc.arm.travel import robot_poses, service_times
+from forehand.hrc.arm.travel import robot_poses, service_times, travel_time_matrix
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.planning.moves import movej_durations
+from forehand.hrc.planning.rollout import rollout
+from forehand.hrc.safety.clearance import ArmClearance
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +29,7 @@ def run(cell, parts, orders, hands_at=no_hands, delays=None, **kw):
     clearance, poses, service = parts
     robot = cell.robot
     return rollout(clearance, poses, service, poses[0], 10.0, orders, hands_at, delays,
-                   speed=robot.speed, acceleration=robot.acceleration, **kw)  # fmt: skip
+                   speed=robot.speed, acceleration=robot.acceleration, **{"horizon": 30.0, **kw})  # fmt: skip
 
 
 def nominal(cell, parts, order):
@@ -42,17 +45,63 @@ def nominal(cell, parts, order):
 
 
 def test_without_hands_a_rollout_takes_the_nominal_time(cell, parts):
-    """No hands: every order finishes after its moves and services (to the 0.1 s step), no
-    stops; a departure delay adds itself."""
+    """No hands: every order finishes after exactly its moves and services, no stops; a
+    departure delay adds itself."""
     orders = [(0, 1, 2, 3), (3, 1, 0, 2), (2,)]
     result = run(cell, parts, orders)
     for order, finish in zip(orders, result.finish):
-        assert finish - 10.0 == pytest.approx(
-            nominal(cell, parts, order), abs=0.1 * (len(order) + 2)
-        )
+        assert finish - 10.0 == pytest.approx(nominal(cell, parts, order), rel=1e-12)
     assert (result.stops == 0).all() and (result.paused == 0).all()
     delayed = run(cell, parts, [(0, 1, 2, 3)], delays=[1.5])
-    assert delayed.finish[0] == pytest.approx(result.finish[0] + 1.5, abs=0.11)
+    assert delayed.finish[0] == pytest.approx(result.finish[0] + 1.5, rel=1e-12)
+
+
+def test_the_horizon_cut_rollout_finishes_as_the_full_one_without_hands(cell, parts):
+    """Cut at a 0.5 s horizon or simulated for a minute, a rollout with no hand predicted
+    finishes at now + delay + the tour's travel-matrix times (moves plus services)."""
+    matrix = travel_time_matrix(cell)
+    orders = [(0, 1, 2, 3), (3, 2, 1, 0), (1, 3), ()]
+    delays = [0.0, 0.7, 2.0, 0.3]
+    cut = run(cell, parts, orders, delays=delays, horizon=0.5)
+    full = run(cell, parts, orders, delays=delays, horizon=60.0)
+    for order, delay, finish in zip(orders, delays, cut.finish):
+        route = (0, *(w + 1 for w in order), 0)
+        travel = sum(matrix[a, b] for a, b in itertools.pairwise(route))
+        assert finish == pytest.approx(10.0 + delay + travel, rel=1e-12)
+    np.testing.assert_allclose(cut.finish, full.finish, rtol=1e-12)
+
+
+def test_hands_after_the_horizon_are_not_seen(cell, parts):
+    """A hand that reaches workpiece 0 only 2.5 s from now stops the order that serves it first
+    when the rollout looks that far, and not when its horizon ends before."""
+    hand = np.array(cell.workpieces[0].position)
+
+    def hands_at(times):
+        points = np.full((len(times), 2, 2), np.nan)
+        points[(times > 12.5) & (times < 16.0), 0] = hand
+        return points
+
+    orders = [(0, 1, 2, 3), (3, 2, 1, 0)]
+    short = run(cell, parts, orders, hands_at, horizon=2.0)
+    far = run(cell, parts, orders, hands_at, horizon=30.0)
+    assert (short.stops == 0).all()
+    for order, finish in zip(orders, short.finish):
+        assert finish - 10.0 == pytest.approx(nominal(cell, parts, order), rel=1e-12)
+    assert far.stops[0] == 1 and far.finish[0] > short.finish[0] + 1.0
+    assert far.stops[1] == 0 and far.finish[1] == short.finish[1]
+
+
+def test_moves_are_timed_as_the_robots_movej():
+    """movej_durations equals movej's duration move by move (no move: 0)."""
+    rng = np.random.default_rng(1)
+    q0 = rng.uniform(-3, 3, (200, 6))
+    q1 = q0 + rng.normal(0, 1, (200, 6)) * rng.uniform(0, 1, (200, 1)) ** 3
+    q1[:5] = q0[:5]  # no move
+    q1[5:10, 1:] = q0[5:10, 1:]  # one joint only
+    durations = movej_durations(q0, q1, 1.05, 1.4)
+    expected = [movej(a, b, 1.05, 1.4).duration for a, b in zip(q0, q1)]
+    np.testing.assert_array_equal(durations, expected)
+    assert (durations[:5] == 0).all()
 
 
 def test_a_hand_at_a_workpiece_stops_the_orders_that_go_there_first(cell, parts):
@@ -71,8 +120,10 @@ def test_a_hand_at_a_workpiece_stops_the_orders_that_go_there_first(cell, parts)
     assert result.finish[1] < result.finish[0]
 
 
-def test_a_hand_that_never_leaves_leaves_the_order_unfinished(cell, parts):
-    """A hand parked on workpiece 1 for good: the rollout runs out of time (finish is far off)."""
+def test_a_hand_that_never_leaves_holds_the_robot_to_the_horizon(cell, parts):
+    """A hand parked on workpiece 1 for the whole 8 s horizon: the robot is stopped once on its
+    way there and resumes 0.3 s (the supervisor's resume_after) after the horizon, then finishes
+    the move, the service and the way home."""
     hand = np.array(cell.workpieces[1].position)
 
     def hands_at(times):
@@ -80,5 +131,12 @@ def test_a_hand_that_never_leaves_leaves_the_order_unfinished(cell, parts):
         points[:, 1] = hand
         return points
 
-    result = run(cell, parts, [(1,)], hands_at, max_seconds=8.0)
-    assert result.finish[0] > 100.0 and result.stops[0] == 1
+    result = run(cell, parts, [(1,)], hands_at, horizon=8.0)
+    resume = 10.0 + 8.0 + 0.3
+    _, poses, service = parts
+    robot = cell.robot
+    there = movej(poses[0], poses[2], robot.speed, robot.acceleration).duration
+    home = movej(poses[2], poses[0], robot.speed, robot.acceleration).duration
+    assert result.stops[0] == 1
+    assert 8.3 - there < result.paused[0] < 8.3  # stopped on the way, before arriving
+    assert resume + service[2] + home < result.finish[0] < resume + there + service[2] + home

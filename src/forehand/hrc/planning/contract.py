@@ -2,7 +2,8 @@
 
 Every planning period the loop gives a planner a :class:`PlanningState` (simulation time, where
 the robot is, which workpieces are still to inspect, the hands seen now and, for planners that
-use one, a forecast) and receives the order in which to visit the remaining workpieces. The
+use one, a forecast; never the true future: the oracle gets that through its constructor) and
+receives the order in which to visit the remaining workpieces. The
 loop executes the first visit of the newest order (setting off no earlier than ``depart_at``, and
 abandoning a move already under way only while paused or when the decision says ``retarget``);
 the safety supervisor underneath may pause the robot at any time, whatever the planner said.
@@ -27,8 +28,6 @@ class PlanningState:
     remaining: tuple[int, ...]  # workpiece indices (0-based) still to inspect
     hands_now_m: np.ndarray  # (2, 3) palm centres seen now; NaN rows = hand not seen
     forecast: HandForecast | None = None  # from the forecaster (positions_m filled), or None
-    true_future_m: np.ndarray | None = None  # (K, 2, 3) oracle only: the real future hands
-    true_future_times: np.ndarray | None = None  # (K,) seconds, for true_future_m
     robot_q: np.ndarray | None = None  # (6,) joints now (rad), e.g. part-way along a move
     moving_to: int | None = None  # workpiece the robot is on its way to now (still remaining)
 

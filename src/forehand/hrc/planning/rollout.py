@@ -4,14 +4,25 @@ The sequencer's time windows say when a *service* may start; they do not say wha
 supervisor will do to the robot on its way: an arm crossing above a hand, or arriving while a
 hand is still at the workpiece, is paused, and a pause shifts everything after it. A rollout
 simulates each candidate (an order, optionally a delayed departure) from the robot's present
-joints in ``step`` s increments: joint moves (a smooth time scaling of the straight joint-space
-path, the duration of the robot's ``movej``), services, and supervisor pauses wherever the
-predicted hands come within the supervisor's distances (the arm everywhere, the target on the
-final approach and during the service), resuming after ``resume_after`` s clear. All candidates
-advance together (numpy over candidates), so rolling out a few dozen plans takes milliseconds.
+joints: a wait (the delay), then per workpiece a joint move (a smooth time scaling of the
+straight joint-space path, lasting as long as the robot's ``movej``) and the service, then the
+move home. The supervisor is sampled every ``step`` s: the robot is paused wherever a predicted
+hand comes within the supervisor's distances (the arm everywhere, the target on the final
+approach, i.e. the last 30 % of the move, and during the service) and resumes after
+``resume_after`` s clear; a resumed move restarts from rest at the joints where it stopped, a
+paused service or wait resumes where it was (a wait ends no earlier than planned).
 
-Where the forecast says nothing (after its horizon, unknown hands) nobody is assumed to be in
-the way, so a rollout is exact only as far as the forecast is; planners re-plan every period.
+Fast by construction:
+
+* the hands are only known up to the forecast's ``horizon``; beyond it nobody is in the way, so
+  the rest of every tour is exact arithmetic: the remaining moves' ``movej`` times plus the
+  services, as in the robot's travel-time matrix;
+* every candidate's schedule is a row of segment end times (all move durations are computed at
+  once, :func:`~forehand.hrc.planning.moves.movej_durations`); the poses of all candidates at all
+  sample times, and the supervisor's margins there, are evaluated in one batch
+  (:meth:`~forehand.hrc.safety.clearance.ArmClearance.arm_margins`); a predicted pause shifts
+  the rest of its row, and the next round re-evaluates only the candidates that were paused,
+  from their resume on. The rounds are as many as the most-paused candidate has pauses.
 """
 
 from __future__ import annotations
@@ -22,16 +33,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from forehand.hrc.planning.moves import movej_durations
 from forehand.hrc.safety.clearance import ArmClearance
-from forehand.hrc.arm.motion import movej
 
-HandsAt = Callable[[np.ndarray], np.ndarray]  # times (m,) -> (m, 2, 2) table points, NaN unknown
+HandsAt = Callable[[np.ndarray], np.ndarray]  # times (m,) -> (m, H, 2) table points, NaN unknown
+
+WAIT, MOVE, SERVE = 0, 1, 2
+FINAL_APPROACH = 0.7  # fraction of a move after which the supervisor's target check applies
 
 
 @dataclass(frozen=True)
 class RolloutResult:
-    """Per candidate: ``finish`` (s, back home or at the horizon's end), ``stops`` (predicted
-    supervisor pauses), ``paused`` (s)."""
+    """Per candidate: ``finish`` (s, back home), ``stops`` (predicted supervisor pauses) and
+    ``paused`` (s)."""
 
     finish: np.ndarray
     stops: np.ndarray
@@ -41,6 +55,90 @@ class RolloutResult:
 def _smooth(s: np.ndarray) -> np.ndarray:
     s = np.clip(s, 0.0, 1.0)
     return s * s * (3.0 - 2.0 * s)
+
+
+@dataclass
+class _Schedules:
+    """Every candidate's segments (wait, then move and service per leg, the last leg home),
+    (C, S) arrays; ``ends`` are absolute seconds and shift when a pause is predicted."""
+
+    kind: np.ndarray  # WAIT, MOVE or SERVE
+    node: np.ndarray  # the segment's target node (0 home; -1 for the wait)
+    duration: np.ndarray
+    ends: np.ndarray
+    start_q: np.ndarray  # (C, S, 6) joints at the segment's start
+    goal_q: np.ndarray  # (C, S, 6) joints at its end
+
+    def at(self, rows: np.ndarray, times: np.ndarray):
+        """Joints (R, T, 6), target workpiece (R, T) (-1: no target check) and done (R, T) of
+        candidates ``rows`` at ``times`` (R, T)."""
+        ends = self.ends[rows]  # (R, S)
+        segment = (ends[:, None, :] <= times[..., None]).sum(axis=-1)  # (R, T)
+        done = segment >= ends.shape[1]
+        segment = np.minimum(segment, ends.shape[1] - 1)
+        pick = rows[:, None], segment
+        duration = self.duration[pick]
+        begin = self.ends[pick] - duration
+        progress = np.where(duration > 0, (times - begin) / np.where(duration > 0, duration, 1), 1)
+        start, goal = self.start_q[pick], self.goal_q[pick]
+        q = start + (goal - start) * _smooth(progress)[..., None]
+        kind, node = self.kind[pick], self.node[pick]
+        final = (kind == SERVE) | ((kind == MOVE) & (progress > FINAL_APPROACH))
+        target = np.where(final & (node > 0) & ~done, node - 1, -1)
+        return q, target, done, segment
+
+
+def _schedules(
+    poses: np.ndarray,
+    service: np.ndarray,
+    q_now: np.ndarray,
+    now: float,
+    orders: Sequence[Sequence[int]],
+    delays: np.ndarray,
+    speed: float,
+    acceleration: float,
+) -> _Schedules:
+    count = len(orders)
+    longest = max((len(order) for order in orders), default=0)
+    # Legs: the workpieces' nodes, then home; shorter orders stay home (zero-length legs).
+    nodes = np.zeros((count, longest + 1), dtype=np.int64)
+    for c, order in enumerate(orders):
+        nodes[c, : len(order)] = np.asarray(order, dtype=np.int64) + 1
+    between = movej_durations(poses[:, None, :], poses[None, :, :], speed, acceleration)
+    from_now = movej_durations(q_now[None, :], poses, speed, acceleration)
+    previous = np.concatenate([np.full((count, 1), -1), nodes[:, :-1]], axis=1)
+    move = np.where(previous < 0, from_now[nodes], between[np.maximum(previous, 0), nodes])
+    legs = nodes.shape[1]
+    segments = 1 + 2 * legs
+    kind = np.empty((count, segments), dtype=np.int64)
+    node = np.empty((count, segments), dtype=np.int64)
+    duration = np.empty((count, segments))
+    kind[:, 0], node[:, 0], duration[:, 0] = WAIT, -1, delays
+    kind[:, 1::2], node[:, 1::2], duration[:, 1::2] = MOVE, nodes, move
+    kind[:, 2::2], node[:, 2::2], duration[:, 2::2] = SERVE, nodes, service[nodes]
+    goal_q = np.empty((count, segments, 6))
+    goal_q[:, 0] = q_now
+    goal_q[:, 1::2] = goal_q[:, 2::2] = poses[nodes]
+    start_q = np.concatenate([np.broadcast_to(q_now, (count, 1, 6)), goal_q[:, :-1]], axis=1)
+    ends = now + np.cumsum(duration, axis=1)
+    return _Schedules(kind, node, duration, ends, start_q.copy(), goal_q)
+
+
+def _danger(
+    clearance: ArmClearance,
+    q: np.ndarray,
+    target: np.ndarray,
+    hands: np.ndarray,
+    margin: float,
+) -> np.ndarray:
+    """(R, T) the supervisor would hold the robot at joints ``q`` (R, T, 6) with hands (T, H, 2)
+    (its target check where ``target`` >= 0)."""
+    danger = clearance.arm_margins(q, hands[None]) < margin
+    checked = target >= 0
+    if checked.any():
+        near = clearance.target_margins(np.maximum(target, 0), hands[None]) < margin
+        danger |= checked & near
+    return danger
 
 
 def rollout(
@@ -55,102 +153,97 @@ def rollout(
     *,
     speed: float,
     acceleration: float,
+    horizon: float,
     step: float = 0.1,
-    max_seconds: float = 60.0,
     resume_after: float = 0.3,
     margin: float = 0.0,
 ) -> RolloutResult:
     """Simulate ``orders`` (workpiece indices) from joints ``q_now`` at ``now``, each after its
     ``delays`` (s, waiting where the robot is), then home. ``poses``: (n + 1, 6) home then the
-    inspection poses; ``service``: (n + 1,) service seconds (index 0 unused). The robot is
-    predicted to be stopped where the supervisor's margin falls below ``margin`` (m)."""
+    inspection poses; ``service``: (n + 1,) service seconds (index 0 unused). ``hands_at`` is
+    asked once, for the supervisor's sample times ``now + step, now + 2 step, ...`` up to
+    ``now + horizon`` (s); after that no hand is in the way. The robot is predicted to be
+    stopped where the supervisor's margin falls below ``margin`` (m)."""
+    if not (step > 0 and math.isfinite(step)):
+        raise ValueError(f"rollout step must be positive and finite, got {step}")
+    if not (horizon >= 0 and math.isfinite(horizon)):
+        raise ValueError(f"rollout horizon must be finite and non-negative, got {horizon}")
     count = len(orders)
     delays = np.zeros(count) if delays is None else np.asarray(delays, dtype=np.float64)
-    # Legs per candidate: the workpieces, then home (node ids: workpiece w is node w + 1).
-    legs = [[w + 1 for w in order] + [0] for order in orders]
-    longest = max(len(leg) for leg in legs)
-    nodes = np.array([leg + [0] * (longest - len(leg)) for leg in legs])  # (C, L)
-    q_from = np.repeat(np.asarray(q_now, dtype=np.float64)[None], count, axis=0)
-    leg = np.zeros(count, dtype=int)
-    phase = np.zeros(count, dtype=int)  # 0 wait (delay), 1 move, 2 service, 3 done
-    phase[delays <= 0] = 1
-    elapsed = np.zeros(count)  # in the current phase (not counting pauses)
-    duration = np.where(delays > 0, delays, 0.0)
-    q = q_from.copy()
-    paused = np.zeros(count, dtype=bool)
-    clear_for = np.zeros(count)
-    stops = np.zeros(count, dtype=int)
-    paused_seconds = np.zeros(count)
-    finish = np.full(count, math.nan)
-    durations_cache: dict[tuple, float] = {}
-
-    def move_duration(c: int) -> float:
-        key = (tuple(np.round(q_from[c], 4)), int(nodes[c, leg[c]]))
-        if key not in durations_cache:
-            durations_cache[key] = movej(q_from[c], poses[key[1]], speed, acceleration).duration
-        return durations_cache[key]
-
-    for c in np.flatnonzero(phase == 1):
-        duration[c] = move_duration(c)
-    t = float(now)
-    safety_margin = float(margin)  # m to spare: the predicted hands are not exact
-    steps = int(math.ceil(max_seconds / step))
-    for _ in range(steps):
-        active = phase < 3
-        if not active.any():
-            break
-        t += step
-        # Where each robot is (frozen while paused), and whether the supervisor would hold it.
-        moving = active & (phase == 1)
-        s = np.where(duration > 0, elapsed / np.maximum(duration, 1e-9), 1.0)
-        goal = poses[nodes[np.arange(count), np.minimum(leg, longest - 1)]]
-        q = np.where(moving[:, None], q_from + (goal - q_from) * _smooth(s)[:, None], q)
-        hands = hands_at(np.array([t]))[0]  # (2, 2)
-        known = np.isfinite(hands).all(axis=1)
-        danger = np.zeros(count, dtype=bool)
-        working = active  # a robot waiting where it is gets stopped as well
-        if known.any() and working.any():
-            index = np.flatnonzero(working)
-            for h in np.flatnonzero(known):
-                points = np.repeat(hands[h][None], len(index), axis=0)
-                margin = clearance.at_joints(q[index], points)
-                target_node = nodes[index, leg[index]]
-                final = (phase[index] == 2) | (s[index] > 0.7)
-                for k, node in enumerate(target_node):
-                    if node > 0 and final[k]:
-                        margin[k] = min(margin[k], clearance.target(node - 1, hands[h][None])[0])
-                danger[index] |= margin < safety_margin
-        # Supervisor: pause on danger; resume after resume_after s clear.
-        onset = danger & ~paused & working
-        stops += onset
-        paused = (paused | onset) & working
-        clear_for = np.where(danger, 0.0, clear_for + step)
-        release = paused & ~danger & (clear_for >= resume_after - 1e-9)
-        paused &= ~release
-        paused_seconds += paused * step
-        run = active & ~paused
-        if release.any():  # a resumed move restarts from rest at the frozen joints
-            for c in np.flatnonzero(release & (phase == 1)):
-                q_from[c] = q[c]
-                elapsed[c] = 0.0
-                duration[c] = move_duration(c)
-        elapsed = np.where(run, elapsed + step, elapsed)
-        # Phase changes.
-        for c in np.flatnonzero(run & (elapsed >= duration - 1e-9)):
-            if phase[c] == 0:  # the delay is over: set off
-                phase[c], elapsed[c] = 1, 0.0
-                duration[c] = move_duration(c)
-            elif phase[c] == 1:
-                q[c] = poses[nodes[c, leg[c]]]
-                if nodes[c, leg[c]] == 0:  # home: done
-                    phase[c], finish[c] = 3, t
-                else:
-                    phase[c], elapsed[c] = 2, 0.0
-                    duration[c] = float(service[nodes[c, leg[c]]])
-            elif phase[c] == 2:
-                leg[c] += 1
-                q_from[c] = q[c]
-                phase[c], elapsed[c] = 1, 0.0
-                duration[c] = move_duration(c)
-    finish = np.where(np.isnan(finish), t + 1e3, finish)
-    return RolloutResult(finish=finish, stops=stops, paused=paused_seconds)
+    if delays.shape != (count,) or not (delays >= 0).all():
+        raise ValueError(f"delays must be {count} non-negative seconds, got {delays}")
+    q_now = np.asarray(q_now, dtype=np.float64)
+    poses = np.asarray(poses, dtype=np.float64)
+    plan = _schedules(poses, np.asarray(service, dtype=np.float64), q_now, float(now), orders,
+                      delays, speed, acceleration)  # fmt: skip
+    stops = np.zeros(count, dtype=np.int64)
+    paused = np.zeros(count)
+    samples = int(math.ceil(horizon / step - 1e-9))
+    times = float(now) + step * np.arange(1, samples + 1)
+    hands = np.full((samples, 0, 2), np.nan)
+    if samples:
+        hands = np.asarray(hands_at(times), dtype=np.float64).reshape(samples, -1, 2)
+    known = np.isfinite(hands).all(axis=-1).any(axis=-1)  # (T,) some hand is predicted
+    if known.any():
+        last = int(np.flatnonzero(known)[-1]) + 1  # after the last known hand nobody stops it
+        times, hands = times[:last], hands[:last]
+        clear_needed = max(1, math.ceil(resume_after / step - 1e-9))
+        # Beyond the samples nothing is in the way: a pause there ends clear_needed steps on.
+        later = times[-1] + step * np.arange(1, clear_needed + 1)
+        extended = np.concatenate([times, later])
+        rows = np.arange(count)
+        restart = np.full(count, float(now))
+        while rows.size:
+            first = int(np.searchsorted(times, restart[rows].min() + 1e-9))
+            window = times[first:]
+            if window.size == 0:
+                break
+            grid = np.broadcast_to(window, (rows.size, window.size))
+            q, target, done, segment = plan.at(rows, grid)
+            danger = _danger(clearance, q, target, hands[first:], margin)
+            danger &= ~done & (grid > restart[rows, None] + 1e-9)
+            hit = danger.any(axis=1)
+            rows, k, q, target, segment = (
+                rows[hit],
+                danger[hit].argmax(axis=1),
+                q[hit],
+                target[hit],
+                segment[hit],
+            )
+            if not rows.size:
+                break
+            at = np.arange(rows.size)
+            q_stop, target_stop, seg = q[at, k], target[at, k], segment[at, k]
+            stops[rows] += 1
+            # Held at q_stop while the hands stay close; resumes after clear_needed clear samples.
+            held = _danger(
+                clearance,
+                np.broadcast_to(q_stop[:, None, :], (rows.size, window.size, 6)),
+                np.broadcast_to(target_stop[:, None], (rows.size, window.size)),
+                hands[first:],
+                margin,
+            )
+            clear = np.ones((rows.size, window.size + clear_needed), dtype=bool)
+            clear[:, : window.size] = ~held
+            clear[np.arange(window.size + clear_needed)[None, :] <= k[:, None]] = False
+            runs = np.cumsum(np.pad(clear, ((0, 0), (1, 0))), axis=1)
+            full = runs[:, clear_needed:] - runs[:, :-clear_needed] == clear_needed
+            release = clear_needed - 1 + full.argmax(axis=1)  # index into window + padding
+            t_stop = window[k]
+            t_go = extended[first + release]
+            paused[rows] += t_go - t_stop
+            restart[rows] = t_go
+            # Shift the rest of each row: the segment under way resumes at t_go.
+            pick = rows, seg
+            kind, end = plan.kind[pick], plan.ends[pick]
+            resumed_move = movej_durations(q_stop, plan.goal_q[pick], speed, acceleration)
+            remaining = np.where(
+                kind == MOVE, resumed_move,
+                np.where(kind == SERVE, end - t_stop, np.maximum(end - t_go, 0.0)),
+            )  # fmt: skip
+            shift = t_go + remaining - end
+            later_segments = np.arange(plan.ends.shape[1])[None, :] >= seg[:, None]
+            plan.ends[rows] += np.where(later_segments, shift[:, None], 0.0)
+            plan.duration[pick] = remaining
+            plan.start_q[pick] = np.where((kind == MOVE)[:, None], q_stop, plan.start_q[pick])
+    return RolloutResult(finish=plan.ends[:, -1].copy(), stops=stops, paused=paused)

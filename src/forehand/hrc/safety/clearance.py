@@ -62,6 +62,24 @@ class ArmClearance:
                                 self.safety.hand_radius)  # fmt: skip
         return gap - self.safety.distance
 
+    def arm_margins(self, q: np.ndarray, points_xy: np.ndarray) -> np.ndarray:
+        """(...) arm-only margin (m) of the nearest of H hand points (..., H, 2) from the arm at
+        joints ``q`` (..., 6), batched (e.g. candidates x times); NaN points are no hand (inf)."""
+        gap = hand_arm_distance(np.asarray(q, dtype=np.float64), self.lift(points_xy),
+                                self.workcell, self.safety.hand_radius)  # fmt: skip
+        return gap - self.safety.distance
+
+    def target_margins(self, workpieces: np.ndarray, points_xy: np.ndarray) -> np.ndarray:
+        """(...) :meth:`target` margin of the nearest of H hand points (..., H, 2) from the
+        footprints of ``workpieces`` (...) (ints), batched; NaN points are no hand (inf)."""
+        corners = np.asarray(self._footprints, dtype=np.float64)[np.asarray(workpieces)]
+        x0, y0, x1, y1 = (corners[..., None, i] for i in range(4))  # (..., 1) each
+        points = np.asarray(points_xy, dtype=np.float64)
+        dx = np.maximum(np.maximum(x0 - points[..., 0], points[..., 0] - x1), 0.0)
+        dy = np.maximum(np.maximum(y0 - points[..., 1], points[..., 1] - y1), 0.0)
+        gap = np.fmin.reduce(np.hypot(dx, dy), axis=-1, initial=np.inf)  # NaN points skipped
+        return gap - self.safety.hand_radius - self.safety.target_distance
+
     def target(self, workpiece: int, points_xy: np.ndarray) -> np.ndarray:
         """(m,) the target check's margin (m): the hand's table-plane distance to ``workpiece``'s
         footprint minus the hand radius and the supervisor's ``target_distance``."""
@@ -91,3 +109,13 @@ class ArmClearance:
         points_xy = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
         arm = self.at_joints(self.inspection_q[workpiece], points_xy)
         return np.minimum(arm, self.target(workpiece, points_xy))
+
+    def serving_all(self, points_xy: np.ndarray) -> np.ndarray:
+        """(n, m) :meth:`serving` margins of points (m, 2) for every workpiece at once."""
+        points_xy = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+        hands = self.lift(points_xy)[:, None, :]  # (m, 1, 3): one hand per query
+        gap = hand_arm_distance(self.inspection_q[:, None, :], hands, self.workcell,
+                                self.safety.hand_radius)  # fmt: skip
+        arm = gap - self.safety.distance  # (n, m)
+        target = np.stack([self.target(w, points_xy) for w in range(len(self._footprints))])
+        return np.minimum(arm, target)
