@@ -113,7 +113,8 @@ def test_robot_waits_for_a_hand_on_its_target(workcell):
     log = run_episode(workcell, episode, InOrder(), hand_source=PERFECT)
     assert log.finished and log.visits[0].workpiece == 0
     assert log.visits[0].arrival > 6.0
-    assert log.safety_stops == 1
+    # stopped, then allowed only slow creeps (speed and separation monitoring), never there
+    assert log.safety_stops >= 1 and log.separation_violations == 0
     first_hold = int(np.argmax(log.paused))
     assert 0 < first_hold and log.times[first_hold] < 2.0  # it set off, then stopped
     assert np.any(log.q[first_hold] != log.q[0])
@@ -142,7 +143,7 @@ def test_safety_property(workcell, seed, planner):
     """With random hands, seen through the default (noisy, late, occluded) tracker, no link
     ever touches a hand and the arm never moves closer than it could stop (no separation
     violation); whenever a reported hand is within the static clearances the robot is held, and
-    an arm that still moves then is decelerating; also with a planner that re-targets moving
+    an arm that still moves then is braking; also with a planner that re-targets moving
     robots (the oracle)."""
     config = SafetyConfig()
     episode = generate_episode(workcell, duration_s=20.0, rng=seed)
@@ -156,7 +157,8 @@ def test_safety_property(workcell, seed, planner):
         log.target_distance[:-1] < config.target_distance
     )
     assert np.all(log.paused[:-1][close])
-    assert not np.any(moving & close & ~log.stopping[1:])
+    speed = np.abs(log.qd).max(axis=1)
+    assert np.all(speed[1:][moving & close] <= speed[:-1][moving & close] + 1e-9)  # braking
 
 
 class TurnAway:

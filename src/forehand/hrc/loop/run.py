@@ -231,15 +231,17 @@ class _Loop:
             if first != self.target:
                 self.robot.send(Stop())
                 self.paused = False  # a stop leaves the robot unpaused
+                self.supervisor.motion_changed()
                 if self.depart_at is not None and now < self.depart_at - 1e-9:
                     self.target, self.phase = None, "idle"  # wait here for the new first
                 else:
                     self.go(first)
 
-    def go(self, workpiece: int) -> None:
+    def go(self, workpiece: int, speed_fraction: float = 1.0) -> None:
         self.target, self.phase = workpiece, "moving"
         self.service_start = math.nan
-        self.robot.send(MoveJ(self.poses[workpiece + 1]))
+        speed = None if speed_fraction >= 1.0 else speed_fraction * self.workcell.robot.speed
+        self.robot.send(MoveJ(self.poses[workpiece + 1], speed=speed))
         self.robot.send(Dwell(self.workcell.workpieces[workpiece].service_time))
 
     def supervise(self, now: float, report: HandReport, obs: RobotObservation) -> None:
@@ -248,7 +250,12 @@ class _Loop:
             self.robot.send(Pause())
             self.paused = True
         elif not hold and self.paused:
-            self.robot.send(Resume())
+            fraction = self.supervisor.resume_fraction
+            if fraction < 1.0 and self.phase == "moving":  # go on slowly, as the supervisor allows
+                self.robot.send(Stop())
+                self.go(self.target, fraction)
+            else:
+                self.robot.send(Resume())
             self.paused = False
 
     def instant(self, now: float, report: HandReport) -> RobotObservation:

@@ -25,8 +25,10 @@ part of ``T_r`` not yet elapsed). :func:`protective_distance` takes that as ``re
 *separation violation* is the true separation falling below it while the arm moves.
 
 A robot at rest is not a hazard of motion: the supervisor keeps only its static clearance then
-(:class:`~forehand.hrc.safety.supervisor.SafetyConfig`), and resumes when the separation would be
-protective at ``resume_speed``.
+(:class:`~forehand.hrc.safety.supervisor.SafetyConfig`). A held arm resumes when the separation
+would be protective for it moving as it moved when it was stopped, or at a half, a quarter or a
+tenth of that speed (the loop then re-sends the move at that speed): near a hand the arm goes on
+slowly instead of stopping again as soon as it is up to speed.
 """
 
 from __future__ import annotations
@@ -49,9 +51,6 @@ class SeparationConfig:
     intrusion: float = 0.05  # C: fingers reach about 5 cm beyond the palm sphere
     position_uncertainty: float = 0.03  # Z_d: hand position error of perception (about 2 sigma)
     robot_uncertainty: float = 0.005  # Z_r: the arm's position error
-    # Resume after a pause only where the separation would be protective for an arm moving
-    # toward the hand at this speed (hysteresis against stop-and-go as the arm speeds up).
-    resume_speed: float = 0.1
     # A hand seen and then lost (occluded by the arm, a tracker dropout) is assumed where it was
     # last seen for this long, its report ageing (so coming closer at the human speed).
     hold_unseen: float = 0.5

@@ -45,6 +45,8 @@ TOOL_LENGTH = 0.06  # m, the inspection camera along the flange's z axis
 TOOL_RADIUS = 0.04  # m
 DEFAULT_STOP_DECELERATION = 4.0  # rad/s^2, when the robot's configuration names none
 MOVING_SPEED = 1e-3  # rad/s: slower than this on every joint, the arm is at rest
+# Speeds (fractions of the interrupted move's) tried, fastest first, when a held arm may resume.
+RESUME_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
 
 
 @dataclass(frozen=True)
@@ -165,6 +167,11 @@ class SafetySupervisor:
         self._last_seen_time = np.full(2, -math.inf)
         self._camera = np.asarray(workcell.camera.position, dtype=np.float64)
         self._pause_qd = np.zeros(6)  # joint speeds when the current pause began
+        # The speed (fraction of the interrupted move's) at which the arm may set off again:
+        # set when a pause ends; 1 = as before. Speed and separation monitoring lets an arm
+        # near a hand move slowly where it could not move fast.
+        self.resume_fraction = 1.0
+        self._resume_fraction = 1.0
 
     def tool_tip(self, q: np.ndarray) -> np.ndarray:
         """(3,) world position of the tool's tip at joint pose ``q``."""
@@ -185,8 +192,8 @@ class SafetySupervisor:
         ``qd`` (6,) joint speeds (None or 0: the arm is at rest, only the static clearances
         apply); ``report_age``: how old the hands are (s, one or per hand); ``resuming``: the
         arm is held and would set off again: the separation must be protective for the arm
-        moving as it did when the pause began (``qd``), and at least at ``resume_speed`` toward
-        the hand, so that a resumed arm does not stop again as soon as it is up to speed.
+        moving as it did when the pause began (``qd``, scaled by the fraction tried), so that a
+        resumed arm does not stop again as soon as it is up to speed.
         ``last_target_distance`` is the hand-to-target distance while the target check applies
         (on the final approach, module docstring), else inf."""
         c = self.config
@@ -231,16 +238,16 @@ class SafetySupervisor:
             reaction = sep.reaction_time + max(0.0, float(age) - sep.perception_latency)
             velocity, direction = closest_point_velocity(starts, ends, starts2, ends2, h, point)
             toward = np.sum(velocity * direction, axis=-1)  # (S,) m/s toward the hand
-            if resuming:
-                toward = np.maximum(toward, sep.resume_speed)
-                # the stop from the speed it had, or from resume_speed at about a 1 m lever
-                stop_s = max(stop, sep.resume_speed / self.stop_deceleration)
-            else:
-                stop_s = stop
+            stop_s = stop
             required.append(protective_distance(toward, stop_s, sep, reaction))
             axis_gap = _point_segment_distance(point, starts, ends) - radii - self.config.hand_radius
             gaps.append(axis_gap)
         return np.concatenate(gaps), np.concatenate(required)
+
+    def motion_changed(self) -> None:
+        """The held arm's interrupted move was dropped (a new target): a resume is judged at
+        the static clearances from here on, not at the old move's speed and direction."""
+        self._pause_qd = np.zeros(6)
 
     def _remembered(self, time: float, hands: np.ndarray, q: np.ndarray) -> np.ndarray:
         """The seen hands, plus lost hands at their last position: for ``hold_unseen`` s, or up
@@ -252,6 +259,8 @@ class SafetySupervisor:
         lost = ~seen & (age <= self.separation.hold_occluded)
         for h in np.flatnonzero(lost & (age > self.separation.hold_unseen)):
             lost[h] = self._hidden_by_arm(self._last_seen[h], q)
+            if not lost[h]:  # the camera sees that spot and no hand there: forget it
+                self._last_seen_time[h] = -math.inf
         out = hands.copy()
         out[lost] = self._last_seen[lost]
         return out, np.where(lost, age, 0.0)
@@ -286,9 +295,14 @@ class SafetySupervisor:
         if hands.shape == (2, 3):  # one report of both hands: remember the lost ones
             hands, lost_for = self._remembered(time - age, hands, q)
             age = age + lost_for
-        if self.paused:  # would it be safe to move again as it moved before the pause?
-            resume_qd = self._pause_qd if float(np.max(np.abs(self._pause_qd))) > 0 else None
-            too_close = self.danger(q, target_workpiece, hands, resume_qd, age, resuming=True)
+        if self.paused:  # would it be safe to move again, and how fast?
+            too_close = True
+            moved = float(np.max(np.abs(self._pause_qd))) > 0
+            for fraction in RESUME_FRACTIONS if moved else (1.0,):
+                resume_qd = fraction * self._pause_qd if moved else None
+                if not self.danger(q, target_workpiece, hands, resume_qd, age, resuming=True):
+                    too_close, self._resume_fraction = False, fraction
+                    break
         else:
             too_close = self.danger(q, target_workpiece, hands, qd, age)
         self.min_distance = min(self.min_distance, self.last_distance)
@@ -300,6 +314,7 @@ class SafetySupervisor:
                 self._pause_qd = np.zeros(6) if qd is None else np.asarray(qd, dtype=np.float64)
         elif self.paused and time - self._last_danger >= self.config.resume_after - 1e-9:
             self.paused = False
+            self.resume_fraction = self._resume_fraction
         return self.paused
 
 
