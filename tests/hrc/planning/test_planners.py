@@ -236,3 +236,34 @@ def test_proactive_retargets_a_moving_robot_only_when_its_target_turns_busy(cell
     assert turned.retarget and turned.order[0] != 1
     idle = planner.plan(state_of(forecast=busy, robot_q=home))
     assert not idle.retarget and idle.depart_at is None  # no delayed departure by default
+
+
+def test_without_rollouts_an_idle_robot_waits_until_its_move_is_clear(cell):
+    """Rollouts off: a hand forecast in the arm's way to workpiece 0 for the first second holds
+    the departure until the whole move is clear (0.2 s steps: 0.6 s); a clear way goes now."""
+    home = np.array(cell.robot.home_joints)
+    planner = ProactivePlanner(cell, use_rollout=False)
+    crossing = np.array([[0.1, 0.1]] * 3 + [FAR] * 2)
+    decision = planner.plan(state_of(forecast=forecast_m(crossing, FAR), robot_q=home))
+    assert decision.order[0] == 0 and decision.depart_at == pytest.approx(0.6)
+    clear = planner.plan(state_of(forecast=forecast_m(FAR, FAR), robot_q=home))
+    assert clear.depart_at is None
+
+
+def test_oracle_without_truth_plans_reactively_and_a_bad_truth_is_named(cell):
+    """No truth source: the reactive plan, saying why; a truth of the wrong shape: an error."""
+    decision = OraclePlanner(cell).plan(state_of())
+    assert "no true future hands" in decision.note and decision.extras["fallback"] == "reactive"
+    bad = OraclePlanner(cell, truth=lambda now: (np.zeros((3, 2, 2)), np.zeros(3)))
+    with pytest.raises(ValueError, match=r"truth\(now\) must give points \(K, 2, 3\)"):
+        bad.plan(state_of())
+
+
+def test_the_proactive_step_reports_its_stages(cell):
+    """extras["seconds"] splits the step into occupancy, solve and rollout, within its total."""
+    home = np.array(cell.robot.home_joints)
+    planner = ProactivePlanner(cell)
+    decision = planner.plan(state_of(forecast=forecast_m(on_piece(cell, 0), FAR), robot_q=home))
+    stages = decision.extras["seconds"]
+    assert set(stages) == {"occupancy", "solve", "rollout"}
+    assert 0 < sum(stages.values()) <= decision.solve_seconds
