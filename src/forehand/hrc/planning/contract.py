@@ -3,10 +3,10 @@
 Every planning period the loop gives a planner a :class:`PlanningState` (simulation time, where
 the robot is, which workpieces are still to inspect, the hands seen now and, for planners that
 use one, a forecast; never the true future: the oracle gets that through its constructor) and
-receives the order in which to visit the remaining workpieces. The
-loop executes the first visit of the newest order (setting off no earlier than ``depart_at``, and
-abandoning a move already under way only while paused or when the decision says ``retarget``);
-the safety supervisor underneath may pause the robot at any time, whatever the planner said.
+receives the order in which to visit the remaining workpieces. The loop executes the first visit
+of the newest order (setting off no earlier than ``depart_at``, and abandoning a move already
+under way only while paused or when the decision says ``retarget``); the safety supervisor
+underneath may pause the robot at any time, whatever the planner said.
 """
 
 from __future__ import annotations

@@ -70,8 +70,8 @@ class _Schedules:
     goal_q: np.ndarray  # (C, S, 6) joints at its end
 
     def at(self, rows: np.ndarray, times: np.ndarray):
-        """Joints (R, T, 6), target workpiece (R, T) (-1: no target check) and done (R, T) of
-        candidates ``rows`` at ``times`` (R, T)."""
+        """Joints (R, T, 6), target workpiece (R, T) (-1: no target check), done (R, T) and the
+        segment under way (R, T) of candidates ``rows`` at ``times`` (R, T)."""
         ends = self.ends[rows]  # (R, S)
         segment = (ends[:, None, :] <= times[..., None]).sum(axis=-1)  # (R, T)
         done = segment >= ends.shape[1]
@@ -131,8 +131,8 @@ def _danger(
     hands: np.ndarray,
     margin: float,
 ) -> np.ndarray:
-    """(R, T) the supervisor would hold the robot at joints ``q`` (R, T, 6) with hands (T, H, 2)
-    (its target check where ``target`` >= 0)."""
+    """(R, T) the supervisor would hold the robot at joints ``q`` (R, T, 6), or (R, 1, 6) for
+    one pose per row, with hands (T, H, 2) (its target check where ``target`` (R, T) >= 0)."""
     danger = clearance.arm_margins(q, hands[None]) < margin
     checked = target >= 0
     if checked.any():
@@ -183,10 +183,11 @@ def rollout(
     hands = np.full((samples, 0, 2), np.nan)
     if samples:
         hands = np.asarray(hands_at(times), dtype=np.float64).reshape(samples, -1, 2)
-    known = np.isfinite(hands).all(axis=-1).any(axis=-1)  # (T,) some hand is predicted
+    seen = np.isfinite(hands).all(axis=-1)  # (T, H)
+    known = seen.any(axis=-1)  # (T,) some hand is predicted
     if known.any():
         last = int(np.flatnonzero(known)[-1]) + 1  # after the last known hand nobody stops it
-        times, hands = times[:last], hands[:last]
+        times, hands = times[:last], hands[:last][:, seen.any(axis=0)]  # hands ever predicted
         clear_needed = max(1, math.ceil(resume_after / step - 1e-9))
         # Beyond the samples nothing is in the way: a pause there ends clear_needed steps on.
         later = times[-1] + step * np.arange(1, clear_needed + 1)
@@ -218,7 +219,7 @@ def rollout(
             # Held at q_stop while the hands stay close; resumes after clear_needed clear samples.
             held = _danger(
                 clearance,
-                np.broadcast_to(q_stop[:, None, :], (rows.size, window.size, 6)),
+                q_stop[:, None, :],  # one pose per row, its kinematics once, for every time
                 np.broadcast_to(target_stop[:, None], (rows.size, window.size)),
                 hands[first:],
                 margin,
