@@ -87,6 +87,46 @@ class _Schedules:
         target = np.where(final & (node > 0) & ~done, node - 1, -1)
         return q, target, done, segment
 
+    def resume(
+        self,
+        rows: np.ndarray,
+        segment: np.ndarray,
+        q_stop: np.ndarray,
+        t_stop: np.ndarray,
+        t_go: np.ndarray,
+        speed: float,
+        acceleration: float,
+    ) -> None:
+        """Candidates ``rows``, stopped at ``t_stop`` in ``segment`` at joints ``q_stop``, go on
+        at ``t_go``: a move restarts from rest at ``q_stop``, a service finishes what was left,
+        a wait ends as planned (or at once); every later segment shifts with it."""
+        pick = rows, segment
+        kind, end = self.kind[pick], self.ends[pick]
+        resumed_move = movej_durations(q_stop, self.goal_q[pick], speed, acceleration)
+        remaining = np.where(
+            kind == MOVE, resumed_move,
+            np.where(kind == SERVE, end - t_stop, np.maximum(end - t_go, 0.0)),
+        )  # fmt: skip
+        shift = t_go + remaining - end
+        later = np.arange(self.ends.shape[1])[None, :] >= segment[:, None]
+        self.ends[rows] += np.where(later, shift[:, None], 0.0)
+        self.duration[pick] = remaining
+        self.start_q[pick] = np.where((kind == MOVE)[:, None], q_stop, self.start_q[pick])
+
+
+def _release(held: np.ndarray, stopped: np.ndarray, clear_needed: int) -> np.ndarray:
+    """Per row of ``held`` (R, T: the supervisor would hold the robot at sample t), the index of
+    the sample at which a robot stopped at sample ``stopped`` (R,) resumes: the end of the first
+    ``clear_needed`` clear samples after it; samples past T are clear (nothing is known there),
+    so the index may be up to T + clear_needed - 1."""
+    rows, samples = held.shape
+    clear = np.ones((rows, samples + clear_needed), dtype=bool)
+    clear[:, :samples] = ~held
+    clear[np.arange(samples + clear_needed)[None, :] <= stopped[:, None]] = False
+    runs = np.cumsum(np.pad(clear, ((0, 0), (1, 0))), axis=1)  # clear samples before each
+    full = runs[:, clear_needed:] - runs[:, :-clear_needed] == clear_needed
+    return clear_needed - 1 + full.argmax(axis=1)
+
 
 def _schedules(
     poses: np.ndarray,
@@ -214,7 +254,7 @@ def rollout(
             if not rows.size:
                 break
             at = np.arange(rows.size)
-            q_stop, target_stop, seg = q[at, k], target[at, k], segment[at, k]
+            q_stop, target_stop, segment_stop = q[at, k], target[at, k], segment[at, k]
             stops[rows] += 1
             # Held at q_stop while the hands stay close; resumes after clear_needed clear samples.
             held = _danger(
@@ -224,27 +264,9 @@ def rollout(
                 hands[first:],
                 margin,
             )
-            clear = np.ones((rows.size, window.size + clear_needed), dtype=bool)
-            clear[:, : window.size] = ~held
-            clear[np.arange(window.size + clear_needed)[None, :] <= k[:, None]] = False
-            runs = np.cumsum(np.pad(clear, ((0, 0), (1, 0))), axis=1)
-            full = runs[:, clear_needed:] - runs[:, :-clear_needed] == clear_needed
-            release = clear_needed - 1 + full.argmax(axis=1)  # index into window + padding
-            t_stop = window[k]
-            t_go = extended[first + release]
+            release = _release(held, k, clear_needed)  # index into window + padding
+            t_stop, t_go = window[k], extended[first + release]
             paused[rows] += t_go - t_stop
             restart[rows] = t_go
-            # Shift the rest of each row: the segment under way resumes at t_go.
-            pick = rows, seg
-            kind, end = plan.kind[pick], plan.ends[pick]
-            resumed_move = movej_durations(q_stop, plan.goal_q[pick], speed, acceleration)
-            remaining = np.where(
-                kind == MOVE, resumed_move,
-                np.where(kind == SERVE, end - t_stop, np.maximum(end - t_go, 0.0)),
-            )  # fmt: skip
-            shift = t_go + remaining - end
-            later_segments = np.arange(plan.ends.shape[1])[None, :] >= seg[:, None]
-            plan.ends[rows] += np.where(later_segments, shift[:, None], 0.0)
-            plan.duration[pick] = remaining
-            plan.start_q[pick] = np.where((kind == MOVE)[:, None], q_stop, plan.start_q[pick])
+            plan.resume(rows, segment_stop, q_stop, t_stop, t_go, speed, acceleration)
     return RolloutResult(finish=plan.ends[:, -1].copy(), stops=stops, paused=paused)
