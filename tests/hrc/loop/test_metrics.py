@@ -82,20 +82,22 @@ def test_bad_visits_are_rejected(episode):
         interferences([(9, 0.0, 0.0, 1.0)], episode)
 
 
-def metrics(makespan, stops, distance, replan_ms=1.0):
-    return EpisodeMetrics(makespan, 1.0, stops, distance, 1, 0.5, 10, replan_ms)
+def metrics(makespan, stops, distance, replan_ms=1.0, violations=0):
+    return EpisodeMetrics(makespan, 1.0, stops, distance, violations, 1, 0.5, 10, replan_ms)
 
 
 def test_aggregate_means_medians_sums_and_the_minimum_distance():
     """Means and medians per metric, counts summed, NaN replan times ignored."""
     summary = aggregate(
-        [metrics(10.0, 1, 0.4), metrics(20.0, 0, 0.3), metrics(60.0, 2, math.inf, math.nan)]
-    )
+        [metrics(10.0, 1, 0.4), metrics(20.0, 0, 0.3, violations=2),
+         metrics(60.0, 2, math.inf, math.nan)]
+    )  # fmt: skip
     assert summary["episodes"] == 3
     assert summary["makespan_mean"] == pytest.approx(30.0)  # (10 + 20 + 60) / 3
     assert summary["makespan_median"] == pytest.approx(20.0)
     assert summary["safety_stops_sum"] == 3
     assert summary["interferences_sum"] == 3
+    assert summary["separation_violations_sum"] == 2
     assert summary["min_hand_robot_distance_min"] == pytest.approx(0.3)
     assert summary["median_replan_ms_median"] == pytest.approx(1.0)  # the NaN is left out
     with pytest.raises(ValueError, match="at least one"):
