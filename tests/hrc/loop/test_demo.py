@@ -50,6 +50,19 @@ def test_demo_csv_rows_agree_with_the_json_aggregates(report):
         assert np.mean(mine) == pytest.approx(values["makespan_mean"])
 
 
+def test_the_video_shows_its_seconds_at_its_frame_rate(report):
+    """4 s at the default 15 fps: 60 frames of 160 x 120, every other frame of the episode."""
+    import av
+
+    out, summary = report
+    assert summary["config"]["video_fps"] == 15
+    with av.open(str(out / "episode.mp4")) as container:
+        stream = container.streams.video[0]
+        frames = [frame.to_ndarray(format="rgb24") for frame in container.decode(stream)]
+        assert stream.average_rate == 15
+    assert len(frames) == 60 and frames[0].shape == (120, 160, 3)
+
+
 def test_demo_says_where_its_time_went(report):
     """summary.json splits the wall time into render, forecast, plan, report and other; the
     parts add up to it, and each part that ran took time."""
@@ -83,7 +96,7 @@ def test_suite_runs_every_planner_on_the_same_episodes():
     "changes, field",
     [({"episodes": 0}, "episodes"), ({"planners": ("proactive", "clairvoyant")}, "planners"),
      ({"video_size": (321, 240)}, "video_size"), ({"seconds": -1.0}, "seconds"),
-     ({"video_shadows": "yes"}, "video_shadows")],
+     ({"video_shadows": "yes"}, "video_shadows"), ({"video_fps": 60}, "video_fps")],
 )  # fmt: skip
 def test_bad_demo_settings_name_the_field(changes, field):
     with pytest.raises(ValueError, match=f"demo.{field}"):

@@ -14,7 +14,8 @@ checkpoint ships). The report folder holds:
 * ``gantt_<planner>.png``: robot visits against hand occupancy per workpiece, first episode;
 * ``keyframes.png``: overhead frames of the first episode with true (green) and forecast (blue)
   hands at the five key times, and the proactive plan;
-* ``episode.mp4``: the first episode with the proactive robot, forecast and plan overlaid.
+* ``episode.mp4``: the first episode with the proactive robot, forecast and plan overlaid
+  (``video_seconds`` at ``video_fps``).
 
 Rendering is what a demo on the CPU spends its time on, so only what is looked at is
 rendered: the frames the forecaster samples (8 of every 2 s window, at the 160 x 120 it was
@@ -62,6 +63,8 @@ class DemoConfig:
     forecaster_frame: tuple[int, int] = (160, 120)
     video_size: tuple[int, int] = (320, 240)
     video_seconds: float = 20.0
+    # Half the simulation's 30 fps: every other frame, half the video's rendering time.
+    video_fps: int = 15
     # The key light's shadows in the video and key frames: three times the rendering time.
     video_shadows: bool = False
     keyframes: int = 4
@@ -85,6 +88,11 @@ class DemoConfig:
             )
         if any(v % 2 for v in self.video_size):
             raise ValueError(f"demo.video_size must be even (H.264), got {self.video_size}")
+        if not (isinstance(self.video_fps, int) and 1 <= self.video_fps <= 30):
+            raise ValueError(
+                f"demo.video_fps must be a whole number in 1..30 (the simulation's), got "
+                f"{self.video_fps!r}"
+            )
         if not isinstance(self.video_shadows, bool):
             raise ValueError(
                 f"demo.video_shadows must be true or false, got {self.video_shadows!r}"
@@ -165,7 +173,7 @@ def run_demo(
         workcell if forecaster is None else with_image_size(workcell, config.forecaster_frame)
     )
     total = config.episodes * len(config.planners)
-    video_frames = int(config.video_seconds * 30)
+    video_frames = int(config.video_seconds * config.video_fps)
     bar = tqdm(total=total + video_frames, desc="forehand demo", unit="step", disable=not progress,
                file=sys.stderr)  # fmt: skip
     run = run_suite(
@@ -280,7 +288,7 @@ def _write_pictures(out: Path, run, workcell, config: DemoConfig, bar, ledger) -
     video_cell = with_image_size(workcell, config.video_size)
     episode_video(out / "episode.mp4", video_cell, episode, log, history,
                   seconds=config.video_seconds, progress=lambda: bar.update(1),
-                  shadows=config.video_shadows, ledger=ledger)  # fmt: skip
+                  shadows=config.video_shadows, ledger=ledger, fps=config.video_fps)  # fmt: skip
     _keyframes(out / "keyframes.png", video_cell, episode, log, history, config, ledger)
 
 

@@ -184,11 +184,14 @@ def episode_video(
     progress=None,
     shadows: bool = False,
     ledger: TimeLedger | None = None,
+    fps: float | None = None,
 ) -> Path:
     """The episode with the robot's real joint path, the latest forecast and the plan drawn on
-    (``workcell``'s camera sets the size; ``seconds`` caps the length). Frames are rendered a
-    second at a time as they are written; ``shadows``: the key light's shadows (three times
-    the rendering time on the CPU); ``ledger`` counts the rendering as ``render``."""
+    (``workcell``'s camera sets the size; ``seconds`` caps the length). ``fps``: frames per
+    second of the video (default the episode's; fewer shows the episode frame nearest each
+    video frame's time, and only those are rendered). Frames are rendered a second at a time
+    as they are written; ``shadows``: the key light's shadows (three times the rendering time
+    on the CPU); ``ledger`` counts the rendering as ``render``."""
     from PIL import Image, ImageDraw
 
     from forehand.forecasting.video import write_clip
@@ -199,9 +202,14 @@ def episode_video(
     if seconds is not None:
         end = min(end, seconds)
     count = min(int(end * episode.fps), episode.num_frames)
+    fps = episode.fps if fps is None else float(fps)
+    if not 0 < fps <= episode.fps:
+        raise ValueError(f"video fps must be in (0, {episode.fps:g}], the episode's, got {fps}")
+    shown = np.round(np.arange(int(count * fps / episode.fps)) * episode.fps / fps).astype(int)
+    shown = shown[shown < count]
     steps = _log_steps(episode, log, np.arange(episode.num_frames))
     frames = _episode_frames(workcell, episode, log.q[steps], shadows, ledger)
-    chunk = max(int(round(episode.fps)), 1)
+    chunk = max(int(round(fps)), 1)
 
     def annotate(frame: np.ndarray, f: int) -> np.ndarray:
         time = f / episode.fps
@@ -222,15 +230,15 @@ def episode_video(
         return np.asarray(image)
 
     def annotated():
-        for first in range(0, count, chunk):
-            images = frames.render(range(first, min(first + chunk, count)))
-            for f, frame in enumerate(images, start=first):
-                yield annotate(frame, f)
+        for first in range(0, len(shown), chunk):
+            batch = shown[first : first + chunk]
+            for f, frame in zip(batch, frames.render(batch)):
+                yield annotate(frame, int(f))
                 if progress is not None:
                     progress()
 
     try:
-        return write_clip(path, annotated(), fps=episode.fps)
+        return write_clip(path, annotated(), fps=fps)
     finally:
         frames.close()
 
