@@ -173,7 +173,7 @@ def run_suite(
     episode's frames are rendered once, only those the forecaster samples, and shared by the
     forecast-driven planners. ``keep``: seeds whose logs and forecasts are kept (the demo's
     plots); ``progress`` is called after each run. ``ledger``: where the time went
-    (``render``, ``forecast``, and ``plan``: the rest of the episode runs).
+    (``render``, ``forecast``, and ``plan``: making the planners and the rest of the runs).
     ``hand_source``: the simulated tracker every planner and the supervisor see the hands
     through (default :class:`HandSourceConfig`: noise, latency, dropouts, occlusion).
     """
@@ -206,12 +206,13 @@ def run_suite(
                 kwargs["config"] = PERFECT_OCCUPANCY if forecaster is None else LEARNED_OCCUPANCY
             if name == "oracle":
                 kwargs["truth"] = oracle_truth(episode)
+            # "plan": making the planner and the episode run, less its forecasts and frames.
+            started = ledger.start("plan")
             planner = make_planner(name, workcell, **kwargs)
             forecast_fn = None
             if name in FORECAST_PLANNERS:
                 source = learned if learned is not None else perfect_forecast_fn(episode, camera)
                 forecast_fn = RecordingForecast(source, ledger)
-            started = ledger.start("plan")  # the episode run, less its forecasts and frames
             log = run_episode(
                 workcell, episode, planner, forecast_fn=forecast_fn, supervisor_config=safety,
                 hand_source=hand_source,
