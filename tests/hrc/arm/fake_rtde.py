@@ -115,10 +115,26 @@ class _Receive:
         self._arm.calls.append(("disconnect", "receive"))
 
 
-def fake_modules(arm: FakeArm) -> tuple[types.ModuleType, types.ModuleType]:
-    """``(rtde_control, rtde_receive)`` modules whose interfaces drive ``arm``."""
+class _IO:
+    def __init__(self, arm: FakeArm, host: str) -> None:
+        arm.hosts.append(("io", host))
+        self._arm = arm
+
+    def setSpeedSlider(self, speed: float) -> bool:
+        self._arm.calls.append(("setSpeedSlider", speed))
+        return True
+
+    def disconnect(self) -> None:
+        self._arm.calls.append(("disconnect", "io"))
+
+
+def fake_modules(arm: FakeArm) -> tuple[types.ModuleType, types.ModuleType, types.ModuleType]:
+    """``(rtde_control, rtde_receive, rtde_io)`` modules whose interfaces drive ``arm`` (the
+    speed slider is recorded, not simulated)."""
     control = types.ModuleType("rtde_control")
     control.RTDEControlInterface = lambda host: _Control(arm, host)
     receive = types.ModuleType("rtde_receive")
     receive.RTDEReceiveInterface = lambda host: _Receive(arm, host)
-    return control, receive
+    io = types.ModuleType("rtde_io")
+    io.RTDEIOInterface = lambda host: _IO(arm, host)
+    return control, receive, io

@@ -397,3 +397,36 @@ def test_make_robot_errors(kind, kwargs, message):
     """Unknown kinds, missing workcell or host and malformed URLs are named."""
     with pytest.raises(ValueError, match=message):
         make_robot(kind, **kwargs)
+
+
+def test_the_speed_slider_stretches_a_move_in_time_not_in_space():
+    """At half speed a move takes twice as long, passes through the same joints (the path is
+    the trajectory's), and reports half the joint speed; changed mid-move the arm continues
+    from where it is; a dwell is not slowed."""
+    from forehand.hrc.arm.robot import SetSpeed
+
+    workcell = Workcell()
+    target = inspection_joints(workcell)[0]
+    full = SimulatedUR10e(workcell)
+    full.connect()
+    full.send(MoveJ(target))
+    full.advance_to(0.4)
+    q_full, qd_full = full.q, full.qd
+    half = SimulatedUR10e(workcell)
+    half.connect()
+    half.send(SetSpeed(0.5))
+    half.send(MoveJ(target))
+    half.advance_to(0.8)
+    np.testing.assert_allclose(half.q, q_full, atol=1e-12)
+    np.testing.assert_allclose(half.qd, 0.5 * qd_full, atol=1e-12)
+    duration = movej(workcell.robot.home_joints, target, workcell.robot.speed,
+                     workcell.robot.acceleration).duration  # fmt: skip
+    half.send(SetSpeed(1.0))  # back to full speed at 0.8 s: 0.4 s of trajectory done
+    assert half.advance_to(10.0, until_idle=True) == pytest.approx(0.8 + duration - 0.4)
+    np.testing.assert_allclose(half.q, target, atol=1e-12)
+    half.send(SetSpeed(0.1))
+    half.send(Dwell(1.0))
+    start = half.time
+    assert half.advance_to(start + 5.0, until_idle=True) == pytest.approx(start + 1.0)
+    with pytest.raises(ValueError, match=r"SetSpeed.fraction must be in \(0, 1\]"):
+        SetSpeed(0.0)

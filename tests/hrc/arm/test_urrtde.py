@@ -15,6 +15,7 @@ from forehand.hrc.arm.robot import (
     NotConnectedError,
     Pause,
     Resume,
+    SetSpeed,
     Stop,
     URRTDERobot,
     pose_from_axis_angle,
@@ -64,7 +65,7 @@ def run(arm, robot, seconds, period=0.01):
 def test_connect_opens_both_interfaces_on_the_host(arm, robot):
     """connect() opens the control and the receive interface on the host, once."""
     robot.connect()
-    assert arm.hosts == [("control", HOST), ("receive", HOST)]
+    assert arm.hosts == [("control", HOST), ("receive", HOST), ("io", HOST)]
     assert robot.is_connected and robot.robot_mode == 7 and robot.safety_mode == 1
 
 
@@ -237,7 +238,7 @@ def test_pose_from_axis_angle_inverts_the_rotation_vector(angle):
 
 
 def test_disconnect_stops_the_arm_first(arm, robot, targets):
-    """disconnect: a blocking stopJ, stopScript, then both interfaces closed; then unusable."""
+    """disconnect: a blocking stopJ, stopScript, then the interfaces closed; then unusable."""
     robot.send(MoveJ(targets[0]))
     arm.calls.clear()
     robot.disconnect()
@@ -246,6 +247,7 @@ def test_disconnect_stops_the_arm_first(arm, robot, targets):
         ("stopScript",),
         ("disconnect", "control"),
         ("disconnect", "receive"),
+        ("disconnect", "io"),
     ]
     assert not robot.is_connected
     with pytest.raises(NotConnectedError, match=f"URRTDERobot\\({HOST}\\): cannot observe"):
@@ -253,15 +255,30 @@ def test_disconnect_stops_the_arm_first(arm, robot, targets):
 
 
 def test_imports_ur_rtde_by_default(monkeypatch, workcell, targets):
-    """Without modules=, connect() imports rtde_control and rtde_receive."""
+    """Without modules=, connect() imports rtde_control, rtde_receive and rtde_io."""
     arm = FakeArm(workcell.robot.home_joints)
-    control, receive = fake_modules(arm)
+    control, receive, io = fake_modules(arm)
     monkeypatch.setitem(sys.modules, "rtde_control", control)
     monkeypatch.setitem(sys.modules, "rtde_receive", receive)
+    monkeypatch.setitem(sys.modules, "rtde_io", io)
     robot = URRTDERobot(HOST, clock=arm.clock)
     robot.connect()
     robot.send(MoveJ(targets[0]))
-    assert arm.hosts == [("control", HOST), ("receive", HOST)] and len(moves(arm)) == 1
+    assert arm.hosts == [("control", HOST), ("receive", HOST), ("io", HOST)]
+    assert len(moves(arm)) == 1
+
+
+def test_set_speed_is_the_speed_slider(workcell, arm, targets):
+    """SetSpeed goes to RTDEIOInterface.setSpeedSlider and is reported; without rtde_io it is a
+    clear error."""
+    robot = URRTDERobot(HOST, workcell, clock=arm.clock, modules=fake_modules(arm))
+    robot.connect()
+    robot.send(SetSpeed(0.25))
+    assert ("setSpeedSlider", 0.25) in arm.calls and robot.observe().speed_fraction == 0.25
+    bare = URRTDERobot(HOST, workcell, clock=arm.clock, modules=fake_modules(arm)[:2])
+    bare.connect()
+    with pytest.raises(RuntimeError, match="SetSpeed needs the rtde_io interface"):
+        bare.send(SetSpeed(0.5))
 
 
 def test_urrtde_missing_dependency_message():

@@ -49,6 +49,7 @@ __all__ = [
     "Robot",
     "RobotEvent",
     "RobotObservation",
+    "SetSpeed",
     "SimulatedUR10e",
     "Stop",
     "URRTDERobot",
@@ -114,7 +115,21 @@ class Stop:
     """Abandon the queue now and the current command once at rest; then idle, not paused."""
 
 
-Command = MoveJ | Dwell | Pause | Resume | Stop
+@dataclass(frozen=True)
+class SetSpeed:
+    """The speed slider: every move from now on (the current one included) runs at
+    ``fraction`` of its planned speed, its path unchanged (the trajectory's time is stretched);
+    dwells are not affected. Speed and separation monitoring slows the arm with it."""
+
+    fraction: float
+
+    def __post_init__(self) -> None:
+        if isinstance(self.fraction, bool) or not 0.0 < float(self.fraction) <= 1.0:
+            raise ValueError(f"SetSpeed.fraction must be in (0, 1], got {self.fraction!r}")
+        object.__setattr__(self, "fraction", float(self.fraction))
+
+
+Command = MoveJ | Dwell | Pause | Resume | Stop | SetSpeed
 
 
 @dataclass(frozen=True)
@@ -139,6 +154,7 @@ class RobotObservation:
     busy: bool  # executing or holding a command
     current: str  # "movej", "dwell" or "idle"
     events: tuple[RobotEvent, ...]  # since the previous observe(), in order, each once
+    speed_fraction: float = 1.0  # the speed slider (SetSpeed)
 
     @property
     def tcp_position(self) -> np.ndarray:
@@ -187,6 +203,13 @@ class _Active:
     rate: float = 0.0
     left: float = 0.0
     dropping: bool = False  # a Stop: abandon the command once at rest
+    # A running MoveJ under the speed slider: at ``since`` it was ``tau0`` seconds into its
+    # trajectory, whose time runs ``scale`` times as fast as the clock from then on.
+    tau0: float = 0.0
+    scale: float = 1.0
+
+    def trajectory_time(self, t: float) -> float:
+        return self.tau0 + self.scale * (t - self.since)
 
     @property
     def end(self) -> float:
@@ -238,6 +261,7 @@ class SimulatedUR10e:
         self._paused = False
         self._connected = False
         self._unreported: list[RobotEvent] = []
+        self._scale = 1.0  # the speed slider
 
     # -- state -----------------------------------------------------------------------------
 
@@ -300,6 +324,7 @@ class SimulatedUR10e:
             busy=self.busy,
             current=_current(None if self._active is None else self._active.command),
             events=events,
+            speed_fraction=self._scale,
         )
 
     def send(self, command: Command) -> None:
@@ -319,6 +344,12 @@ class SimulatedUR10e:
                 if active is not None and active.phase == _HOLD:
                     self._continue(active)
                 # A brake in progress runs to rest first; _at_rest then re-plans.
+        elif isinstance(command, SetSpeed):
+            if active is not None and active.phase == _RUN and active.trajectory is not None:
+                tau = min(active.trajectory_time(self._time), active.trajectory.duration)
+                active.since, active.tau0, active.scale = self._time, tau, command.fraction
+                active.duration = (active.trajectory.duration - tau) / command.fraction
+            self._scale = command.fraction
         elif isinstance(command, Stop):
             self._queue.clear()
             self._paused = False
@@ -377,7 +408,8 @@ class SimulatedUR10e:
             self._active = _Active(command, _RUN, self._time, float(command.seconds))
         else:
             trajectory = self._plan(command)
-            self._active = _Active(command, _RUN, self._time, trajectory.duration, trajectory)
+            self._active = _Active(command, _RUN, self._time, trajectory.duration / self._scale,
+                                   trajectory, scale=self._scale)  # fmt: skip
         self._record("start", command)
 
     def _plan(self, command: MoveJ) -> JointTrajectory:
@@ -396,7 +428,11 @@ class SimulatedUR10e:
             return
         trajectory = active.trajectory
         reach = float(np.max(np.abs(trajectory.q1 - trajectory.q0)))
-        s0, v0 = _path_state(trajectory, now - active.since) if reach > 0 else (1.0, 0.0)
+        if reach > 0:
+            s0, v0 = _path_state(trajectory, active.trajectory_time(now))
+            v0 *= active.scale  # path speed on the clock, under the slider
+        else:
+            s0, v0 = 1.0, 0.0
         if not v0 > 0 or not s0 < 1.0:
             active.phase, active.since, active.duration = _HOLD, now, math.inf
             self._qd = np.zeros(6)
@@ -426,7 +462,8 @@ class SimulatedUR10e:
             active.duration = active.left
         else:
             active.trajectory = self._plan(active.command)
-            active.duration = active.trajectory.duration
+            active.tau0, active.scale = 0.0, self._scale
+            active.duration = active.trajectory.duration / self._scale
 
     def _move_to(self, t: float) -> None:
         """Set the clock to ``t`` and the joints to the active phase's state there."""
@@ -441,8 +478,9 @@ class SimulatedUR10e:
             if t >= active.end:  # exactly the target, not q0 + delta * (1 - ulp)
                 self._q, self._qd = trajectory.q1.copy(), np.zeros(6)
             else:
-                u = t - active.since
-                self._q, self._qd = trajectory.position(u), trajectory.velocity(u)
+                u = active.trajectory_time(t)
+                self._q = trajectory.position(u)
+                self._qd = active.scale * trajectory.velocity(u)
             return
         u = min(t - active.since, active.duration)
         s = min(active.s0 + active.v0 * u - 0.5 * active.rate * u * u, 1.0)
@@ -462,16 +500,17 @@ class SimulatedUR10e:
 # -- the real UR10e through ur_rtde ------------------------------------------------------------
 
 
-def _import_rtde() -> tuple[Any, Any]:
+def _import_rtde() -> tuple[Any, Any, Any]:
     try:
         import rtde_control
+        import rtde_io
         import rtde_receive
     except ImportError as error:
         raise ImportError(
-            "URRTDERobot needs the ur_rtde Python package (modules rtde_control, rtde_receive): "
-            "pip install ur-rtde"
+            "URRTDERobot needs the ur_rtde Python package (modules rtde_control, rtde_receive, "
+            "rtde_io): pip install ur-rtde"
         ) from error
-    return rtde_control, rtde_receive
+    return rtde_control, rtde_receive, rtde_io
 
 
 def pose_from_axis_angle(pose: np.ndarray) -> np.ndarray:
@@ -505,8 +544,10 @@ class URRTDERobot:
     world frame of ``workcell`` (its robot's base pose times the RTDE TCP pose; the default
     :class:`RobotConfig` mounting without a workcell).
 
-    ``modules`` injects ``(rtde_control, rtde_receive)`` (tests use a fake); by default they
-    are imported on :meth:`connect`.
+    ``SetSpeed`` -> the speed slider, ``RTDEIOInterface.setSpeedSlider(fraction)``.
+
+    ``modules`` injects ``(rtde_control, rtde_receive[, rtde_io])`` (tests use a fake); by
+    default they are imported on :meth:`connect`.
     """
 
     def __init__(
@@ -538,6 +579,8 @@ class URRTDERobot:
         self._base = base_transform(RobotConfig() if workcell is None else workcell.robot)
         self._control: Any = None
         self._receive: Any = None
+        self._io: Any = None
+        self._speed_fraction = 1.0
         self._reset()
 
     def _reset(self) -> None:
@@ -571,9 +614,11 @@ class URRTDERobot:
         """Open the control and receive interfaces (idempotent)."""
         if self._control is not None:
             return
-        rtde_control, rtde_receive = self._modules or _import_rtde()
+        modules = self._modules or _import_rtde()
+        rtde_control, rtde_receive = modules[:2]
         control = rtde_control.RTDEControlInterface(self.host)
         self._receive = rtde_receive.RTDEReceiveInterface(self.host)
+        self._io = modules[2].RTDEIOInterface(self.host) if len(modules) > 2 else None
         self._control = control
         self._reset()
 
@@ -586,7 +631,9 @@ class URRTDERobot:
         finally:
             self._control.disconnect()
             self._receive.disconnect()
-            self._control = self._receive = None
+            if self._io is not None:
+                self._io.disconnect()
+            self._control = self._receive = self._io = None
             self._reset()
 
     def observe(self) -> RobotObservation:
@@ -607,6 +654,7 @@ class URRTDERobot:
             busy=self._active is not None or bool(self._queue),
             current=_current(self._active),
             events=events,
+            speed_fraction=self._speed_fraction,
         )
 
     def send(self, command: Command) -> None:
@@ -637,6 +685,14 @@ class URRTDERobot:
             elif isinstance(active, Dwell):
                 self._dwell_since = now
             self._start_next(now)
+        elif isinstance(command, SetSpeed):
+            if self._io is None:
+                raise RuntimeError(
+                    f"URRTDERobot({self.host}): SetSpeed needs the rtde_io interface (the speed "
+                    "slider); it was not given"
+                )
+            self._io.setSpeedSlider(command.fraction)
+            self._speed_fraction = command.fraction
         elif isinstance(command, Stop):
             self._queue.clear()
             self._paused = self._resend = False
