@@ -116,7 +116,7 @@ def test_robot_waits_for_a_hand_on_its_target(workcell):
     # stopped, then allowed only slow creeps (speed and separation monitoring), never there
     assert log.safety_stops >= 1 and log.separation_violations == 0
     first_hold = int(np.argmax(log.paused))
-    assert 0 < first_hold and log.times[first_hold] < 2.0  # it set off, then stopped
+    assert 0 < first_hold and log.times[first_hold] < 3.0  # it set off, slowed, then stopped
     assert np.any(log.q[first_hold] != log.q[0])
     # between the first hold and the hand's leaving the arm is held or creeps at a tenth of
     # its speed or less; it is not on the workpiece before the hand has gone

@@ -7,7 +7,12 @@ from forehand.hrc.arm.ik import inspection_joints
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.perception.hands import HandReport
 from forehand.hrc.safety.separation import SeparationConfig, protective_distance, stopping_time
-from forehand.hrc.safety.supervisor import SafetySupervisor, hand_arm_distance
+from forehand.hrc.safety.supervisor import (
+    MIN_FRACTION,
+    SLIDER_STEPS,
+    SafetySupervisor,
+    hand_arm_distance,
+)
 
 
 def test_protective_distance_adds_up_the_standard_terms():
@@ -48,27 +53,49 @@ def hand_at_distance(workcell, q, target):
     raise AssertionError("no such hand")
 
 
-def test_a_fast_arm_stops_for_a_hand_a_still_arm_keeps_working_beside(workcell):
-    """The same hand 0.3 m from the arm: beyond the static 0.2 m clearance, so a dwelling arm
-    keeps going; inside the protective separation of an arm moving at 1 rad/s, so it stops."""
+def test_speed_and_separation_monitoring_slows_then_stops(workcell):
+    """A hand 0.30 m from the arm: beyond the static 0.2 m clearance, so a dwelling arm keeps
+    going; an arm moving at 1 rad/s is slowed by the slider to a setting that keeps the
+    protective separation there. At 0.21 m even the slowest setting is too fast: it stops."""
     q = inspection_joints(workcell)[1]
+    fast = np.array([1.0, 0, 0, 0, 0, 0])
     hand = hand_at_distance(workcell, q, 0.30)
     still = SafetySupervisor(workcell)
-    assert not still.update(0.0, q, None, hand, qd=np.zeros(6))
+    assert not still.update(0.0, q, None, hand, qd=np.zeros(6)) and still.speed_fraction == 1.0
     moving = SafetySupervisor(workcell)
-    assert moving.update(0.0, q, None, hand, qd=np.array([1.0, 0, 0, 0, 0, 0]))
-    assert moving.last_required > 0.30
+    assert not moving.update(0.0, q, None, hand, qd=fast)
+    assert MIN_FRACTION <= moving.speed_fraction < 1.0 and moving.speed_fraction in SLIDER_STEPS
+    assert moving.last_required <= 0.30 + 1e-9  # kept at the chosen setting
+    near = hand_at_distance(workcell, q, 0.21)
+    assert not SafetySupervisor(workcell).update(0.0, q, None, near, qd=np.zeros(6))
+    assert SafetySupervisor(workcell).update(0.0, q, None, near, qd=fast)
 
 
-def test_an_old_report_needs_more_room(workcell):
+def test_the_slider_speeds_up_only_after_resume_after(workcell):
     q = inspection_joints(workcell)[1]
-    qd = np.array([0.3, 0, 0, 0, 0, 0])
-    hand = hand_at_distance(workcell, q, 0.35)
+    fast = np.array([1.0, 0, 0, 0, 0, 0])
+    supervisor = SafetySupervisor(workcell)
+    supervisor.update(0.0, q, None, hand_at_distance(workcell, q, 0.30), qd=fast)
+    slow = supervisor.speed_fraction
+    gone = np.full((2, 3), np.nan)
+    far = np.array([[0.0, -5.0, 0.0], [np.nan] * 3])  # seen, far away
+    supervisor.update(0.1, q, None, far, qd=slow * fast, speed_fraction=slow)
+    assert supervisor.speed_fraction == slow  # room for more, not yet for long enough
+    supervisor.update(0.45, q, None, far, qd=slow * fast, speed_fraction=slow)
+    assert supervisor.speed_fraction == 1.0 and supervisor.safety_stops == 0
+    assert np.isnan(gone).all()
+
+
+def test_an_old_report_allows_less_speed(workcell):
+    q = inspection_joints(workcell)[1]
+    qd = np.array([0.6, 0, 0, 0, 0, 0])
+    hand = hand_at_distance(workcell, q, 0.45)
+    seen = np.array([True, False])
     fresh = SafetySupervisor(workcell)
-    fresh.update(1.0, q, None, HandReport(0.95, hand, np.array([True, False]), np.ones(2)), qd)
+    fresh.update(1.0, q, None, HandReport(0.95, hand, seen, np.ones(2)), qd)
     stale = SafetySupervisor(workcell)
-    stale.update(1.0, q, None, HandReport(0.5, hand, np.array([True, False]), np.ones(2)), qd)
-    assert stale.last_required == pytest.approx(fresh.last_required + 1.6 * 0.45, abs=0.05)
+    stale.update(1.0, q, None, HandReport(0.9, hand, seen, np.ones(2)), qd)
+    assert not stale.paused and stale.speed_fraction < fresh.speed_fraction
 
 
 def test_a_hand_hidden_under_the_arm_is_not_forgotten(workcell):

@@ -44,7 +44,16 @@ import numpy as np
 
 from forehand.forecasting.forecast import HandForecast
 
-from forehand.hrc.arm.robot import Dwell, MoveJ, Pause, Resume, Robot, RobotObservation, Stop
+from forehand.hrc.arm.robot import (
+    Dwell,
+    MoveJ,
+    Pause,
+    Resume,
+    Robot,
+    RobotObservation,
+    SetSpeed,
+    Stop,
+)
 from forehand.hrc.arm.travel import robot_poses
 from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.workcell import Workcell
@@ -237,26 +246,24 @@ class _Loop:
                 else:
                     self.go(first)
 
-    def go(self, workpiece: int, speed_fraction: float = 1.0) -> None:
+    def go(self, workpiece: int) -> None:
         self.target, self.phase = workpiece, "moving"
         self.service_start = math.nan
-        speed = None if speed_fraction >= 1.0 else speed_fraction * self.workcell.robot.speed
-        self.robot.send(MoveJ(self.poses[workpiece + 1], speed=speed))
+        self.robot.send(MoveJ(self.poses[workpiece + 1]))
         self.robot.send(Dwell(self.workcell.workpieces[workpiece].service_time))
 
     def supervise(self, now: float, report: HandReport, obs: RobotObservation) -> None:
-        hold = self.supervisor.update(now, obs.q, self.target, report, obs.qd)
+        supervisor = self.supervisor
+        hold = supervisor.update(now, obs.q, self.target, report, obs.qd, obs.speed_fraction)
         if hold and not self.paused:
             self.robot.send(Pause())
             self.paused = True
-        elif not hold and self.paused:
-            fraction = self.supervisor.resume_fraction
-            if fraction < 1.0 and self.phase == "moving":  # go on slowly, as the supervisor allows
-                self.robot.send(Stop())
-                self.go(self.target, fraction)
-            else:
+        elif not hold:
+            if abs(supervisor.speed_fraction - obs.speed_fraction) > 1e-9:
+                self.robot.send(SetSpeed(supervisor.speed_fraction))
+            if self.paused:
                 self.robot.send(Resume())
-            self.paused = False
+                self.paused = False
 
     def instant(self, now: float, report: HandReport) -> RobotObservation:
         """Decide at one instant: events, planning, dispatch, supervision."""

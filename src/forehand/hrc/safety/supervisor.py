@@ -45,8 +45,18 @@ TOOL_LENGTH = 0.06  # m, the inspection camera along the flange's z axis
 TOOL_RADIUS = 0.04  # m
 DEFAULT_STOP_DECELERATION = 4.0  # rad/s^2, when the robot's configuration names none
 MOVING_SPEED = 1e-3  # rad/s: slower than this on every joint, the arm is at rest
-# Speeds (fractions of the interrupted move's) tried, fastest first, when a held arm may resume.
-RESUME_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
+# The speed slider's settings (fractions of the planned speed) the supervisor uses; below the
+# slowest, the arm stops.
+SLIDER_STEPS = (1.0, 0.8, 0.6, 0.45, 0.35, 0.25, 0.18, 0.12, 0.08)
+MIN_FRACTION = SLIDER_STEPS[-1]
+
+
+def _slider_step(fraction: float) -> float:
+    """The fastest slider setting at or below ``fraction`` (0 below the slowest)."""
+    for step in SLIDER_STEPS:
+        if fraction >= step - 1e-12:
+            return step
+    return 0.0
 
 
 @dataclass(frozen=True)
@@ -166,12 +176,14 @@ class SafetySupervisor:
         self._last_seen = np.full((2, 3), np.nan)  # where each hand was last seen
         self._last_seen_time = np.full(2, -math.inf)
         self._camera = np.asarray(workcell.camera.position, dtype=np.float64)
-        self._pause_qd = np.zeros(6)  # joint speeds when the current pause began
-        # The speed (fraction of the interrupted move's) at which the arm may set off again:
-        # set when a pause ends; 1 = as before. Speed and separation monitoring lets an arm
-        # near a hand move slowly where it could not move fast.
-        self.resume_fraction = 1.0
-        self._resume_fraction = 1.0
+        self._pause_qd = np.zeros(6)  # full-slider joint speeds when the current pause began
+        # Speed and separation monitoring by the speed slider: the arm near a hand moves slowly
+        # where it could not move fast, and stops only where even MIN_FRACTION is too fast.
+        self.allowed_fraction = 1.0  # the fastest protective setting at the latest update
+        self.speed_fraction = 1.0  # what the arm must run at now
+        self.slowed_seconds = 0.0  # moving below full speed
+        self._raise_since = -math.inf
+        self._slow_time: float | None = None
 
     def tool_tip(self, q: np.ndarray) -> np.ndarray:
         """(3,) world position of the tool's tip at joint pose ``q``."""
@@ -185,28 +197,30 @@ class SafetySupervisor:
         hands_m: np.ndarray,
         qd: np.ndarray | None = None,
         report_age: float | np.ndarray = 0.0,
-        resuming: bool = False,
     ) -> bool:
-        """Whether the hands are too close now (no hysteresis; updates ``last_*`` distances).
+        """Whether the arm must stop now (no hysteresis; updates ``last_*`` and
+        ``allowed_fraction``).
 
-        ``qd`` (6,) joint speeds (None or 0: the arm is at rest, only the static clearances
-        apply); ``report_age``: how old the hands are (s, one or per hand); ``resuming``: the
-        arm is held and would set off again: the separation must be protective for the arm
-        moving as it did when the pause began (``qd``, scaled by the fraction tried), so that a
-        resumed arm does not stop again as soon as it is up to speed.
+        ``qd`` (6,): the joint speeds the arm moves (or would move) with at full slider; None or
+        0: at rest, only the static clearances apply. ``report_age``: how old the hands are (s,
+        one or per hand). The arm must stop when a static clearance is violated, or when even
+        at the slowest slider setting (``MIN_FRACTION``) the protective separation distance is
+        not kept; otherwise ``allowed_fraction`` is the fastest slider setting that keeps it.
         ``last_target_distance`` is the hand-to-target distance while the target check applies
         (on the final approach, module docstring), else inf."""
         c = self.config
         hands = np.asarray(hands_m, dtype=np.float64).reshape(-1, 3)
         self.last_distance = float(hand_arm_distance(q, hands, self.workcell, c.hand_radius))
         self.last_required = c.distance
+        self.allowed_fraction = 1.0
         too_close = self.last_distance < c.distance
         moving = qd is not None and float(np.max(np.abs(qd))) > MOVING_SPEED
         if moving and np.isfinite(hands).all(axis=1).any():
-            qd = np.zeros(6) if qd is None else np.asarray(qd, dtype=np.float64)
-            gap, required = self._separation(q, qd, hands, report_age, resuming)
-            self.last_required = max(c.distance, float(required[np.argmin(gap - required)]))
-            too_close |= bool(np.any(gap < required))
+            fraction, required = self._fastest_protective(q, np.asarray(qd, float), hands,
+                                                          report_age)  # fmt: skip
+            self.last_required = max(c.distance, required)
+            self.allowed_fraction = _slider_step(fraction)
+            too_close |= self.allowed_fraction < MIN_FRACTION
         self.last_target_distance = math.inf
         self.last_approach_distance = math.inf
         if target_workpiece is not None:
@@ -222,27 +236,55 @@ class SafetySupervisor:
                 self.last_target_distance = hand_footprint_distance(hands, footprint, c.hand_radius)
         return too_close or self.last_target_distance < c.target_distance
 
-    def _separation(self, q, qd, hands, report_age, resuming):
-        """Per seen hand and arm capsule: the surface gap (m) and the protective separation
-        distance the arm needs there (m)."""
+    def _fastest_protective(self, q, qd, hands, report_age) -> tuple[float, float]:
+        """The largest slider fraction ``k`` in [0, 1] at which every seen hand keeps the
+        protective separation distance from every arm capsule, for the arm moving with ``k qd``,
+        and the distance that needs at the binding capsule (m).
+
+        At fraction ``k`` the speed toward the hand and the stopping time both scale with ``k``:
+        S_p(k) = v_h (T_r + k T_s) + k v T_r + k^2 v T_s / 2 + C + Z_d + Z_r, a quadratic in
+        ``k``; the gap must be at least that."""
         sep = self.separation
         starts, ends, radii = arm_segments(q, self._base)
         h = 0.01  # s: capsule velocities by a forward difference along qd
         starts2, ends2, _ = arm_segments(q + h * qd, self._base)
         stop = float(stopping_time(qd, self.stop_deceleration))
         ages = np.broadcast_to(np.asarray(report_age, dtype=np.float64), (len(hands),))
-        gaps, required = [], []
+        best, required = 1.0, self.config.distance
         for point, age in zip(hands, ages):
             if not np.isfinite(point).all():
                 continue
-            reaction = sep.reaction_time + max(0.0, float(age) - sep.perception_latency)
+            t_r = sep.reaction_time + max(0.0, float(age) - sep.perception_latency)
             velocity, direction = closest_point_velocity(starts, ends, starts2, ends2, h, point)
-            toward = np.sum(velocity * direction, axis=-1)  # (S,) m/s toward the hand
-            stop_s = stop
-            required.append(protective_distance(toward, stop_s, sep, reaction))
-            axis_gap = _point_segment_distance(point, starts, ends) - radii - self.config.hand_radius
-            gaps.append(axis_gap)
-        return np.concatenate(gaps), np.concatenate(required)
+            v = np.maximum(np.sum(velocity * direction, axis=-1), 0.0)  # (S,) toward the hand
+            gap = _point_segment_distance(point, starts, ends) - radii - self.config.hand_radius
+            qa = 0.5 * v * stop
+            qb = sep.human_speed * stop + v * t_r
+            qc = sep.human_speed * t_r + sep.constant - gap
+            k = np.where(qc > 0, 0.0, 1.0)  # too close even standing still: stop
+            ok = qc <= 0
+            disc = np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))
+            root = np.where(qa > 1e-12, (-qb + disc) / np.maximum(2 * qa, 1e-12),
+                            np.where(qb > 1e-12, -qc / np.maximum(qb, 1e-12), np.inf))  # fmt: skip
+            k = np.where(ok, np.minimum(root, 1.0), k)
+            i = int(np.argmin(k))
+            if k[i] < best or required == self.config.distance:
+                best = min(best, float(k[i]))
+                kk = max(float(k[i]), 0.0)
+                required = float(qa[i] * kk * kk + qb[i] * kk + qc[i] + gap[i])
+        return best, required
+
+    def _set_speed(self, time: float, allowed: float) -> None:
+        """Slow down at once; speed up after ``resume_after`` s of room for it."""
+        if allowed < self.speed_fraction:
+            self.speed_fraction, self._raise_since = allowed, math.inf
+        elif allowed > self.speed_fraction:
+            if not math.isfinite(self._raise_since) or self._raise_since > time:
+                self._raise_since = time
+            if time - self._raise_since >= self.config.resume_after - 1e-9:
+                self.speed_fraction, self._raise_since = allowed, math.inf
+        else:
+            self._raise_since = math.inf
 
     def motion_changed(self) -> None:
         """The held arm's interrupted move was dropped (a new target): a resume is judged at
@@ -278,10 +320,13 @@ class SafetySupervisor:
         target_workpiece: int | None,
         hands_m: np.ndarray | HandReport,
         qd: np.ndarray | None = None,
+        speed_fraction: float = 1.0,
     ) -> bool:
         """Observe the hands at ``time`` (s): a :class:`HandReport` (its age counts in the
         reaction time) or (2, 3) positions seen now; ``qd`` the arm's joint speeds (None: at
-        rest). Returns True while the robot must be paused."""
+        rest) under the slider ``speed_fraction``. Returns True while the robot must be paused;
+        otherwise :attr:`speed_fraction` is the slider setting the arm must run at (slowed at
+        once, sped up again only after ``resume_after`` s of room for the faster setting)."""
         if self._last_time is not None:
             if time < self._last_time:
                 raise ValueError(f"time went backwards: {time} after {self._last_time}")
@@ -295,26 +340,27 @@ class SafetySupervisor:
         if hands.shape == (2, 3):  # one report of both hands: remember the lost ones
             hands, lost_for = self._remembered(time - age, hands, q)
             age = age + lost_for
-        if self.paused:  # would it be safe to move again, and how fast?
-            too_close = True
-            moved = float(np.max(np.abs(self._pause_qd))) > 0
-            for fraction in RESUME_FRACTIONS if moved else (1.0,):
-                resume_qd = fraction * self._pause_qd if moved else None
-                if not self.danger(q, target_workpiece, hands, resume_qd, age, resuming=True):
-                    too_close, self._resume_fraction = False, fraction
-                    break
-        else:
-            too_close = self.danger(q, target_workpiece, hands, qd, age)
+        # Judge the move at full slider: the speeds now divided by the slider, or, while held,
+        # the move as it was when the pause began.
+        nominal = self._pause_qd if self.paused else (
+            None if qd is None else np.asarray(qd, dtype=np.float64) / max(speed_fraction, 1e-9))
+        too_close = self.danger(q, target_workpiece, hands, nominal, age)  # fmt: skip
         self.min_distance = min(self.min_distance, self.last_distance)
         if too_close:
             self._last_danger = time
             if not self.paused:
                 self.paused = True
                 self.safety_stops += 1
-                self._pause_qd = np.zeros(6) if qd is None else np.asarray(qd, dtype=np.float64)
+                self._pause_qd = np.zeros(6) if nominal is None else nominal
         elif self.paused and time - self._last_danger >= self.config.resume_after - 1e-9:
             self.paused = False
-            self.resume_fraction = self._resume_fraction
+            self.speed_fraction = self.allowed_fraction
+            self._raise_since = time
+        if not self.paused:
+            self._set_speed(time, self.allowed_fraction)
+            if self.speed_fraction < 1.0 and nominal is not None and np.any(nominal):
+                self.slowed_seconds += 0.0 if self._slow_time is None else time - self._slow_time
+            self._slow_time = time
         return self.paused
 
 
