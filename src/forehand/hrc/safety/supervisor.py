@@ -81,9 +81,27 @@ class SafetyConfig:
                 raise ValueError(f"SafetyConfig.{f.name} must be finite and >= 0, got {value}")
 
 
+_LAST_SEGMENTS: list = [None, None]  # (key, value) of the last single-pose call
+
+
 def arm_segments(q: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Capsules of the arm and tool at ``q`` (..., 6): starts (..., 7, 3), ends (..., 7, 3) and
-    radii (7,) in the world frame."""
+    radii (7,) in the world frame. A single pose's result is remembered: within one loop step
+    the supervisor, the tracker's occlusion test and the distances all ask for the same pose."""
+    q = np.asarray(q, dtype=np.float64)
+    key = None
+    if q.shape == (6,):
+        key = q.tobytes() + np.asarray(base, dtype=np.float64).tobytes()
+        if _LAST_SEGMENTS[0] == key:
+            starts, ends, radii = _LAST_SEGMENTS[1]
+            return starts.copy(), ends.copy(), radii.copy()
+    result = _arm_segments(q, base)
+    if key is not None:
+        _LAST_SEGMENTS[0], _LAST_SEGMENTS[1] = key, tuple(a.copy() for a in result)
+    return result
+
+
+def _arm_segments(q: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     frames = link_frames(q, base)  # (..., 7, 4, 4)
     origins = frames[..., :3, 3]
     flange, tool_axis = origins[..., -1, :], frames[..., -1, :3, 2]
