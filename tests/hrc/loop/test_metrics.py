@@ -83,7 +83,7 @@ def test_bad_visits_are_rejected(episode):
 
 
 def metrics(makespan, stops, distance, replan_ms=1.0, violations=0):
-    return EpisodeMetrics(makespan, 1.0, stops, distance, violations, 1, 0.5, 10, replan_ms)
+    return EpisodeMetrics(makespan, 1.0, stops, distance, violations, 0, 1, 0.5, 10, replan_ms)
 
 
 def test_aggregate_means_medians_sums_and_the_minimum_distance():

@@ -19,12 +19,12 @@ def test_protective_distance_adds_up_the_standard_terms():
     c = SeparationConfig()
     t_r = 0.05 + 1 / 30 + 0.008
     # v_r = 1 m/s, T_s = 0.25 s: S_h + S_r + S_s + C + Z_d + Z_r
-    expected = 1.6 * (t_r + 0.25) + 1.0 * t_r + 0.5 * 1.0 * 0.25 + 0.05 + 0.03 + 0.005
+    expected = 1.6 * (t_r + 0.25) + 1.0 * t_r + 0.5 * 1.0 * 0.25 + 0.05 + 0.04 + 0.005
     assert protective_distance(1.0, 0.25, c) == pytest.approx(expected, abs=1e-12)
     # moving away counts as standing still; after the reaction only the stop remains
-    assert protective_distance(-2.0, 0.0, c) == pytest.approx(1.6 * t_r + 0.085)
+    assert protective_distance(-2.0, 0.0, c) == pytest.approx(1.6 * t_r + 0.095)
     assert protective_distance(1.0, 0.25, c, reaction_left=0.0) == pytest.approx(
-        1.6 * 0.25 + 0.125 + 0.085
+        1.6 * 0.25 + 0.125 + 0.095
     )
 
 
@@ -88,8 +88,8 @@ def test_the_slider_speeds_up_only_after_resume_after(workcell):
 
 def test_an_old_report_allows_less_speed(workcell):
     q = inspection_joints(workcell)[1]
-    qd = np.array([0.6, 0, 0, 0, 0, 0])
-    hand = hand_at_distance(workcell, q, 0.45)
+    qd = np.array([0.3, 0, 0, 0, 0, 0])
+    hand = hand_at_distance(workcell, q, 0.40)
     seen = np.array([True, False])
     fresh = SafetySupervisor(workcell)
     fresh.update(1.0, q, None, HandReport(0.95, hand, seen, np.ones(2)), qd)

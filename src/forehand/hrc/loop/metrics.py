@@ -39,6 +39,7 @@ class EpisodeMetrics:
     safety_stops: int  # times the supervisor stopped the robot
     min_hand_robot_distance: float  # m, true hands to the arm (inf if no hand was ever there)
     separation_violations: int  # the arm moving closer than it could stop (safety.audit)
+    fast_hand_violations: int  # the same while a hand moved faster than the assumed 1.6 m/s
     interferences: int  # visits served while a hand occupied the workpiece
     person_wait_seconds: float  # see the module docstring
     replans: int  # planner calls
@@ -127,7 +128,9 @@ def person_wait_seconds(
 # --------------------------------------------------------------------------------------------
 # Aggregation
 
-SUMMED = ("safety_stops", "separation_violations", "interferences", "replans")
+SUMMED = (
+    "safety_stops", "separation_violations", "fast_hand_violations", "interferences", "replans"
+)
 
 
 def aggregate(results: Sequence[EpisodeMetrics]) -> dict[str, float]:
@@ -156,6 +159,7 @@ COLUMNS = (
     ("stops", "safety_stops_sum", "{:.0f}"),
     ("min dist (m)", "min_hand_robot_distance_min", "{:.3f}"),
     ("violations", "separation_violations_sum", "{:.0f}"),
+    ("violations, hand > 1.6 m/s", "fast_hand_violations_sum", "{:.0f}"),
     ("interferences", "interferences_sum", "{:.0f}"),
     ("person wait (s)", "person_wait_seconds_mean", "{:.2f}"),
     ("replan (ms, median)", "median_replan_ms_median", "{:.2f}"),

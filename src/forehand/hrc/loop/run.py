@@ -108,6 +108,7 @@ class EpisodeLog:
     true_min_distance: float = math.nan
     separation_violations: int = 0
     violation_seconds: float = 0.0
+    fast_hand_violations: int = 0  # violations while a hand outran the assumed 1.6 m/s
     makespan: float = math.nan  # back home after the last visit; NaN when not finished
     finished: bool = False
     home_q: np.ndarray | None = None
@@ -414,4 +415,5 @@ def run_episode(
     log.true_min_distance = audit.min_distance
     log.separation_violations = audit.violations
     log.violation_seconds = audit.violation_seconds
+    log.fast_hand_violations = audit.fast_hand_violations
     return log

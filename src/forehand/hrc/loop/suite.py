@@ -128,6 +128,7 @@ def episode_metrics(log: EpisodeLog, episode: HandEpisode, workcell: Workcell) -
         safety_stops=log.safety_stops,
         min_hand_robot_distance=log.true_min_distance,
         separation_violations=log.separation_violations,
+        fast_hand_violations=log.fast_hand_violations,
         interferences=interferences(log.visits, episode),
         person_wait_seconds=person_wait_seconds(log.visits, episode, workcell),
         replans=len(log.solve_seconds),

@@ -11,7 +11,10 @@ its nearest point toward the hand, and ``T_r'`` the reaction still ahead: one su
 plus the controller's latency while nothing has been commanded, none once the arm is stopping.
 The perception terms of the protective separation distance (its latency in ``T_r``, ``Z_d``)
 are left out: they are there to cover the difference between the reports and this truth. Below
-that distance is a *separation violation*; the audit counts their onsets and seconds.
+that distance is a *separation violation*; the audit counts their onsets and seconds, and
+separately those during which a hand moved faster than the speed the distance assumes (1.6 m/s:
+the simulated person's quick reaches peak near 3 m/s; ISO 13855 itself uses 2 m/s for hands
+close to a hazard), where the standard's model, not the supervisor, is what was exceeded.
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ from forehand.hrc.safety.supervisor import MOVING_SPEED, SafetySupervisor, arm_s
 @dataclass(frozen=True)
 class SeparationAudit:
     min_distance: float  # m, true hands to the arm's surface over the run (inf: never seen)
-    violations: int  # onsets of separation violations
+    violations: int  # onsets of separation violations, hands within the assumed speed
     violation_seconds: float
+    fast_hand_violations: int  # onsets while a hand moved faster than the assumed speed
     closest_margin: float  # m, the smallest (true separation - required) while moving
 
 
@@ -39,7 +43,8 @@ def separation_audit(
     workcell: Workcell, log, true_hands: np.ndarray, supervisor: SafetySupervisor
 ) -> SeparationAudit:
     """Audit an :class:`~forehand.hrc.loop.run.EpisodeLog` (``q``, ``qd``, ``stopping``,
-    ``dt``) against ``true_hands`` (N, 2, 3), NaN rows for hands not there."""
+    ``dt``) against ``true_hands`` (N, 2, 3), NaN rows for hands not there (hand speeds from
+    their differences over the last 0.1 s)."""
     sep, hand_radius = supervisor.separation, supervisor.config.hand_radius
     q, qd = np.asarray(log.q, dtype=np.float64), np.asarray(log.qd, dtype=np.float64)
     hands = np.asarray(true_hands, dtype=np.float64)
@@ -74,12 +79,21 @@ def separation_audit(
     moving = np.max(np.abs(qd), axis=-1) > MOVING_SPEED  # (N,)
     margin = np.where(seen, gap - required, np.inf).min(axis=(1, 2))  # (N,)
     violated = moving & (margin < 0)
-    onsets = int(np.sum(violated & ~np.concatenate([[False], violated[:-1]])))
+    lag = max(1, int(round(0.1 / log.dt)))
+    step = np.full(hands.shape[:2], np.nan)
+    step[lag:] = np.linalg.norm(hands[lag:] - hands[:-lag], axis=-1) / (lag * log.dt)
+    fast = np.nan_to_num(step, nan=0.0).max(axis=1) > sep.human_speed
+    # a violation episode is "fast" when a hand outran the assumption in the 0.3 s before
+    window = max(1, int(round(0.3 / log.dt)))
+    recent_fast = np.convolve(fast.astype(float), np.ones(window), mode="full")[: len(fast)] > 0
+    starts = violated & ~np.concatenate([[False], violated[:-1]])
+    onsets = int(np.sum(starts & ~recent_fast))
     true_gap = np.where(seen, gap, np.inf).min(axis=(1, 2))
     closest = margin[moving].min() if moving.any() else math.inf
     return SeparationAudit(
         min_distance=float(true_gap.min()) if len(true_gap) else math.inf,
         violations=onsets,
-        violation_seconds=float(violated.sum() * log.dt),
+        violation_seconds=float((violated & ~recent_fast).sum() * log.dt),
+        fast_hand_violations=int(np.sum(starts & recent_fast)),
         closest_margin=float(closest),
     )

@@ -49,7 +49,9 @@ class SeparationConfig:
     supervisor_period: float = 1.0 / 30.0  # one camera frame
     robot_latency: float = 0.008  # one UR controller cycle (125 Hz)
     intrusion: float = 0.05  # C: fingers reach about 5 cm beyond the palm sphere
-    position_uncertainty: float = 0.03  # Z_d: hand position error of perception (about 2 sigma)
+    # Z_d: the hand position error of perception: the simulated tracker's 1 cm per axis is a
+    # 3D error under 4 cm 99.7 % of the time
+    position_uncertainty: float = 0.04
     robot_uncertainty: float = 0.005  # Z_r: the arm's position error
     # A hand seen and then lost (occluded by the arm, a tracker dropout) is assumed where it was
     # last seen for this long, its report ageing (so coming closer at the human speed).
