@@ -21,15 +21,37 @@ import time
 
 from _results import parse_args, write_report
 
-from forehand.hrc.loop.metrics import aggregate, format_table
+from forehand.hrc.loop.metrics import aggregate, format_table, paired_difference
 from forehand.hrc.loop.suite import run_suite, with_image_size
 from forehand.hrc.cell.workcell import Workcell
 
 DEVELOPMENT_SEEDS = 20
 
 
+def differences(metrics: dict, index) -> str:
+    """Every planner against reactive, paired by episode: makespan (s) and safety stops, the
+    mean with a bootstrap 95 % interval, and the best and the worst episode."""
+    lines = [
+        "| vs reactive | makespan diff (s) [95 % CI] | best / worst episode | stops diff "
+        "[95 % CI] | best / worst episode |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    base = metrics["reactive"]
+    for name, rows in metrics.items():
+        if name == "reactive":
+            continue
+        cells = [name]
+        for key in ("makespan", "safety_stops"):
+            d = paired_difference([getattr(rows[i], key) for i in index],
+                                  [getattr(base[i], key) for i in index])  # fmt: skip
+            cells += [f"{d.mean:+.2f} [{d.low:+.2f}, {d.high:+.2f}]",
+                      f"{d.best:+.2f} / {d.worst:+.2f}"]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def targets(rows: dict) -> str:
-    """The issue's targets for proactive, measured on ``rows`` ({planner: aggregate})."""
+    """Issue 5's targets for proactive, measured on ``rows`` ({planner: aggregate})."""
 
     def change(planner, other, key):
         return 100 * (rows[planner][key] - rows[other][key]) / rows[other][key]
@@ -37,9 +59,10 @@ def targets(rows: dict) -> str:
     return (
         f"proactive vs reactive: stops {change('proactive', 'reactive', 'safety_stops_sum'):+.1f} % "
         f"(target <= -50 %), makespan {change('proactive', 'reactive', 'makespan_mean'):+.1f} % "
-        f"(target <= -10 %); vs oracle makespan {change('proactive', 'oracle', 'makespan_mean'):+.1f} % "
-        f"(target <= +10 %); vs paper stops {change('proactive', 'paper', 'safety_stops_sum'):+.1f} %, "
-        f"makespan {change('proactive', 'paper', 'makespan_mean'):+.1f} % (target < 0)"
+        f"(target <= -10 %); vs the oracle (a reference, not a bound) makespan "
+        f"{change('proactive', 'oracle', 'makespan_mean'):+.1f} %; vs paper stops "
+        f"{change('proactive', 'paper', 'safety_stops_sum'):+.1f} %, makespan "
+        f"{change('proactive', 'paper', 'makespan_mean'):+.1f} %"
     )
 
 
@@ -70,12 +93,16 @@ def main() -> None:
     sections = []
     for title, index in groups.items():
         rows = {name: aggregate([m[i] for i in index]) for name, m in run.metrics.items()}
-        sections.append(f"### {title}\n\n{format_table(rows)}\n\n{targets(rows)}")
+        sections.append(f"### {title}\n\n{format_table(rows)}\n\n{targets(rows)}\n\n"
+                        f"{differences(run.metrics, list(index))}")  # fmt: skip
     steps = run.loop_step_ms
     source = "learned" if forecaster else "perfect"
     body = (
         f"{args.episodes} seeded episodes of {args.seconds:.0f} s, default workcell (4 workpieces), "
-        f"planning every 1 s, {source} forecasts for proactive and paper; {wall:.0f} s wall.\n\n"
+        f"planning every 1 s, {source} forecasts for proactive and paper; hands seen through the "
+        f"default simulated tracker (1 cm noise, 50 ms latency, 2 % dropouts, occlusion by the "
+        f"arm); speed and separation monitoring (ISO/TS 15066) under every planner; "
+        f"{wall:.0f} s wall.\n\n"
         + "\n\n".join(sections)
         + f"\n\nProactive loop step (forecast + occupancy + DynamicVNS + rollouts): median "
         f"{statistics.median(steps):.1f} ms, 90th percentile "

@@ -115,3 +115,18 @@ def test_format_table_has_one_row_per_planner():
     lines = table.splitlines()
     assert len(lines) == 4 and lines[0].startswith("| planner | episodes | makespan (s)")
     assert lines[2].startswith("| proactive | 1 | 10.00") and "| static |" in lines[3]
+
+
+def test_paired_difference_interval_and_range():
+    from forehand.hrc.loop.metrics import paired_difference
+
+    a = [10.0, 12.0, 9.0, 15.0, math.nan]
+    b = [11.0, 11.0, 11.0, 11.0, 3.0]
+    d = paired_difference(a, b)
+    assert d.episodes == 4 and d.mean == pytest.approx((-1 + 1 - 2 + 4) / 4)
+    assert d.best == -2.0 and d.worst == 4.0 and d.low < d.mean < d.high
+    assert d.low >= -2.0 and d.high <= 4.0  # a mean of resampled episodes stays in their range
+    same = paired_difference([1.0, 2.0], [1.0, 2.0])
+    assert same.mean == same.low == same.high == 0.0
+    with pytest.raises(ValueError, match="equal-length"):
+        paired_difference([1.0], [1.0, 2.0])

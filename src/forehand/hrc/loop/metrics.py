@@ -179,3 +179,33 @@ def format_table(results: Mapping[str, Mapping[str, float]]) -> str:
             row.append(fmt.format(value) if math.isfinite(value) else str(value))
         rows.append(row)
     return "\n".join("| " + " | ".join(row) + " |" for row in rows)
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """``a - b`` over paired episodes: the mean with a bootstrap 95 % interval, and the best
+    (lowest) and worst (highest) single episode."""
+
+    mean: float
+    low: float
+    high: float
+    best: float
+    worst: float
+    episodes: int
+
+
+def paired_difference(
+    a: Sequence[float], b: Sequence[float], resamples: int = 10_000, seed: int = 0
+) -> PairedDifference:
+    """Per-episode differences ``a[i] - b[i]`` (NaN pairs dropped), bootstrapped over episodes."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 1:
+        raise ValueError(f"paired values must be two equal-length lists, got {a.shape} and {b.shape}")
+    d = (a - b)[np.isfinite(a) & np.isfinite(b)]
+    if not len(d):
+        return PairedDifference(math.nan, math.nan, math.nan, math.nan, math.nan, 0)
+    rng = np.random.default_rng(seed)
+    means = d[rng.integers(0, len(d), size=(resamples, len(d)))].mean(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return PairedDifference(float(d.mean()), float(low), float(high), float(d.min()),
+                            float(d.max()), len(d))  # fmt: skip
