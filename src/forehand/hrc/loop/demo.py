@@ -43,7 +43,7 @@ from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.loop.metrics import aggregate, format_table
 from forehand.hrc.loop.suite import PLANNER_NAMES, SuiteRun, run_suite, with_image_size
 from forehand.hrc.loop.timing import TimeLedger, format_breakdown
-from forehand.hrc.planning.occupancy import PAPER_NUM_REGIONS
+from forehand.hrc.planning.paper_mapping import PAPER_NUM_REGIONS
 
 DEFAULT_CHECKPOINT = "forecaster_sim_xxs.pt"
 TIME_PARTS = ("render", "forecast", "plan", "report")  # summary["time"], then "other"

@@ -35,7 +35,6 @@ from forehand.hrc.planning.intervals import (
     track_intervals,
 )
 from forehand.hrc.planning.occupancy_config import OccupancyConfig
-from forehand.hrc.planning.paper_mapping import PAPER_NUM_REGIONS  # loop/demo.py's import
 from forehand.hrc.planning.tracks import (
     CONTACT_KEY,
     NUM_KEYS,
@@ -47,7 +46,7 @@ from forehand.hrc.planning.tracks import (
 from forehand.hrc.safety.clearance import ArmClearance
 from forehand.sequencing.dynamic import Cycle, DynamicInstance
 
-__all__ = ["PAPER_NUM_REGIONS", "OccupancyConfig", "dynamic_instance", "occupancy_intervals"]
+__all__ = ["OccupancyConfig", "dynamic_instance", "occupancy_intervals"]
 
 
 def occupancy_intervals(
