@@ -246,7 +246,7 @@ def _targets_text(summary: dict) -> str:
     labels = {
         "stops_vs_reactive": "safety stops vs reactive (target <= -50 %)",
         "makespan_vs_reactive": "makespan vs reactive (target <= -10 %)",
-        "makespan_vs_oracle": "makespan vs oracle (target <= +10 %)",
+        "makespan_vs_oracle": "makespan vs oracle (a reference, not a bound)",
         "stops_vs_paper": "safety stops vs paper's mapping (target < 0)",
         "makespan_vs_paper": "makespan vs paper's mapping (target < 0)",
     }
@@ -255,8 +255,8 @@ def _targets_text(summary: dict) -> str:
         lines.append(f"  {label}: {'n/a' if value is None else f'{100 * value:+.1f} %'}")
     step = summary["loop_step_ms"]["median"]
     if step is not None:
-        lines.append(f"  loop step (forecast + occupancy + replan), median: {step:.1f} ms "
-                     "(target < 100 ms)")  # fmt: skip
+        lines.append(f"  loop step (forecast + occupancy + replan + rollouts), median: "
+                     f"{step:.1f} ms (target < 20 ms)")  # fmt: skip
     return "\n".join(lines)
 
 
