@@ -59,7 +59,7 @@ class SeparationConfig:
     # ... and up to this long while the arm hides that spot from the overhead camera (a hand
     # under the arm is not gone because it is not seen; bounded, so a person who really left
     # does not hold the arm forever).
-    hold_occluded: float = 5.0
+    hold_occluded: float = 15.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
