@@ -10,7 +10,12 @@ as surely as a hand on its target. :class:`ArmClearance` measures, for table-pla
 * :meth:`ArmClearance.serving`: the margin left while the robot serves workpiece ``w`` (the arm at
   ``w``'s inspection pose, the target check on): negative means the supervisor would stop it;
 * :meth:`ArmClearance.at_joints`: the margin left by the arm alone at joint poses ``q``,
-  for the moves between workpieces.
+  for the moves between workpieces;
+* :meth:`ArmClearance.protective_fractions`: the speed and separation monitoring the supervisor
+  adds while the arm moves (:mod:`forehand.hrc.safety.separation`): the largest fraction of its
+  full-slider speed at which the arm keeps the protective separation distance from every hand,
+  batched over poses (e.g. rollout candidates), hands and capsules; the supervisor's own
+  quadratic (:func:`protective_fraction`) and its slider settings (:func:`slider_settings`).
 
 Forecast hands are points on the table plane (the forecaster sees an image); they are lifted to
 ``hand_height`` above the table top, about a hand carried over the table (a hand lying lower is
@@ -22,13 +27,57 @@ from __future__ import annotations
 import numpy as np
 
 from forehand.hrc.arm.ik import inspection_joints
-from forehand.hrc.safety.supervisor import TOOL_LENGTH, SafetyConfig, footprint_distance, hand_arm_distance
-from forehand.hrc.arm.ur10e import base_transform, forward_kinematics
+from forehand.hrc.arm.ur10e import LINK_RADII, base_transform, forward_kinematics, link_frames
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.safety.separation import SeparationConfig
+from forehand.hrc.safety.supervisor import (
+    DEFAULT_STOP_DECELERATION,
+    SLIDER_STEPS,
+    TOOL_LENGTH,
+    TOOL_RADIUS,
+    SafetyConfig,
+    footprint_distance,
+    hand_arm_distance,
+)
 
 # m above the table top assumed for a forecast (2D) hand point: a hand lifted mid-reach (a reach
 # arcs about 6 cm above the workpiece tops), the closest a hand gets to an arm above it.
 HAND_HEIGHT = 0.10
+# The slider settings slowest first, after a 0 for "stop": slider_settings looks them up.
+_SETTINGS = np.concatenate([[0.0], np.sort(np.asarray(SLIDER_STEPS, dtype=np.float64))])
+FAR = 1e3  # m: where an unseen hand is put for the separation (no capsule is near it)
+
+
+def slider_settings(fraction: np.ndarray) -> np.ndarray:
+    """(...) the fastest of the supervisor's ``SLIDER_STEPS`` at or below each ``fraction``
+    (...); 0 below the slowest (the arm must stop), as the supervisor picks one."""
+    fraction = np.asarray(fraction, dtype=np.float64)
+    count = np.searchsorted(_SETTINGS[1:], fraction + 1e-12, side="right")
+    return _SETTINGS[count]
+
+
+def protective_fraction(
+    gap: np.ndarray,
+    toward: np.ndarray,
+    stop_time: np.ndarray,
+    separation: SeparationConfig,
+    reaction_time: float | None = None,
+) -> np.ndarray:
+    """(...) the largest slider fraction ``k`` in [0, 1] at which a capsule ``gap`` m from a
+    hand (surface to surface), whose nearest point comes toward it at ``toward`` m/s and which
+    needs ``stop_time`` s to stop at full slider, keeps the protective separation distance
+    S_p(k) = v_h (T_r + k T_s) + k v T_r + k^2 v T_s / 2 + C + Z_d + Z_r (broadcast); 0 when
+    even at rest it would not (the supervisor's quadratic, capsule by capsule)."""
+    t_r = separation.reaction_time if reaction_time is None else reaction_time
+    v, t_s = np.maximum(toward, 0.0), stop_time
+    qa = 0.5 * v * t_s
+    qb = separation.human_speed * t_s + v * t_r
+    qc = separation.human_speed * t_r + separation.constant - gap
+    disc = np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = np.where(qa > 1e-12, (-qb + disc) / np.maximum(2 * qa, 1e-12),
+                        np.where(qb > 1e-12, -qc / np.maximum(qb, 1e-12), np.inf))  # fmt: skip
+    return np.where(qc <= 0, np.minimum(root, 1.0), 0.0)
 
 
 class ArmClearance:
@@ -39,13 +88,21 @@ class ArmClearance:
         workcell: Workcell,
         safety: SafetyConfig | None = None,
         hand_height: float = HAND_HEIGHT,
+        separation: SeparationConfig | None = None,
+        stop_deceleration: float | None = None,
     ) -> None:
         self.workcell = workcell
         self.safety = safety or SafetyConfig()
         self.hand_height = float(hand_height)
+        # The supervisor's speed and separation monitoring, its defaults as the supervisor's.
+        self.separation = separation or SeparationConfig()
+        decel = getattr(workcell.robot, "stop_deceleration", None)
+        self.stop_deceleration = float(stop_deceleration or decel or DEFAULT_STOP_DECELERATION)
+        self.radii = np.append(LINK_RADII, TOOL_RADIUS)  # (7,) the capsules of chain_points
         self.inspection_q = inspection_joints(workcell)  # (n, 6)
         self._footprints = [piece.footprint() for piece in workcell.workpieces]
         self._base = base_transform(workcell.robot)
+        self.inspection_tips = self._tool_tips(self.inspection_q)  # (n, 3)
 
     def lift(self, points_xy: np.ndarray) -> np.ndarray:
         """(..., 3) table-plane points (..., 2) at ``hand_height``."""
@@ -94,6 +151,59 @@ class ArmClearance:
         tips = self._tool_tips(np.asarray(q, dtype=np.float64).reshape(-1, 6))
         goal = self._tool_tips(self.inspection_q[workpiece][None])[0]
         return np.linalg.norm(tips - goal, axis=-1) <= self.safety.approach_distance
+
+    def chain_points(self, q: np.ndarray) -> np.ndarray:
+        """(..., 8, 3) the arm's capsule chain at joints ``q`` (..., 6), world frame: the base
+        and the frame origins up to the flange, then the tool tip; capsule ``i`` (radius
+        ``radii[i]``) runs from point ``i`` to point ``i + 1`` (the supervisor's
+        :func:`~forehand.hrc.safety.supervisor.arm_segments`)."""
+        frames = link_frames(np.asarray(q, dtype=np.float64), self._base)  # (..., 7, 4, 4)
+        tip = frames[..., -1, :3, 3] + TOOL_LENGTH * frames[..., -1, :3, 2]
+        return np.concatenate([frames[..., :3, 3], tip[..., None, :]], axis=-2)
+
+    def protective_fractions(
+        self,
+        points: np.ndarray,
+        velocities: np.ndarray,
+        stop_time: np.ndarray,
+        hands_m: np.ndarray,
+        margin: float = 0.0,
+        report_age: np.ndarray | float = 0.0,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The supervisor's two arm checks for R arms at once: ``points`` (R, 8, 3) capsule
+        chains (:meth:`chain_points`), ``velocities`` (R, 8, 3) those points' velocities at full
+        slider, ``stop_time`` (R,) their full-slider stopping times; ``hands_m`` (H, 3) or
+        (R, H, 3) hand centres in metres (NaN rows unseen). Returns (R,) the nearest hand's
+        surface gap to the arm minus ``margin`` (inf without a hand: the static check is
+        ``gap < safety.distance``) and (R,) the largest slider fraction in [0, 1] that keeps
+        the protective separation distance from every hand and capsule, the gaps less
+        ``margin`` (:func:`protective_fraction`, 1 without a hand; before the slider's steps).
+        ``report_age`` (s, one or (H,) per hand): how old each hand is; beyond the perception
+        latency it adds to the reaction time, as in the supervisor."""
+        hands = np.asarray(hands_m, dtype=np.float64)
+        hands = np.where(np.isfinite(hands), hands, FAR)
+        if hands.ndim == 2:
+            hands = hands[None]
+        a = points[:, None, :-1, :]  # (R, 1, 7, 3)
+        d = points[:, None, 1:, :] - a
+        p = hands[:, :, None, :]  # (R|1, H, 1, 3)
+        length2 = np.maximum(np.einsum("...i,...i->...", d, d), 1e-18)
+        t = np.clip(np.einsum("...i,...i->...", p - a, d) / length2, 0.0, 1.0)  # (R, H, 7)
+        offset = p - (a + t[..., None] * d)
+        distance = np.sqrt(np.einsum("...i,...i->...", offset, offset))
+        gap = distance - self.radii - self.safety.hand_radius - margin
+        va = velocities[:, None, :-1, :]
+        velocity = va + t[..., None] * (velocities[:, None, 1:, :] - va)
+        toward = np.einsum("...i,...i->...", velocity, offset) / np.maximum(distance, 1e-9)
+        stop = np.asarray(stop_time, dtype=np.float64)[:, None, None]
+        sep = self.separation
+        age = np.asarray(report_age, dtype=np.float64)
+        reaction = sep.reaction_time + np.maximum(0.0, age - sep.perception_latency)
+        if reaction.ndim:
+            reaction = reaction[..., :, None]  # per hand: (H, 1) or (R, H, 1)
+        fraction = protective_fraction(gap, toward, stop, sep, reaction)
+        gap = np.where(gap > FAR / 2, np.inf, gap)
+        return gap.min(axis=(1, 2)), fraction.min(axis=(1, 2))
 
     def _tool_tips(self, q: np.ndarray) -> np.ndarray:
         flange = forward_kinematics(q, self._base)
