@@ -11,11 +11,11 @@ finishes first (:func:`~forehand.hrc.planning.earliest_finish.earliest_finish`).
 
 Windows keep the *services* off the hands but not the moves between them, nor what a pause does
 to everything after it; so the order executed is picked by **rollout**
-(:mod:`forehand.hrc.planning.rollout`): the sequencer's order and its 1-shift neighbours, and for
-an idle robot the best few of them after short departure delays, are simulated against the
-predicted hand tracks with the supervisor in the loop, up to the forecast's horizon, and the one
-that gets home first wins (a predicted safety stop costs ``stop_cost`` s, turning a moving robot
-``retarget_cost`` s). With rollouts off (``use_rollout=False``) an idle robot instead sets off
+(:mod:`forehand.hrc.planning.rollout`): the sequencer's order and its 1-shift neighbours, for an
+idle robot each also after every one of a few departure delays, are simulated in one batch
+against the predicted hand tracks with the supervisor in the loop (its stops and its slowing of
+the arm near hands), up to the forecast's horizon, and the one that gets home first wins (a
+predicted safety stop costs ``stop_cost`` s, turning a moving robot ``retarget_cost`` s). With rollouts off (``use_rollout=False``) an idle robot instead sets off
 only when its whole move is predicted clear of the hands (:meth:`ProactivePlanner._clear_departure`).
 """
 
@@ -315,19 +315,16 @@ class ProactivePlanner:
                 resume_after=self.clearance.safety.resume_after, margin=s.rollout_margin,
             )  # fmt: skip
 
-        result = run(candidates)
+        # One batch (a rollout costs about the same for 10 candidates as for 50): every
+        # candidate at once and, for an idle robot, after every departure delay.
+        delays = (0.0, *s.departure_delays) if moving is None else (0.0,)
+        tries = [(o, d) for d in delays for o in candidates]
+        result = run([o for o, _ in tries], [d for _, d in tries])
         score = result.finish + s.stop_cost * result.stops
         if moving is not None:  # turning away stops the arm and restarts it: not free
-            score = score + s.retarget_cost * np.array([o[0] != moving + 1 for o in candidates])
-        best = [candidates[i] for i in np.argsort(score, kind="stable")[:3]]
-        chosen, chosen_score, delay = candidates[int(np.argmin(score))], float(score.min()), 0.0
-        if moving is None and s.departure_delays:
-            tries = [(o, d) for o in best for d in s.departure_delays]
-            delayed = run([o for o, _ in tries], [d for _, d in tries])
-            delayed_score = delayed.finish + s.stop_cost * delayed.stops
-            k = int(np.argmin(delayed_score))
-            if delayed_score[k] < chosen_score - 1e-6:
-                chosen, delay = tries[k]
+            score = score + s.retarget_cost * np.array([o[0] != moving + 1 for o, _ in tries])
+        score = score + 1e-6 * (np.array([d for _, d in tries]) > 0)  # ties: go now
+        chosen, delay = tries[int(np.argmin(score))]  # ties: the sequencer's order
         return tuple(chosen), float(delay)
 
     def _clear_departure(
