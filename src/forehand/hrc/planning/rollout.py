@@ -35,11 +35,18 @@ Fast by construction:
   profiles from :mod:`forehand.hrc.planning.move_profiles`; the target checks for every
   workpiece at every sample are computed before the steps, in one batch.
 
+A predicted hand that disappears (NaN after it was seen) is held where it was last seen for
+the separation's ``hold_unseen`` s, its age adding to the reaction time, as the supervisor holds
+a hand lost from view (:func:`remembered`).
+
 A rollout is a prediction, not the supervisor itself: it samples every ``step`` s (the
 supervisor every camera frame), stops the arm where the stop is decided (the real arm brakes
-over up to ``max|qd| / stop_deceleration`` s), starts every candidate at full slider and from
-rest (a moving robot is not), and knows the hands only as predicted (no report age, no memory
-of hands lost from view).
+over up to ``max|qd| / stop_deceleration`` s), starts every candidate at full slider, unheld and
+from rest (a moving, slowed or held robot is not: the planning state does not say), and knows
+the hands only as predicted: no tracker latency or dropouts, and not the supervisor's longer
+hold of a hand that the arm hides from the camera (``hold_occluded``). Against the simulated
+arm under the real supervisor sampled as the rollout samples, it predicts the same stops and
+the finish within milliseconds (tests/hrc/planning/test_rollout.py).
 """
 
 from __future__ import annotations
