@@ -114,3 +114,20 @@ def test_a_hand_hidden_under_the_arm_is_not_forgotten(workcell):
     beside.update(0.0, q, None, far, qd=np.array([0.3, 0, 0, 0, 0, 0]))
     assert beside._remembered(0.4, gone, q)[0][0, 1] == -0.38  # still assumed there
     assert np.isnan(beside._remembered(0.6, gone, q)[0][0]).all()  # forgotten
+
+
+def test_a_hand_lost_on_the_table_is_held_while_it_could_be_under_the_arm(workcell):
+    """Lost mid-table, a hand could have gone under the arm (it moves up to 1.6 m/s): it is
+    held past hold_unseen while the arm's shadow lies within reach of where it was; lost at the
+    table's edge it has left the view and is dropped after hold_unseen."""
+    q = inspection_joints(workcell)[0]
+    gone = np.full((2, 3), np.nan)
+    mid = SafetySupervisor(workcell)
+    mid.update(0.0, q, None, np.array([[-0.3, -0.2, 0.08], [np.nan] * 3]))
+    assert np.isfinite(mid._remembered(1.0, gone, q)[0][0]).all()
+    edge = SafetySupervisor(workcell)
+    edge.update(0.0, q, None, np.array([[-0.3, -0.37, 0.03], [np.nan] * 3]))
+    assert np.isnan(edge._remembered(1.0, gone, q)[0][0]).all()
+    home = np.asarray(workcell.robot.home_joints, dtype=np.float64)  # folded behind the table
+    spot = np.array([-0.5, -0.25, 0.08])
+    assert not mid._could_hide(spot, 0.5, home) and mid._could_hide(spot, 0.9, home)

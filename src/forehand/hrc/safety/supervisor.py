@@ -49,6 +49,7 @@ MOVING_SPEED = 1e-3  # rad/s: slower than this on every joint, the arm is at res
 # slowest, the arm stops.
 SLIDER_STEPS = (1.0, 0.8, 0.6, 0.45, 0.35, 0.25, 0.18, 0.12, 0.08)
 MIN_FRACTION = SLIDER_STEPS[-1]
+EDGE_MARGIN = 0.06  # m: a hand lost this close to the table's edge (or off it) has left the view
 
 
 def _slider_step(fraction: float) -> float:
@@ -310,26 +311,51 @@ class SafetySupervisor:
         self._pause_qd = np.zeros(6)
 
     def _remembered(self, time: float, hands: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """The seen hands, plus lost hands at their last position: for ``hold_unseen`` s, or up
-        to ``hold_occluded`` s while the arm hides that position from the camera."""
+        """The seen hands, plus lost hands at their last position, their reports ageing (so the
+        separation they need grows at the human speed): for ``hold_unseen`` s, and beyond that
+        up to ``hold_occluded`` s while the hand could be where the arm hides the table from the
+        camera (a place within ``v_h`` times its age of where it was last seen). A hand last seen
+        at the table's edge or off it has left the view: it is held ``hold_unseen`` only."""
         seen = np.isfinite(hands).all(axis=1)
         self._last_seen[seen] = hands[seen]
         self._last_seen_time[seen] = time
         age = time - self._last_seen_time
         lost = ~seen & (age <= self.separation.hold_occluded)
         for h in np.flatnonzero(lost & (age > self.separation.hold_unseen)):
-            lost[h] = self._hidden_by_arm(self._last_seen[h], q)
-            if not lost[h]:  # the camera sees that spot and no hand there: forget it
-                self._last_seen_time[h] = -math.inf
+            # Judged again every step: the arm may come to hide where the hand could be.
+            point = self._last_seen[h]
+            lost[h] = not self._at_edge(point) and self._could_hide(
+                point, self.separation.human_speed * age[h], q
+            )
         out = hands.copy()
         out[lost] = self._last_seen[lost]
         return out, np.where(lost, age, 0.0)
 
-    def _hidden_by_arm(self, point: np.ndarray, q: np.ndarray) -> bool:
-        """Whether the arm at ``q`` is between the overhead camera and ``point``."""
+    def _at_edge(self, point: np.ndarray) -> bool:
+        table = self.workcell.table
+        return bool(abs(point[0]) > table.length / 2 - EDGE_MARGIN
+                    or abs(point[1]) > table.width / 2 - EDGE_MARGIN)  # fmt: skip
+
+    def _could_hide(self, point: np.ndarray, radius: float, q: np.ndarray) -> bool:
+        """Whether the arm at ``q`` hides from the overhead camera some place within ``radius``
+        of ``point`` at the point's height: the distance from ``point`` to the arm's shadow cast
+        from the camera onto that plane (each capsule's axis projected, its radius scaled by the
+        projection and widened by the hand's), at most ``radius``."""
         starts, ends, radii = arm_segments(q, self._base)
-        gap = segment_distance(self._camera, point, starts, ends)
-        return bool(np.any(gap < radii + self.config.hand_radius))
+        camera, height = self._camera, float(point[2])
+
+        def cast(p):  # onto z = height, along the ray from the camera
+            scale = (height - camera[2]) / np.minimum(p[:, 2] - camera[2], -1e-6)
+            return camera[:2] + (p[:, :2] - camera[:2]) * scale[:, None], scale
+
+        a, scale_a = cast(starts)
+        b, scale_b = cast(ends)
+        d = b - a
+        t = np.clip(np.sum((point[:2] - a) * d, axis=1) / np.maximum(np.sum(d * d, axis=1), 1e-18),
+                    0.0, 1.0)  # fmt: skip
+        gap = np.linalg.norm(point[:2] - (a + t[:, None] * d), axis=1)
+        width = radii * np.maximum(scale_a, scale_b) + self.config.hand_radius
+        return bool(np.any(gap - width <= min(radius, 1.0)))
 
     def update(
         self,
