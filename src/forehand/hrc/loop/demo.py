@@ -71,6 +71,9 @@ class DemoConfig:
     # The forecaster runs on this many CPU threads: the small model gains nothing from more,
     # and two threads stall each other when another job shares the cores.
     torch_threads: int = 1
+    # Episodes run in this many processes (each with one torch thread): the default uses both
+    # of the reference machine's cores; 1 runs everything here.
+    workers: int = 2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "planners", tuple(self.planners))
@@ -99,6 +102,8 @@ class DemoConfig:
             )
         if not 1 <= self.keyframes <= 8:
             raise ValueError(f"demo.keyframes must be in 1..8, got {self.keyframes}")
+        if not (isinstance(self.workers, int) and self.workers >= 1):
+            raise ValueError(f"demo.workers must be a whole number >= 1, got {self.workers!r}")
         if not (isinstance(self.torch_threads, int) and self.torch_threads >= 1):
             raise ValueError(
                 f"demo.torch_threads must be a whole number >= 1, got {self.torch_threads!r}"
@@ -180,6 +185,7 @@ def run_demo(
         loop_cell, episodes=config.episodes, seconds=config.seconds,
         first_seed=config.first_seed, planners=config.planners, forecaster=forecaster,
         keep=[config.first_seed], progress=lambda _: bar.update(1), ledger=ledger,
+        workers=config.workers,
     )  # fmt: skip
     summary = _summary(run, config, source)
     table = format_table({name: aggregate(rows) for name, rows in run.metrics.items()})

@@ -167,6 +167,7 @@ def run_suite(
     keep: Iterable[int] = (),
     progress: Callable[[str], None] | None = None,
     ledger: TimeLedger | None = None,
+    workers: int = 1,
 ) -> SuiteRun:
     """Run every planner on the same seeded episodes; ``forecaster`` None = perfect forecasts.
 
@@ -177,6 +178,9 @@ def run_suite(
     (``render``, ``forecast``, and ``plan``: making the planners and the rest of the runs).
     ``hand_source``: the simulated tracker every planner and the supervisor see the hands
     through (default :class:`HandSourceConfig`: noise, latency, dropouts, occlusion).
+    ``workers`` > 1 runs the episodes in that many spawned processes (one episode, all its
+    planners, per job; the results are the same as in one process, in seed order; the ledger
+    then shares the suite's wall time out in proportion to the workers' seconds per part).
     """
     planners = tuple(planners)
     unknown = [p for p in planners if p not in PLANNER_NAMES]
@@ -184,56 +188,132 @@ def run_suite(
         raise ValueError(f"unknown planners {unknown}; known: {', '.join(PLANNER_NAMES)}")
     if not episodes >= 1 or not seconds > 0:
         raise ValueError(f"episodes must be >= 1 and seconds > 0, got {episodes}, {seconds}")
+    if not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
     keep = set(keep)
     ledger = ledger if ledger is not None else TimeLedger()
-    camera = workcell.make_camera()
     seeds = tuple(range(first_seed, first_seed + episodes))
     run = SuiteRun(planners, seeds, {name: [] for name in planners})
     run.forecast_source = "perfect" if forecaster is None else "learned"
-    for seed in seeds:
-        episode = generate_episode(workcell, people, duration_s=seconds, rng=seed)
-        learned = None
-        if forecaster is not None and any(p in FORECAST_PLANNERS for p in planners):
-            from forehand.hrc.loop.episode_frames import EpisodeFrames
-            from forehand.hrc.loop.forecast_sources import learned_forecast_fn
-
-            frames = EpisodeFrames(workcell, episode, ledger=ledger)  # rendered when sampled
-            learned = CachedForecast(learned_forecast_fn(workcell, frames, forecaster))
-        if seed in keep:
-            run.episodes[seed] = episode
+    jobs = [
+        _SeedJob(workcell, seed, seconds, planners, forecaster, people, safety, hand_source,
+                 seed in keep, workers > 1)  # fmt: skip
+        for seed in seeds
+    ]
+    started = time.perf_counter()
+    worker_seconds: dict[str, float] = {}
+    for result in _map(_run_seed, jobs, min(workers, len(jobs)), ledger):
         for name in planners:
-            kwargs = {} if name in ("static", "paper") else {"safety": safety}
-            if name == "proactive":
-                kwargs["config"] = PERFECT_OCCUPANCY if forecaster is None else LEARNED_OCCUPANCY
-            if name == "oracle":
-                kwargs["truth"] = oracle_truth(episode)
-            # "plan": making the planner and the episode run, less its forecasts and frames.
-            started = ledger.start("plan")
-            planner = make_planner(name, workcell, **kwargs)
-            forecast_fn = None
-            if name in FORECAST_PLANNERS:
-                source = learned if learned is not None else perfect_forecast_fn(episode, camera)
-                forecast_fn = RecordingForecast(source, ledger)
-            log = run_episode(
-                workcell, episode, planner, forecast_fn=forecast_fn, supervisor_config=safety,
-                hand_source=hand_source,
-            )
-            ledger.stop(started)
-            run.metrics[name].append(episode_metrics(log, episode, workcell))
-            if name == "proactive":  # one loop step: the forecast, then occupancy + replan
-                costs = forecast_fn.seconds
-                run.loop_step_ms.extend(
-                    1e3 * (f + s) for f, s in zip(costs, log.solve_seconds, strict=True)
-                )
-            if seed in keep:
-                run.logs[(name, seed)] = log
-                if forecast_fn is not None:
-                    run.forecasts[(name, seed)] = forecast_fn.history
+            run.metrics[name].append(result.metrics[name])
             if progress is not None:
-                progress(f"{name} seed {seed}")
-        if learned is not None:
-            frames.close()
+                progress(f"{name} seed {result.seed}")
+        run.loop_step_ms.extend(result.loop_step_ms)
+        run.logs.update(result.logs)
+        run.forecasts.update(result.forecasts)
+        if result.episode is not None:
+            run.episodes[result.seed] = result.episode
+        for part, value in result.seconds.items():
+            worker_seconds[part] = worker_seconds.get(part, 0.0) + value
+    if workers > 1 and worker_seconds:
+        share = (time.perf_counter() - started) / max(sum(worker_seconds.values()), 1e-9)
+        for part, value in worker_seconds.items():
+            ledger.add(part, value * min(share, 1.0))
     return run
+
+
+@dataclass(frozen=True)
+class _SeedJob:
+    workcell: Workcell
+    seed: int
+    seconds: float
+    planners: tuple[str, ...]
+    forecaster: object
+    people: PeopleConfig | None
+    safety: SafetyConfig | None
+    hand_source: HandSourceConfig | None
+    keep: bool
+    in_worker: bool
+
+
+@dataclass
+class _SeedResult:
+    seed: int
+    metrics: dict[str, EpisodeMetrics]
+    loop_step_ms: list[float]
+    logs: dict
+    forecasts: dict
+    episode: HandEpisode | None
+    seconds: dict[str, float]  # the worker's ledger (empty when run in the caller's process)
+
+
+def _map(fn, jobs, workers: int, ledger: TimeLedger):
+    """Results of ``fn(job, ledger)`` in job order: here (with the caller's ledger), or in
+    ``workers`` spawned processes (each with its own). Spawned, not forked: a forked child
+    would inherit any GL context the parent holds."""
+    if workers == 1:
+        for job in jobs:
+            yield fn(job, ledger)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield from pool.map(fn, jobs, [None] * len(jobs))
+
+
+def _run_seed(job: _SeedJob, ledger: TimeLedger | None) -> _SeedResult:
+    """One episode, every planner on it."""
+    own = ledger is None
+    if own:
+        ledger = TimeLedger()
+        if job.forecaster is not None:  # two workers share the 2 cores: one torch thread each
+            import torch
+
+            torch.set_num_threads(1)
+    workcell, forecaster = job.workcell, job.forecaster
+    camera = workcell.make_camera()
+    episode = generate_episode(workcell, job.people, duration_s=job.seconds, rng=job.seed)
+    result = _SeedResult(job.seed, {}, [], {}, {}, episode if job.keep else None, {})
+    learned = None
+    if forecaster is not None and any(p in FORECAST_PLANNERS for p in job.planners):
+        from forehand.hrc.loop.episode_frames import EpisodeFrames
+        from forehand.hrc.loop.forecast_sources import learned_forecast_fn
+
+        frames = EpisodeFrames(workcell, episode, ledger=ledger)  # rendered when sampled
+        learned = CachedForecast(learned_forecast_fn(workcell, frames, forecaster))
+    for name in job.planners:
+        kwargs = {} if name in ("static", "paper") else {"safety": job.safety}
+        if name == "proactive":
+            kwargs["config"] = PERFECT_OCCUPANCY if forecaster is None else LEARNED_OCCUPANCY
+        if name == "oracle":
+            kwargs["truth"] = oracle_truth(episode)
+        # "plan": making the planner and the episode run, less its forecasts and frames.
+        started = ledger.start("plan")
+        planner = make_planner(name, workcell, **kwargs)
+        forecast_fn = None
+        if name in FORECAST_PLANNERS:
+            source = learned if learned is not None else perfect_forecast_fn(episode, camera)
+            forecast_fn = RecordingForecast(source, ledger)
+        log = run_episode(
+            workcell, episode, planner, forecast_fn=forecast_fn, supervisor_config=job.safety,
+            hand_source=job.hand_source,
+        )
+        ledger.stop(started)
+        result.metrics[name] = episode_metrics(log, episode, workcell)
+        if name == "proactive":  # one loop step: the forecast, then occupancy + replan
+            costs = forecast_fn.seconds
+            result.loop_step_ms.extend(
+                1e3 * (f + s) for f, s in zip(costs, log.solve_seconds, strict=True)
+            )
+        if job.keep:
+            result.logs[(name, job.seed)] = log
+            if forecast_fn is not None:
+                result.forecasts[(name, job.seed)] = forecast_fn.history
+    if learned is not None:
+        frames.close()
+    if own:
+        result.seconds = ledger.totals()
+    return result
 
 
 def with_image_size(workcell: Workcell, size: tuple[int, int]) -> Workcell:

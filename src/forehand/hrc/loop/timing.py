@@ -51,6 +51,16 @@ class TimeLedger:
         if self._nested:
             self._nested[-1] += elapsed
 
+    def add(self, name: str, seconds: float) -> None:
+        """Count ``seconds`` for ``name`` measured elsewhere (a worker process's ledger)."""
+        if not name or name == OTHER or not seconds >= 0:
+            raise ValueError(f"add needs a part name and seconds >= 0, got {name!r}, {seconds}")
+        self._seconds[name] = self._seconds.get(name, 0.0) + float(seconds)
+
+    def totals(self) -> dict[str, float]:
+        """Seconds per part counted so far."""
+        return dict(self._seconds)
+
     def seconds(self, name: str) -> float:
         """Seconds counted for ``name`` so far (0 for a part never opened)."""
         return self._seconds.get(name, 0.0)

@@ -82,24 +82,26 @@ class SafetyConfig:
                 raise ValueError(f"SafetyConfig.{f.name} must be finite and >= 0, got {value}")
 
 
-_LAST_SEGMENTS: list = [None, None]  # (key, value) of the last single-pose call
+_RECENT_SEGMENTS: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_RECENT = 4  # poses remembered
 
 
 def arm_segments(q: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Capsules of the arm and tool at ``q`` (..., 6): starts (..., 7, 3), ends (..., 7, 3) and
-    radii (7,) in the world frame. A single pose's result is remembered: within one loop step
-    the supervisor, the tracker's occlusion test and the distances all ask for the same pose."""
+    radii (7,) in the world frame. The last few single poses' results are remembered: within
+    one loop step the supervisor, the tracker's occlusion test and the distances ask for the
+    same two or three poses."""
     q = np.asarray(q, dtype=np.float64)
-    key = None
-    if q.shape == (6,):
-        key = q.tobytes() + np.asarray(base, dtype=np.float64).tobytes()
-        if _LAST_SEGMENTS[0] == key:
-            starts, ends, radii = _LAST_SEGMENTS[1]
-            return starts.copy(), ends.copy(), radii.copy()
-    result = _arm_segments(q, base)
-    if key is not None:
-        _LAST_SEGMENTS[0], _LAST_SEGMENTS[1] = key, tuple(a.copy() for a in result)
-    return result
+    if q.shape != (6,):
+        return _arm_segments(q, base)
+    key = q.tobytes() + np.asarray(base, dtype=np.float64).tobytes()
+    hit = _RECENT_SEGMENTS.pop(key, None)
+    if hit is None:
+        hit = tuple(a.copy() for a in _arm_segments(q, base))
+        if len(_RECENT_SEGMENTS) >= _RECENT:
+            _RECENT_SEGMENTS.pop(next(iter(_RECENT_SEGMENTS)))
+    _RECENT_SEGMENTS[key] = hit  # newest last
+    return tuple(a.copy() for a in hit)
 
 
 def _arm_segments(q: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
