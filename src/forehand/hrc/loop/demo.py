@@ -54,7 +54,7 @@ class DemoConfig:
     """What ``forehand demo`` runs (loadable from TOML, ``[demo]`` keys = these fields)."""
 
     episodes: int = 8
-    seconds: float = 30.0  # per episode
+    seconds: float = 45.0  # per episode: the person stays about as long as the robot works
     first_seed: int = 0
     planners: tuple[str, ...] = PLANNER_NAMES
     forecaster: str = "default"  # "default" (the shipped checkpoint), "perfect", or a path
