@@ -1,6 +1,6 @@
 """Planners on a seeded scenario suite: makespan, safety stops, interferences (simulation time).
 
-    python benchmarks/collaboration_suite.py [--episodes 40] [--seconds 40]
+    python benchmarks/collaboration_suite.py [--episodes 40] [--seconds 60] [--workers 2]
     python benchmarks/collaboration_suite.py --forecaster src/forehand/data/forecaster_sim_xxs.pt
 
 Every planner meets the same seeded hand episodes (``people.generate_episode``, seeds 0..N-1) on
@@ -66,10 +66,13 @@ def targets(rows: dict) -> str:
     )
 
 
-def main() -> None:
+def main() -> None:  # (run as a script: the workers are spawned and re-import this module)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=40)
-    parser.add_argument("--seconds", type=float, default=40.0)
+    # 60 s: under speed and separation monitoring the robot's 4 inspections take about as long,
+    # so the person is there for the whole of the robot's work
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--workers", type=int, default=2, help="episodes in this many processes")
     parser.add_argument("--forecaster", help="checkpoint: learned forecasts instead of perfect")
     args = parse_args(parser)
     workcell, forecaster = Workcell(), None
@@ -79,7 +82,8 @@ def main() -> None:
         forecaster = Forecaster.from_checkpoint(args.forecaster, device="cpu")
         workcell = with_image_size(workcell, (160, 120))  # the default forecaster's frames
     started = time.monotonic()
-    run = run_suite(workcell, episodes=args.episodes, seconds=args.seconds, forecaster=forecaster)
+    run = run_suite(workcell, episodes=args.episodes, seconds=args.seconds, forecaster=forecaster,
+                    workers=args.workers)  # fmt: skip
     wall = time.monotonic() - started
     groups = {"all": range(args.episodes)}
     if args.episodes > DEVELOPMENT_SEEDS:
