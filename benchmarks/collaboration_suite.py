@@ -21,9 +21,9 @@ import time
 
 from _results import parse_args, write_report
 
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.loop.metrics import aggregate, format_table, paired_difference
 from forehand.hrc.loop.suite import run_suite, with_image_size
-from forehand.hrc.cell.workcell import Workcell
 
 DEVELOPMENT_SEEDS = 20
 

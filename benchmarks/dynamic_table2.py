@@ -1,6 +1,6 @@
 """The paper's Table 2: DynamicVNS against GVNS from scratch (see forehand.sequencing.bench.dynamic).
 
-    python benchmarks/dynamic_table2.py [--pattern 'n20w*'] [--sequences 2] [--repeats 5]
+python benchmarks/dynamic_table2.py [--pattern 'n20w*'] [--sequences 2] [--repeats 5]
 """
 
 from __future__ import annotations

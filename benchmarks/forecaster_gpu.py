@@ -60,7 +60,11 @@ def bench(preset: str, batch: int, repeats: int, frames: int, size: int) -> dict
     train_s = _time(step, repeats)
     train_mem = torch.cuda.max_memory_allocated() / 2**30
     model.eval()
-    results = {"train_step_s": train_s, "train_clips_s": batch / train_s, "train_peak_gib": train_mem}
+    results = {
+        "train_step_s": train_s,
+        "train_clips_s": batch / train_s,
+        "train_peak_gib": train_mem,
+    }
     for b in (1, batch):
         clip = video[:b]
 

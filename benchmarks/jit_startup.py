@@ -36,8 +36,9 @@ def run(env_cache: str | None) -> tuple[float, float, float]:
     env = dict(os.environ)
     if env_cache:
         env["NUMBA_CACHE_DIR"] = env_cache
-    out = subprocess.run([sys.executable, "-c", SNIPPET], capture_output=True, text=True,
-                         check=True, env=env).stdout.split()
+    out = subprocess.run(
+        [sys.executable, "-c", SNIPPET], capture_output=True, text=True, check=True, env=env
+    ).stdout.split()
     return tuple(float(v) for v in out)
 
 
@@ -54,8 +55,9 @@ def main() -> None:
         import time
 
         t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "forehand.cli.main", "--help"], capture_output=True,
-                       check=True)
+        subprocess.run(
+            [sys.executable, "-m", "forehand.cli.main", "--help"], capture_output=True, check=True
+        )
         forehand_help.append(time.perf_counter() - t)
     rows = [
         ("import + read", [c[0] for c in cold], [w[0] for w in warm]),
@@ -65,7 +67,9 @@ def main() -> None:
     table = ["| step | cold cache, median s | warm cache, median s |", "| --- | --- | --- |"]
     for name, c, w in rows:
         table.append(f"| {name} | {statistics.median(c):.3f} | {statistics.median(w):.3f} |")
-    table.append(f"| `forehand --help` (whole process) | | {statistics.median(forehand_help):.3f} |")
+    table.append(
+        f"| `forehand --help` (whole process) | | {statistics.median(forehand_help):.3f} |"
+    )
     body = "\n".join(table)
     print(body)
     write_report("jit_startup", "JIT start-up and cache", body)

@@ -38,8 +38,10 @@ def hand_sequence(rng: np.random.Generator) -> DynamicInstance:
 
 
 def main() -> None:
-    lines = ["| instance | init | runs optimal | median time (s) | max time (s) | median time to optimum (s) |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        "| instance | init | runs optimal | median time (s) | max time (s) | median time to optimum (s) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     solve(read(SHARED_TSPTW / "Dumas" / "n20w20.001.txt"))  # warm the kernels
     for path in sorted((SHARED_TSPTW / "Dumas").glob("n20w20.*")):
         data = read(path)
@@ -80,8 +82,9 @@ def main() -> None:
             f"{statistics.median(seq_times) * 1e3:.3f} | {max(seq_times) * 1e3:.3f} |"
         )
         print(lines[-1])
-    write_report("paper_sequencer", "The paper's sequencing experiments with forehand",
-                 "\n".join(lines))
+    write_report(
+        "paper_sequencer", "The paper's sequencing experiments with forehand", "\n".join(lines)
+    )
 
 
 if __name__ == "__main__":

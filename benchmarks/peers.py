@@ -23,18 +23,35 @@ from forehand.sequencing.bench.tsptw import (
 )
 
 INSTANCES = [
-    "Dumas/n20w20.001.txt", "Dumas/n40w20.001.txt", "Dumas/n60w40.001.txt",
-    "Dumas/n80w60.002.txt", "Dumas/n100w40.002.txt", "Dumas/n150w60.001.txt",
-    "Dumas/n200w40.002.txt", "Dumas/n20w100.001.txt", "Dumas/n60w100.001.txt",
-    "GendreauDumasExtended/n20w120.001.txt", "GendreauDumasExtended/n60w160.001.txt",
-    "GendreauDumasExtended/n100w140.001.txt", "GendreauDumasExtended/n80w200.001.txt",
-    "OhlmannThomas/n150w120.001.txt", "OhlmannThomas/n200w120.001.txt",
+    "Dumas/n20w20.001.txt",
+    "Dumas/n40w20.001.txt",
+    "Dumas/n60w40.001.txt",
+    "Dumas/n80w60.002.txt",
+    "Dumas/n100w40.002.txt",
+    "Dumas/n150w60.001.txt",
+    "Dumas/n200w40.002.txt",
+    "Dumas/n20w100.001.txt",
+    "Dumas/n60w100.001.txt",
+    "GendreauDumasExtended/n20w120.001.txt",
+    "GendreauDumasExtended/n60w160.001.txt",
+    "GendreauDumasExtended/n100w140.001.txt",
+    "GendreauDumasExtended/n80w200.001.txt",
+    "OhlmannThomas/n150w120.001.txt",
+    "OhlmannThomas/n200w120.001.txt",
     "OhlmannThomas/n200w140.002.txt",
-    "SolomonPotvinBengio/rc_201.1.txt", "SolomonPotvinBengio/rc_204.1.txt",
-    "SolomonPotvinBengio/rc_206.3.txt", "SolomonPotvinBengio/rc_208.1.txt",
-    "DaSilvaUrrutia/n200w100.001.txt", "DaSilvaUrrutia/n200w500.001.txt",
-    "DaSilvaUrrutia/n300w200.002.txt", "DaSilvaUrrutia/n400w300.003.txt",
-    "AFG/rbg016a.tw", "AFG/rbg027a.tw", "AFG/rbg041a.tw", "AFG/rbg050a.tw", "AFG/rbg092a.tw",
+    "SolomonPotvinBengio/rc_201.1.txt",
+    "SolomonPotvinBengio/rc_204.1.txt",
+    "SolomonPotvinBengio/rc_206.3.txt",
+    "SolomonPotvinBengio/rc_208.1.txt",
+    "DaSilvaUrrutia/n200w100.001.txt",
+    "DaSilvaUrrutia/n200w500.001.txt",
+    "DaSilvaUrrutia/n300w200.002.txt",
+    "DaSilvaUrrutia/n400w300.003.txt",
+    "AFG/rbg016a.tw",
+    "AFG/rbg027a.tw",
+    "AFG/rbg041a.tw",
+    "AFG/rbg050a.tw",
+    "AFG/rbg092a.tw",
 ]
 
 
@@ -52,8 +69,9 @@ def main() -> None:
             raise FileNotFoundError(f"{path}: listed benchmark instance is missing")
         cases += find_cases([path], best_known)
     output = RESULTS / "peers.csv"
-    rows = run_bench(cases, args.solvers.split(","), [0], args.time_limit, output,
-                     resume=args.resume)
+    rows = run_bench(
+        cases, args.solvers.split(","), [0], args.time_limit, output, resume=args.resume
+    )
     for r in rows:
         r["set"] = "all 29"
     table = format_summary(summarise(rows))

@@ -76,11 +76,20 @@ def main() -> None:
             t = time.perf_counter()
             solve_dynamic(again, params=params, seed=i)
             cold_times.append(time.perf_counter() - t)
-        rows.append((n, statistics.median(warm_times), max(warm_times),
-                     statistics.median(cold_times), 100 * matched / cycles))
-        print(f"n={n:2d}  warm replan median {rows[-1][1] * 1e3:7.2f} ms  "
-              f"max {rows[-1][2] * 1e3:7.2f} ms  cold first cycle {rows[-1][3] * 1e3:7.2f} ms  "
-              f"cycles at reference cost {rows[-1][4]:5.1f} %")
+        rows.append(
+            (
+                n,
+                statistics.median(warm_times),
+                max(warm_times),
+                statistics.median(cold_times),
+                100 * matched / cycles,
+            )
+        )
+        print(
+            f"n={n:2d}  warm replan median {rows[-1][1] * 1e3:7.2f} ms  "
+            f"max {rows[-1][2] * 1e3:7.2f} ms  cold first cycle {rows[-1][3] * 1e3:7.2f} ms  "
+            f"cycles at reference cost {rows[-1][4]:5.1f} %"
+        )
     table = [
         "| workpieces | replan median (ms) | replan max (ms) | cold-start replan median (ms) "
         "| cycles at reference cost (%) |",

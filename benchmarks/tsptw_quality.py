@@ -25,8 +25,13 @@ from forehand.sequencing.bench.tsptw import (
 )
 
 PROTOCOL = {
-    "Dumas": 10.0, "GendreauDumasExtended": 10.0, "OhlmannThomas": 30.0,
-    "SolomonPotvinBengio": 30.0, "DaSilvaUrrutia": 30.0, "AFG": 10.0, "SolomonPesant": 10.0,
+    "Dumas": 10.0,
+    "GendreauDumasExtended": 10.0,
+    "OhlmannThomas": 30.0,
+    "SolomonPotvinBengio": 30.0,
+    "DaSilvaUrrutia": 30.0,
+    "AFG": 10.0,
+    "SolomonPesant": 10.0,
     "Langevin": 10.0,
 }
 
@@ -52,8 +57,9 @@ def main() -> None:
                 rows += list(csv.DictReader(f))
             continue
         cases = find_cases([SHARED_TSPTW / set_name], best_known)
-        rows += run_bench(cases, ["forehand"], seeds, limit, output, resume=args.resume,
-                          stop_at_best_known=True)
+        rows += run_bench(
+            cases, ["forehand"], seeds, limit, output, resume=args.resume, stop_at_best_known=True
+        )
     table = format_summary(summarise(rows))
     print(table)
     limits = ", ".join(f"{k} {v:g} s" for k, v in PROTOCOL.items())
@@ -62,7 +68,8 @@ def main() -> None:
         seeds_used.setdefault(r["set"], set()).add(r["seed"])
     seed_text = "; ".join(f"{k}: {','.join(sorted(v))}" for k, v in sorted(seeds_used.items()))
     body = (
-        "forehand GVNS (GVNSParams.anytime()), time limit per run: " + limits
+        "forehand GVNS (GVNSParams.anytime()), time limit per run: "
+        + limits
         + f".\nSeeds per set: {seed_text}.\n"
         "Runs stop at the best-known cost (hits/gaps as for full-length runs). Gaps in %; "
         "'mean gap' is the mean over runs (mean-of-seeds), 'best-of-seeds' the mean over "

@@ -87,8 +87,16 @@ def test_bench_tsptw_writes_csv_and_summary(tmp_path):
     """`forehand bench tsptw` on one instance writes a CSV row and prints the summary table."""
     shared = Path(__file__).resolve().parents[2] / "shared" / "tsptw"
     out_csv = tmp_path / "rows.csv"
-    out = forehand("bench", "tsptw", str(shared / "Dumas" / "n20w20.001.txt"),
-                   "--time-limit", "1", "--stop-at-best-known", "--output", str(out_csv))
+    out = forehand(
+        "bench",
+        "tsptw",
+        str(shared / "Dumas" / "n20w20.001.txt"),
+        "--time-limit",
+        "1",
+        "--stop-at-best-known",
+        "--output",
+        str(out_csv),
+    )
     assert out.returncode == 0, out.stderr
     assert "bk-hit%" in out.stdout and "Dumas" in out.stdout
     assert len(out_csv.read_text().splitlines()) == 2

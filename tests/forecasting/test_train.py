@@ -52,7 +52,10 @@ def test_resume_after_a_kill_ends_with_the_same_weights(tiny_config, tmp_path, o
     assert straight["epoch"] == resumed["epoch"] == 3
     for key, value in straight["model"].items():
         torch.testing.assert_close(value, resumed["model"][key], rtol=1e-5, atol=1e-6, msg=key)
-    logs = [(tmp_path / run / "metrics.jsonl").read_text().splitlines() for run in ("straight", "killed")]
+    logs = [
+        (tmp_path / run / "metrics.jsonl").read_text().splitlines()
+        for run in ("straight", "killed")
+    ]
     assert [json.loads(line)["L_MDisp"] for line in logs[0]] == pytest.approx(
         [json.loads(line)["L_MDisp"] for line in logs[1]], rel=1e-5
     )
@@ -62,7 +65,9 @@ def test_run_folder_holds_config_log_and_checkpoints(tiny_config, tmp_path):
     """A run writes config.toml, one log line per epoch with val metrics, last.pt and best.pt."""
     train(with_overrides(tiny_config, optim={"epochs": 2}), tmp_path / "run", progress=False)
     run = tmp_path / "run"
-    assert TrainConfig.from_toml(run / "config.toml") == with_overrides(tiny_config, optim={"epochs": 2})
+    assert TrainConfig.from_toml(run / "config.toml") == with_overrides(
+        tiny_config, optim={"epochs": 2}
+    )
     lines = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert [line["epoch"] for line in lines] == [1, 2]
     assert all(math.isfinite(line["loss"]) and "Total" in line for line in lines)
@@ -81,7 +86,11 @@ def test_resume_with_other_settings_is_refused(tiny_config, tmp_path):
     """Resuming with a changed config names the config file."""
     train(with_overrides(tiny_config, optim={"epochs": 1}), tmp_path / "run", progress=False)
     with pytest.raises(ValueError, match="config.toml"):
-        train(with_overrides(tiny_config, optim={"epochs": 1, "lr": 0.5}), tmp_path / "run", resume=True)
+        train(
+            with_overrides(tiny_config, optim={"epochs": 1, "lr": 0.5}),
+            tmp_path / "run",
+            resume=True,
+        )
 
 
 def test_learning_rate_warms_up_then_decays_to_min():

@@ -232,4 +232,9 @@ def test_small_presets_pool_moments_published_presets_pool_means():
     """S and B keep the published mean pool (and parameter counts); XXS and XS use moments."""
     from forehand.forecasting.uniformer import PRESETS
 
-    assert [PRESETS[p].pool for p in ("XXS", "XS", "S", "B")] == ["moments", "moments", "mean", "mean"]
+    assert [PRESETS[p].pool for p in ("XXS", "XS", "S", "B")] == [
+        "moments",
+        "moments",
+        "mean",
+        "mean",
+    ]

@@ -44,11 +44,14 @@ def test_run_bench_writes_rows_and_resumes(tmp_path, cases):
     assert all(float(r["gap_pct"]) == 0.0 and r["feasible"] == "1" for r in rows)
     with pytest.raises(FileExistsError, match="--resume"):
         run_bench(cases, ["forehand"], [0], 1.0, out, progress=False)
-    rows = run_bench(cases, ["forehand"], [0, 1], 1.0, out, resume=True,
-                     stop_at_best_known=True, progress=False)
+    rows = run_bench(
+        cases, ["forehand"], [0, 1], 1.0, out, resume=True, stop_at_best_known=True, progress=False
+    )
     assert sorted((r["instance"], r["seed"]) for r in rows) == [
-        ("n20w20.001.txt", "0"), ("n20w20.001.txt", "1"),
-        ("n20w20.002.txt", "0"), ("n20w20.002.txt", "1"),
+        ("n20w20.001.txt", "0"),
+        ("n20w20.001.txt", "1"),
+        ("n20w20.002.txt", "0"),
+        ("n20w20.002.txt", "1"),
     ]
     with open(out, newline="") as f:
         assert len(list(csv.DictReader(f))) == 4
@@ -57,12 +60,33 @@ def test_run_bench_writes_rows_and_resumes(tmp_path, cases):
 def test_summary_counts_hits_and_gaps():
     """Hits, gaps and best-of-seeds come out of the rows as defined."""
     rows = [
-        {"set": "S", "solver": "x", "instance": "a", "feasible": "1", "gap_pct": "0.0",
-         "time_to_best_known": "0.5", "runtime": "1"},
-        {"set": "S", "solver": "x", "instance": "a", "feasible": "1", "gap_pct": "1.0",
-         "time_to_best_known": "", "runtime": "2"},
-        {"set": "S", "solver": "x", "instance": "b", "feasible": "0", "gap_pct": "",
-         "time_to_best_known": "", "runtime": "3"},
+        {
+            "set": "S",
+            "solver": "x",
+            "instance": "a",
+            "feasible": "1",
+            "gap_pct": "0.0",
+            "time_to_best_known": "0.5",
+            "runtime": "1",
+        },
+        {
+            "set": "S",
+            "solver": "x",
+            "instance": "a",
+            "feasible": "1",
+            "gap_pct": "1.0",
+            "time_to_best_known": "",
+            "runtime": "2",
+        },
+        {
+            "set": "S",
+            "solver": "x",
+            "instance": "b",
+            "feasible": "0",
+            "gap_pct": "",
+            "time_to_best_known": "",
+            "runtime": "3",
+        },
     ]
     (s,) = summarise(rows)
     assert (s.instances, s.runs) == (2, 3)

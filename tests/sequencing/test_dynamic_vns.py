@@ -100,7 +100,8 @@ def test_sequences_are_reproducible_and_feasible():
     assert len(set(sizes)) > 1  # nodes leave and appear
     changed = sum(
         a.cycles[k].windows[i] != data.windows[v]
-        for k in range(5) for i, v in enumerate(a.cycles[k].nodes)
+        for k in range(5)
+        for i, v in enumerate(a.cycles[k].nodes)
     )
     assert changed > 0  # some windows shift
     result = solve_dynamic(a)
@@ -141,7 +142,9 @@ def test_cycle_problem_matches_a_validated_instance():
     )
     fast = inst.cycle_problem(0)
     slow = ProblemData(inst.durations[np.ix_([0, 2, 1], [0, 2, 1])], inst.cycles[0].windows)
-    assert fast.windows == slow.windows == (((0.0, 50.0),), ((1.0, 4.0), (9.0, 20.0)), ((0.0, 30.0),))
+    assert (
+        fast.windows == slow.windows == (((0.0, 50.0),), ((1.0, 4.0), (9.0, 20.0)), ((0.0, 30.0),))
+    )
     for name in ("durations", "tw_start", "tw_end", "tw_ptr"):
         assert np.array_equal(getattr(fast, name), getattr(slow, name))
     assert not fast.durations.flags.writeable

@@ -187,9 +187,7 @@ def _hide(monkeypatch: pytest.MonkeyPatch, package: str) -> None:
         monkeypatch.setitem(sys.modules, name, None)
 
 
-@pytest.mark.parametrize(
-    ("package", "solve"), [("pyvrp", solve_pyvrp), ("ortools", solve_ortools)]
-)
+@pytest.mark.parametrize(("package", "solve"), [("pyvrp", solve_pyvrp), ("ortools", solve_ortools)])
 def test_missing_dependency_says_how_to_install(monkeypatch, package, solve):
     """Without the peer package the adapter raises ImportError naming forehand[peers]."""
     _hide(monkeypatch, package)

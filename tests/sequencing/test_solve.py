@@ -42,9 +42,7 @@ def random_instance(rng: np.random.Generator, n: int, asymmetric: bool, two_wind
     return ProblemData(d, tuple(windows))
 
 
-@pytest.mark.parametrize(
-    "name", sorted(p.name for p in (SHARED / "Dumas").glob("n20w*"))
-)
+@pytest.mark.parametrize("name", sorted(p.name for p in (SHARED / "Dumas").glob("n20w*")))
 def test_gvns_reaches_exact_optimum_on_dumas_n20(name):
     """On every shipped Dumas n20 instance, GVNS finds the DP optimum (= best known)."""
     data = read(SHARED / "Dumas" / name)
@@ -70,9 +68,28 @@ def test_kernel_cost_matches_exact_evaluation_on_asymmetric():
     data = read(SHARED / "AFG" / "rbg041a.tw")
     inc = incompatible_arcs(data.durations, data.ready, data.due)
     route, cost, late, *_ = k.multistart(
-        data.durations, data.tw_start, data.tw_end, data.tw_ptr, data.ready, data.due, inc,
-        np.empty(0, np.int64), 0, 3, 8, 30, 1.0, 1000, True, 20, 50, 1e18, -np.inf, 7,
-        np.zeros(64), np.zeros(64),
+        data.durations,
+        data.tw_start,
+        data.tw_end,
+        data.tw_ptr,
+        data.ready,
+        data.due,
+        inc,
+        np.empty(0, np.int64),
+        0,
+        3,
+        8,
+        30,
+        1.0,
+        1000,
+        True,
+        20,
+        50,
+        1e18,
+        -np.inf,
+        7,
+        np.zeros(64),
+        np.zeros(64),
     )
     assert late == 0.0
     assert cost == pytest.approx(evaluate(data, route[1:-1]).cost, abs=1e-9)

@@ -20,17 +20,30 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     kinds = p.add_subparsers(dest="bench", metavar="KIND", required=True)
 
     t = kinds.add_parser("tsptw", help="solvers x seeds over instance folders, gaps to best-known")
-    t.add_argument("folders", nargs="*", type=Path,
-                   help="instance folders or files (default: every set in shared/tsptw)")
-    t.add_argument("--solvers", default="forehand", help="comma list of forehand,pyvrp,ortools,exact")
+    t.add_argument(
+        "folders",
+        nargs="*",
+        type=Path,
+        help="instance folders or files (default: every set in shared/tsptw)",
+    )
+    t.add_argument(
+        "--solvers", default="forehand", help="comma list of forehand,pyvrp,ortools,exact"
+    )
     t.add_argument("--seeds", type=_ints, default=[0], help="comma list, e.g. 0,1,2")
-    t.add_argument("--time-limit", type=float, default=10.0, metavar="S", help="per instance and run")
+    t.add_argument(
+        "--time-limit", type=float, default=10.0, metavar="S", help="per instance and run"
+    )
     t.add_argument("--pattern", default="*", help="glob of instance files inside each set folder")
-    t.add_argument("--best-known", type=Path, default=None, help="CSV (default: shared/tsptw/best_known.csv)")
+    t.add_argument(
+        "--best-known", type=Path, default=None, help="CSV (default: shared/tsptw/best_known.csv)"
+    )
     t.add_argument("--output", type=Path, default=Path("bench-tsptw.csv"))
     t.add_argument("--resume", action="store_true", help="continue an interrupted run in --output")
-    t.add_argument("--stop-at-best-known", action="store_true",
-                   help="let forehand stop once it reaches the best-known cost")
+    t.add_argument(
+        "--stop-at-best-known",
+        action="store_true",
+        help="let forehand stop once it reaches the best-known cost",
+    )
     t.set_defaults(run=run_tsptw)
 
     d = kinds.add_parser("dynamic", help="the paper's Table 2: DynamicVNS vs GVNS from scratch")
@@ -56,8 +69,15 @@ def run_tsptw(args: argparse.Namespace) -> int:
     best_known = best_known_table(args.best_known or root / "best_known.csv")
     cases = find_cases(args.folders or [root], best_known, args.pattern)
     solvers = [s for s in args.solvers.split(",") if s]
-    rows = run_bench(cases, solvers, args.seeds, args.time_limit, args.output,
-                     resume=args.resume, stop_at_best_known=args.stop_at_best_known)
+    rows = run_bench(
+        cases,
+        solvers,
+        args.seeds,
+        args.time_limit,
+        args.output,
+        resume=args.resume,
+        stop_at_best_known=args.stop_at_best_known,
+    )
     print(format_summary(summarise(rows)))
     print(f"rows written to {args.output}")
     return 0
@@ -78,6 +98,8 @@ def run_dynamic(args: argparse.Namespace) -> int:
     tours = read_best_tours(root / "best_known_tours" / f"{args.set}.txt")
     instances = build_sequences(files, tours, args.sequences)
     rows = run_table2(instances, repeats=args.repeats, time_cap=args.time_cap)
-    print(f"{len(instances)} sequences from {len(files)} {args.set} instances, {args.repeats} repeats")
+    print(
+        f"{len(instances)} sequences from {len(files)} {args.set} instances, {args.repeats} repeats"
+    )
     print(format_table2(rows))
     return 0

@@ -33,9 +33,9 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 def run_demo(args: argparse.Namespace) -> int:
     import dataclasses
 
+    from forehand.hrc.cell.workcell import Workcell
     from forehand.hrc.loop.demo import DemoConfig
     from forehand.hrc.loop.demo import run_demo as demo
-    from forehand.hrc.cell.workcell import Workcell
 
     config = DemoConfig()
     if args.config:

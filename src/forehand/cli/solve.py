@@ -17,12 +17,23 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         "Without FILE, solves the shipped Dumas n20w20.001 instance.",
     )
     p.add_argument("file", nargs="?", type=Path, help="instance file (default: shipped example)")
-    p.add_argument("--time-limit", type=float, default=None, metavar="S",
-                   help="seconds; with a limit the multi-start runs until it (default: 30 starts)")
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="S",
+        help="seconds; with a limit the multi-start runs until it (default: 30 starts)",
+    )
     p.add_argument("--seed", type=int, default=0, metavar="N")
-    p.add_argument("--init", choices=("random", "due", "ready"), default=None,
-                   help="initial path of each construction (default: random)")
-    p.add_argument("--solver", choices=("forehand", "pyvrp", "ortools", "exact"), default="forehand")
+    p.add_argument(
+        "--init",
+        choices=("random", "due", "ready"),
+        default=None,
+        help="initial path of each construction (default: random)",
+    )
+    p.add_argument(
+        "--solver", choices=("forehand", "pyvrp", "ortools", "exact"), default="forehand"
+    )
     p.add_argument("--config", type=Path, default=None, help="TOML file with a [gvns] table")
     p.add_argument("--json", action="store_true", help="print the solution as JSON")
     p.add_argument("--output", type=Path, default=None, help="also write the solution JSON here")
@@ -50,7 +61,9 @@ def run(args: argparse.Namespace) -> int:
             params = GVNSParams.from_toml(args.config)
         else:  # a time limit asks for the best tour in that time: anytime settings
             params = GVNSParams() if args.time_limit is None else GVNSParams.anytime()
-        result = solve(data, time_limit=args.time_limit, seed=args.seed, params=params, init=args.init)
+        result = solve(
+            data, time_limit=args.time_limit, seed=args.seed, params=params, init=args.init
+        )
     else:
         result = solver_function(args.solver)(data, args.time_limit or 10.0, args.seed, None)
     if args.output:

@@ -55,7 +55,9 @@ def shifted_lateness(r, i, j, arr, dep, cum, bound, D, tws, twe, twp, due):  # p
 
 
 @numba.njit(cache=True)
-def _try_moves(r, pos, i, backward, arr, dep, cum, total, D, tws, twe, twp, due, inc):  # pragma: no cover
+def _try_moves(
+    r, pos, i, backward, arr, dep, cum, total, D, tws, twe, twp, due, inc
+):  # pragma: no cover
     """First improving 1-shift of the customer at i in one direction; returns the new total."""
     last = r.shape[0] - 1
     u = r[i]
@@ -95,7 +97,9 @@ def local_shift_lateness(r, pos, arr, dep, cum, D, tws, twe, twp, due, inc):  # 
                 late = arr[i] > due[r[i]] + TOL
                 if late != want_late:
                     continue
-                new = _try_moves(r, pos, i, backward, arr, dep, cum, total, D, tws, twe, twp, due, inc)
+                new = _try_moves(
+                    r, pos, i, backward, arr, dep, cum, total, D, tws, twe, twp, due, inc
+                )
                 if new < total:
                     total = new
                     improved = True
@@ -138,7 +142,9 @@ def new_solution(r, kind, ready, due):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def construct(r, arr, dep, kind, warm, level_max, max_restarts, deadline, D, tws, twe, twp, ready, due, inc):  # pragma: no cover
+def construct(
+    r, arr, dep, kind, warm, level_max, max_restarts, deadline, D, tws, twe, twp, ready, due, inc
+):  # pragma: no cover
     """VNS construction from ``r`` (``warm``) or a new path of ``kind``.
 
     Returns the least total lateness found; 0 means ``r`` is feasible. Gives up after

@@ -154,7 +154,9 @@ def local_or_opt(r, pos, arr, dep, length, D, tws, twe, twp, due, inc):  # pragm
             if inc[tail, r[j + 1]]:
                 break
             delta = removal + D[r[j], first] + D[tail, r[j + 1]] - D[r[j], r[j + 1]]
-            if delta < -EPS and segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due):
+            if delta < -EPS and segment_move_is_feasible(
+                r, i, length, j, arr, dep, D, tws, twe, twp, due
+            ):
                 target, best = j, delta
                 break
         if target < 0:
@@ -162,7 +164,9 @@ def local_or_opt(r, pos, arr, dep, length, D, tws, twe, twp, due, inc):  # pragm
                 if inc[r[j], first]:
                     break
                 delta = removal + D[r[j], first] + D[tail, r[j + 1]] - D[r[j], r[j + 1]]
-                if delta < -EPS and segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due):
+                if delta < -EPS and segment_move_is_feasible(
+                    r, i, length, j, arr, dep, D, tws, twe, twp, due
+                ):
                     target, best = j, delta
                     break
         if target >= 0:
@@ -217,8 +221,12 @@ def local_two_opt(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc):  # pr
             if inc[r[j], r[i]]:
                 break  # r[j] would precede r[i], for every longer block too
             delta = (
-                D[r[i - 1], r[j]] + (bwd[j] - bwd[i]) + D[r[i], r[j + 1]]
-                - D[r[i - 1], r[i]] - (fwd[j] - fwd[i]) - D[r[j], r[j + 1]]
+                D[r[i - 1], r[j]]
+                + (bwd[j] - bwd[i])
+                + D[r[i], r[j + 1]]
+                - D[r[i - 1], r[i]]
+                - (fwd[j] - fwd[i])
+                - D[r[j], r[j + 1]]
             )
             if delta >= -EPS:
                 continue
@@ -236,7 +244,9 @@ def local_two_opt(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc):  # pr
 
 
 @numba.njit(cache=True)
-def vnd(r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc):  # pragma: no cover - compiled
+def vnd(
+    r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc
+):  # pragma: no cover - compiled
     """1-shift, then (with ``or_opt``) block moves of 2 and 3, then 2-opt; back to 1-shift
     after any improvement, until none of them improves."""
     while True:
@@ -267,7 +277,27 @@ def perturb(r, pos, arr, dep, level, D, tws, twe, twp, due):  # pragma: no cover
 
 
 @numba.njit(cache=True)
-def gvns(r, arr, dep, level_max, tries_per_level, or_opt, deadline, target, t0, hist_t, hist_c, n_hist, best_so_far, D, tws, twe, twp, due, inc):  # pragma: no cover
+def gvns(
+    r,
+    arr,
+    dep,
+    level_max,
+    tries_per_level,
+    or_opt,
+    deadline,
+    target,
+    t0,
+    hist_t,
+    hist_c,
+    n_hist,
+    best_so_far,
+    D,
+    tws,
+    twe,
+    twp,
+    due,
+    inc,
+):  # pragma: no cover
     """Improve the feasible route ``r`` in place; returns (cost, history length).
 
     Improvements that beat ``best_so_far`` (the multi-start's incumbent) are logged as
@@ -323,7 +353,30 @@ def gvns(r, arr, dep, level_max, tries_per_level, or_opt, deadline, target, t0, 
 
 
 @numba.njit(cache=True)
-def multistart(D, tws, twe, twp, ready, due, inc, warm_route, init_kind, n_starts, level_max, tries_per_level, tries_growth, max_tries, or_opt, construction_level_max, construction_restarts, deadline, target, seed, hist_t, hist_c):  # pragma: no cover
+def multistart(
+    D,
+    tws,
+    twe,
+    twp,
+    ready,
+    due,
+    inc,
+    warm_route,
+    init_kind,
+    n_starts,
+    level_max,
+    tries_per_level,
+    tries_growth,
+    max_tries,
+    or_opt,
+    construction_level_max,
+    construction_restarts,
+    deadline,
+    target,
+    seed,
+    hist_t,
+    hist_c,
+):  # pragma: no cover
     """Multi-start GVNS: construction then GVNS, ``n_starts`` times or until deadline/target.
 
     Start s raises the level after ``min(tries_per_level * tries_growth**s, max_tries)``
@@ -348,8 +401,21 @@ def multistart(D, tws, twe, twp, ready, due, inc, warm_route, init_kind, n_start
         if warm:
             r[:] = warm_route
         late = construct(
-            r, arr, dep, init_kind, warm, construction_level_max, construction_restarts,
-            deadline, D, tws, twe, twp, ready, due, inc,
+            r,
+            arr,
+            dep,
+            init_kind,
+            warm,
+            construction_level_max,
+            construction_restarts,
+            deadline,
+            D,
+            tws,
+            twe,
+            twp,
+            ready,
+            due,
+            inc,
         )
         starts += 1
         if late > 0.0:
@@ -360,8 +426,25 @@ def multistart(D, tws, twe, twp, ready, due, inc, warm_route, init_kind, n_start
             least_late = 0.0
             tries = min(tries_per_level * tries_growth**s, max_tries)
             cost, n_hist = gvns(
-                r, arr, dep, level_max, int(tries), or_opt, deadline, target, t0, hist_t, hist_c,
-                n_hist, best_cost, D, tws, twe, twp, due, inc,
+                r,
+                arr,
+                dep,
+                level_max,
+                int(tries),
+                or_opt,
+                deadline,
+                target,
+                t0,
+                hist_t,
+                hist_c,
+                n_hist,
+                best_cost,
+                D,
+                tws,
+                twe,
+                twp,
+                due,
+                inc,
             )
             if cost < best_cost:
                 best_cost = cost

@@ -28,9 +28,7 @@ class Cycle:
         except TypeError:
             raise ValueError(f"cycle node ids must be integers, got {list(self.nodes)}") from None
         if len(self.windows) != len(nodes):
-            raise ValueError(
-                f"cycle has {len(nodes)} nodes but {len(self.windows)} window lists"
-            )
+            raise ValueError(f"cycle has {len(nodes)} nodes but {len(self.windows)} window lists")
         if len(set(nodes)) != len(nodes):
             raise ValueError(f"cycle lists a node twice: {sorted(nodes)}")
         object.__setattr__(self, "nodes", nodes)

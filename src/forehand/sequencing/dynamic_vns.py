@@ -130,9 +130,7 @@ def solve_dynamic(
     gvns = params.gvns if init is None else params.gvns.with_(init=init)
     warm_gvns = params.warm if init is None else params.warm.with_(init=init)
     if target_costs is not None and len(target_costs) != instance.num_cycles:
-        raise ValueError(
-            f"{len(target_costs)} target costs for {instance.num_cycles} cycles"
-        )
+        raise ValueError(f"{len(target_costs)} target costs for {instance.num_cycles} cycles")
     started = time.perf_counter()
     plans: list[CyclePlan] = []
     previous = None if initial_tour is None else tuple(int(v) for v in initial_tour)

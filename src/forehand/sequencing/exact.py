@@ -245,4 +245,3 @@ def _label_dp(
         if back - due[0] <= tol and total < best_cost:
             best, best_cost = idx, total
     return best, last, parent
-

@@ -53,7 +53,15 @@ _INSTANCE_KEYS = {"format", "name", "durations", "windows", "service_times"}
 _DYNAMIC_KEYS = {"format", "name", "durations", "cycles"}
 _CYCLE_KEYS = {"nodes", "windows"}
 _SOLUTION_KEYS = {
-    "format", "instance", "solver", "tour", "cost", "feasible", "runtime", "seed", "late_nodes",
+    "format",
+    "instance",
+    "solver",
+    "tour",
+    "cost",
+    "feasible",
+    "runtime",
+    "seed",
+    "late_nodes",
 }
 
 
@@ -266,7 +274,7 @@ def read_solution_json(path: str | Path) -> Solution:
 
 def _reject_constant(name: str) -> float:
     # json accepts NaN/Infinity/-Infinity by default; they are not JSON and not our inf marker.
-    raise ValueError(f"{name} is not valid JSON; write infinity as the string \"inf\"")
+    raise ValueError(f'{name} is not valid JSON; write infinity as the string "inf"')
 
 
 def _load_document(path: Path, expected_format: str, allowed_keys: set[str]) -> dict[str, Any]:
@@ -289,9 +297,7 @@ def _load_document(path: Path, expected_format: str, allowed_keys: set[str]) -> 
     except ValueError as error:  # from _reject_constant
         raise InstanceFormatError(f"{path}: {error}") from None
     if not isinstance(document, dict):
-        raise InstanceFormatError(
-            f"{path}: expected a JSON object, got {type(document).__name__}"
-        )
+        raise InstanceFormatError(f"{path}: expected a JSON object, got {type(document).__name__}")
     tag = _required(path, document, "format")
     if tag != expected_format:
         raise InstanceFormatError(f"{path}: format: expected {expected_format!r}, got {tag!r}")
@@ -342,7 +348,7 @@ class _Fields:
             raise self.error(where, f"expected a number, got {value!r}")
         if isinstance(value, str):
             if value not in ("inf", "-inf"):
-                raise self.error(where, f"expected a number or \"inf\", got {value!r}")
+                raise self.error(where, f'expected a number or "inf", got {value!r}')
             return math.inf if value == "inf" else -math.inf
         return float(value)
 
@@ -420,7 +426,7 @@ class _Fields:
 
     def cycle(self, value: Any, where: str, num_nodes: int) -> Cycle:
         if not isinstance(value, dict):
-            raise self.error(where, "expected an object {\"nodes\": [...], \"windows\": [...]}")
+            raise self.error(where, 'expected an object {"nodes": [...], "windows": [...]}')
         for key in ("nodes", "windows"):
             _required(self.path, value, key, f"{where}: ")
         unknown = sorted(set(value) - _CYCLE_KEYS)

@@ -74,6 +74,8 @@ class GVNSParams:
         known = {f.name for f in fields(cls)}
         unknown = set(values) - known
         if unknown:
-            raise ValueError(f"{path}: unknown GVNS settings {sorted(unknown)}; known: {sorted(known)}")
+            raise ValueError(
+                f"{path}: unknown GVNS settings {sorted(unknown)}; known: {sorted(known)}"
+            )
         # TOML has no null: the string "none" stands for None (e.g. num_starts = "none").
         return cls(**{k: None if v == "none" else v for k, v in values.items()})

@@ -119,7 +119,10 @@ class ProblemData:
         return bool((np.diff(self.tw_ptr) > 1).any())
 
     def subproblem(
-        self, nodes: Sequence[int], windows: Sequence[Sequence[Window]] | None = None, name: str = ""
+        self,
+        nodes: Sequence[int],
+        windows: Sequence[Sequence[Window]] | None = None,
+        name: str = "",
     ) -> ProblemData:
         """The instance restricted to ``nodes`` (depot first), optionally with new windows."""
         nodes = [int(v) for v in nodes]
@@ -141,7 +144,9 @@ class ProblemData:
         )
 
 
-def checked_matrix(durations: np.ndarray | Sequence[Sequence[float]], where: str = "") -> np.ndarray:
+def checked_matrix(
+    durations: np.ndarray | Sequence[Sequence[float]], where: str = ""
+) -> np.ndarray:
     """The travel-time matrix as float64, or a ValueError naming the first bad entry."""
     durations = np.asarray(durations, dtype=np.float64)
     if durations.ndim != 2 or durations.shape[0] != durations.shape[1]:

@@ -119,8 +119,7 @@ def _check_values(path: Path, tokens: list[tuple[str, int]], values: np.ndarray,
     if negative.size:
         k = int(negative[0])
         raise InstanceFormatError(
-            f"{path}:{tokens[1 + k][1]}: durations[{k // n}][{k % n}] = {values[k]:g} "
-            "is negative"
+            f"{path}:{tokens[1 + k][1]}: durations[{k // n}][{k % n}] = {values[k]:g} is negative"
         )
     for node in range(n):
         k = n * n + 2 * node

@@ -44,8 +44,12 @@ class Result:
         return None
 
     def summary(self) -> str:
-        status = "feasible" if self.is_feasible() else (
-            f"INFEASIBLE (total lateness {self.plan.total_lateness:g}, "
-            f"late nodes {sorted(self.plan.late_nodes)})"
+        status = (
+            "feasible"
+            if self.is_feasible()
+            else (
+                f"INFEASIBLE (total lateness {self.plan.total_lateness:g}, "
+                f"late nodes {sorted(self.plan.late_nodes)})"
+            )
         )
         return f"{self.solver}: cost {self.cost:g}, {status}, {self.runtime:.3f} s"

@@ -59,14 +59,28 @@ def solve(
     hist_t = np.zeros(MAX_HISTORY)
     hist_c = np.zeros(MAX_HISTORY)
     route, _, _, n_hist, starts = kernels.multistart(
-        data.durations, data.tw_start, data.tw_end, data.tw_ptr, ready, due, inc, warm,
+        data.durations,
+        data.tw_start,
+        data.tw_end,
+        data.tw_ptr,
+        ready,
+        due,
+        inc,
+        warm,
         INIT_STRATEGIES.index(params.init),
         2**62 if params.num_starts is None else params.num_starts,
         params.level_max,
-        params.tries_per_level, params.tries_growth,
-        params.max_tries_per_level or max(30, 8 * data.num_customers), params.or_opt, level_max, params.construction_restarts, deadline,
-        -np.inf if target_cost is None else float(target_cost), np.uint32(seed % 2**32),
-        hist_t, hist_c,
+        params.tries_per_level,
+        params.tries_growth,
+        params.max_tries_per_level or max(30, 8 * data.num_customers),
+        params.or_opt,
+        level_max,
+        params.construction_restarts,
+        deadline,
+        -np.inf if target_cost is None else float(target_cost),
+        np.uint32(seed % 2**32),
+        hist_t,
+        hist_c,
     )
     plan = evaluate(data, route[1:-1])
     history = tuple(zip(hist_t[:n_hist].tolist(), hist_c[:n_hist].tolist()))

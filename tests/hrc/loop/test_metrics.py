@@ -4,6 +4,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.loop.metrics import (
     EpisodeMetrics,
     aggregate,
@@ -13,7 +14,6 @@ from forehand.hrc.loop.metrics import (
     person_wait_seconds,
 )
 from forehand.hrc.sim.people import HandEpisode
-from forehand.hrc.cell.workcell import Workcell
 
 FPS = 10.0  # frame f at f / 10 s
 

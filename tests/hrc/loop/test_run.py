@@ -5,16 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from forehand.hrc.loop.run import observed_hands, oracle_truth, run_episode, true_future
-from forehand.hrc.perception.hands import HandSourceConfig
-
-PERFECT = HandSourceConfig.perfect()  # the truth at once: exact expectations
-from forehand.hrc.sim.people import HandEpisode, generate_episode
-from forehand.hrc.planning.planners import OraclePlanner
-from forehand.hrc.planning.contract import PlanDecision
-from forehand.hrc.safety.supervisor import SafetyConfig
 from forehand.hrc.arm.travel import travel_time_matrix
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.loop.run import observed_hands, oracle_truth, run_episode, true_future
+from forehand.hrc.perception.hands import HandSourceConfig
+from forehand.hrc.planning.contract import PlanDecision
+from forehand.hrc.planning.planners import OraclePlanner
+from forehand.hrc.safety.supervisor import SafetyConfig
+from forehand.hrc.sim.people import HandEpisode, generate_episode
+
+PERFECT = HandSourceConfig.perfect()  # the truth at once: exact expectations
 
 
 class InOrder:
@@ -72,7 +72,9 @@ def still_hand(workcell, seconds, start, where, fps=30.0):
 def test_no_hands_makespan_is_the_travel_time_sum(workcell):
     """Without hands the robot visits every workpiece once, in order, and is home at the sum."""
     planner = InOrder()
-    log = run_episode(workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), planner, hand_source=PERFECT)
+    log = run_episode(
+        workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), planner, hand_source=PERFECT
+    )
     durations = travel_time_matrix(workcell)
     route = [0, 1, 2, 3, 4, 0]
     expected = sum(durations[a, b] for a, b in zip(route, route[1:]))
@@ -127,7 +129,9 @@ def test_paused_robot_is_retargeted(workcell):
     """A hand arriving at the target while the robot moves: the planner's new first is taken."""
     piece = workcell.workpieces[0]
     episode = still_hand(workcell, 30.0, 0.5, [*piece.position, 0.07])
-    log = run_episode(workcell, episode, AvoidHands(workcell), planning_period=0.5, hand_source=PERFECT)
+    log = run_episode(
+        workcell, episode, AvoidHands(workcell), planning_period=0.5, hand_source=PERFECT
+    )
     assert [v.workpiece for v in log.visits][0] != 0
     assert 0 not in [v.workpiece for v in log.visits][:3]
 
@@ -135,7 +139,9 @@ def test_paused_robot_is_retargeted(workcell):
 def test_bad_order_is_rejected(workcell):
     """An order that is not a permutation of the remaining workpieces names the planner."""
     with pytest.raises(ValueError, match="'bad'"):
-        run_episode(workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), Shuffled(), hand_source=PERFECT)
+        run_episode(
+            workcell, still_hand(workcell, 1.0, 5.0, [0, 0, 0]), Shuffled(), hand_source=PERFECT
+        )
 
 
 @pytest.mark.parametrize(
@@ -149,8 +155,9 @@ def test_safety_property(workcell, seed, planner):
     robots (the oracle)."""
     config = SafetyConfig()
     episode = generate_episode(workcell, duration_s=20.0, rng=seed)
-    chosen = InOrder() if planner == "in-order" else OraclePlanner(
-        workcell, truth=oracle_truth(episode))
+    chosen = (
+        InOrder() if planner == "in-order" else OraclePlanner(workcell, truth=oracle_truth(episode))
+    )
     log = run_episode(workcell, episode, chosen, supervisor_config=config)
     assert log.finished and sorted(v.workpiece for v in log.visits) == [0, 1, 2, 3]
     assert log.true_min_distance > 0 and log.separation_violations == 0
@@ -188,7 +195,9 @@ def test_retarget_turns_a_moving_robot_without_a_pause(workcell):
     log = run_episode(workcell, empty, TurnAway(at=0.5), planning_period=0.5, hand_source=PERFECT)
     assert [v.workpiece for v in log.visits][0] == 3 and log.safety_stops == 0
     assert np.any(log.target[: int(0.5 * 30)] == 0)  # it was on its way to 0 first
-    kept = run_episode(workcell, empty, TurnAway(at=0.5, retarget=False), planning_period=0.5, hand_source=PERFECT)
+    kept = run_episode(
+        workcell, empty, TurnAway(at=0.5, retarget=False), planning_period=0.5, hand_source=PERFECT
+    )
     assert [v.workpiece for v in kept.visits][0] == 0
 
 

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 
-from forehand.hrc.safety.clearance import ArmClearance
 from forehand.hrc.arm.ik import inspection_joints
-from forehand.hrc.planning.occupancy import OccupancyConfig, occupancy_intervals
-from forehand.hrc.safety.supervisor import SafetyConfig, SafetySupervisor
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.planning.occupancy import OccupancyConfig, occupancy_intervals
+from forehand.hrc.safety.clearance import ArmClearance
+from forehand.hrc.safety.supervisor import SafetyConfig, SafetySupervisor
 
 
 @pytest.fixture(scope="module")

@@ -108,7 +108,7 @@ def test_a_hand_hidden_under_the_arm_is_not_forgotten(workcell):
     assert supervisor.update(0.0, q, 1, under)
     times = np.arange(1, 170) * 0.1
     held = [supervisor.update(t, q, 1, gone) for t in times]
-    assert all(held[: 145]) and not held[-1]  # 15 s remembered, then released (+0.3 s resume)
+    assert all(held[:145]) and not held[-1]  # 15 s remembered, then released (+0.3 s resume)
     beside = SafetySupervisor(workcell)  # lost where the camera still sees the spot: 0.5 s
     far = np.array([[piece.position[0], -0.38, 0.03], [np.nan] * 3])
     beside.update(0.0, q, None, far, qd=np.array([0.3, 0, 0, 0, 0, 0]))

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from forehand.hrc.arm.ik import inspection_joints
+from forehand.hrc.arm.ur10e import base_transform, forward_kinematics
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.safety.supervisor import (
     TOOL_LENGTH,
     TOOL_RADIUS,
@@ -14,8 +16,6 @@ from forehand.hrc.safety.supervisor import (
     hand_arm_distance,
     hand_footprint_distance,
 )
-from forehand.hrc.arm.ur10e import base_transform, forward_kinematics
-from forehand.hrc.cell.workcell import Workcell
 
 UNSEEN = [np.nan] * 3
 

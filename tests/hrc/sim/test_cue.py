@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from forehand.hrc.cell.camera import Camera
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.sim.export import ExportConfig, export_fhp, render_frames
 from forehand.hrc.sim.people import (
     CUE_OFF,
@@ -18,7 +19,6 @@ from forehand.hrc.sim.people import (
     cue_schedule,
     generate_episode,
 )
-from forehand.hrc.cell.workcell import Workcell
 
 FPS = 30.0
 TWO_SECONDS = CueConfig(lead_seconds=(2.0, 2.0))  # exactly 60 frames of lead
@@ -220,8 +220,8 @@ def test_scene_cue_state_and_validation(cell):
 def test_replay_and_the_loop_renderer_show_the_cue(cell, tmp_path):
     """replay_episode and forecast_feed.render_episode light pieces by default, not when off."""
     from forehand.forecasting.video import read_clip
-    from forehand.hrc.sim.episode import save_episode
     from forehand.hrc.loop.forecast_sources import render_episode
+    from forehand.hrc.sim.episode import save_episode
     from forehand.hrc.sim.replay import replay_episode
 
     episode = _episode(10, _CONTACTS)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.sim.episode import (
     EpisodeFileError,
     load_episode,
@@ -11,7 +12,6 @@ from forehand.hrc.sim.episode import (
     visible,
 )
 from forehand.hrc.sim.people import PeopleConfig, generate_episode
-from forehand.hrc.cell.workcell import Workcell
 
 
 @pytest.fixture(scope="module")

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.sim.people import (
     PeopleConfig,
     fitts_seconds,
@@ -10,7 +11,6 @@ from forehand.hrc.sim.people import (
     minimum_jerk,
     reach,
 )
-from forehand.hrc.cell.workcell import Workcell
 
 SEEDS = range(12)
 

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from forehand.hrc.cell.workcell import Workcell, Workpiece
 from forehand.hrc.sim.episode import save_episode
 from forehand.hrc.sim.export import ExportConfig, jitter_layout
 from forehand.hrc.sim.people import generate_episode
 from forehand.hrc.sim.replay import replay_episode
-from forehand.hrc.cell.workcell import Workcell, Workpiece
 
 
 def test_replay_renders_one_frame_per_recorded_frame(tmp_path):

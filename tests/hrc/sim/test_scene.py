@@ -7,7 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from forehand.hrc.arm.ur10e import base_transform, forward_kinematics
 from forehand.hrc.cell.camera import CameraConfig
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.sim.scene import (
     UR10E_A,
     UR10E_ALPHA,
@@ -19,8 +21,6 @@ from forehand.hrc.sim.scene import (
     scene_xml,
 )
 from forehand.hrc.sim.snapshot import png_bytes, snapshot
-from forehand.hrc.arm.ur10e import base_transform, forward_kinematics
-from forehand.hrc.cell.workcell import Workcell
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is first imported
 pytest.importorskip("mujoco")

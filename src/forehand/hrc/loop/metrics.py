@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from forehand.hrc.planning.occupancy import OccupancyConfig
-from forehand.hrc.sim.people import HandEpisode
-from forehand.hrc.safety.supervisor import footprint_distance
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.planning.occupancy import OccupancyConfig
+from forehand.hrc.safety.supervisor import footprint_distance
+from forehand.hrc.sim.people import HandEpisode
 
 Visit = tuple[int, float, float, float]
 
@@ -129,7 +129,11 @@ def person_wait_seconds(
 # Aggregation
 
 SUMMED = (
-    "safety_stops", "separation_violations", "fast_hand_violations", "interferences", "replans"
+    "safety_stops",
+    "separation_violations",
+    "fast_hand_violations",
+    "interferences",
+    "replans",
 )
 
 
@@ -200,7 +204,9 @@ def paired_difference(
     """Per-episode differences ``a[i] - b[i]`` (NaN pairs dropped), bootstrapped over episodes."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if a.shape != b.shape or a.ndim != 1:
-        raise ValueError(f"paired values must be two equal-length lists, got {a.shape} and {b.shape}")
+        raise ValueError(
+            f"paired values must be two equal-length lists, got {a.shape} and {b.shape}"
+        )
     d = (a - b)[np.isfinite(a) & np.isfinite(b)]
     if not len(d):
         return PairedDifference(math.nan, math.nan, math.nan, math.nan, math.nan, 0)

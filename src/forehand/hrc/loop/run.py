@@ -43,7 +43,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from forehand.forecasting.forecast import HandForecast
-
 from forehand.hrc.arm.robot import (
     Dwell,
     MoveJ,
@@ -114,7 +113,7 @@ class EpisodeLog:
     home_q: np.ndarray | None = None
 
 
-def observed_hands(episode: "HandEpisode", frame: int) -> np.ndarray:
+def observed_hands(episode: HandEpisode, frame: int) -> np.ndarray:
     """(2, 3) palm centres at ``frame``, NaN rows for absent hands and past the episode."""
     if not 0 <= frame < episode.num_frames:
         return np.full((2, 3), np.nan)
@@ -127,7 +126,7 @@ ORACLE_STEP = 3  # frames between oracle samples (0.1 s at 30 fps)
 ORACLE_HORIZON = 8.0  # seconds of true future the oracle sees
 
 
-def dense_future(episode: "HandEpisode", frame: int) -> tuple[np.ndarray, np.ndarray]:
+def dense_future(episode: HandEpisode, frame: int) -> tuple[np.ndarray, np.ndarray]:
     """(K, 2, 3) true hands every ORACLE_STEP frames after ``frame`` up to ORACLE_HORIZON s,
     and their (K,) absolute times; hands absent (or past the episode's end) are NaN."""
     steps = range(frame + 1, frame + 1 + int(ORACLE_HORIZON * episode.fps), ORACLE_STEP)
@@ -135,7 +134,7 @@ def dense_future(episode: "HandEpisode", frame: int) -> tuple[np.ndarray, np.nda
     return points, np.array([f / episode.fps for f in steps])
 
 
-def true_future(episode: "HandEpisode", frame: int) -> tuple[np.ndarray, np.ndarray]:
+def true_future(episode: HandEpisode, frame: int) -> tuple[np.ndarray, np.ndarray]:
     """(5, 2, 3) hands at the FHP key offsets after ``frame`` and at the next contact, and the
     (5,) absolute times (s); NaN where unknown."""
     fps = episode.fps
@@ -152,7 +151,7 @@ def true_future(episode: "HandEpisode", frame: int) -> tuple[np.ndarray, np.ndar
     return np.stack(points), np.array(times)
 
 
-def oracle_truth(episode: "HandEpisode"):
+def oracle_truth(episode: HandEpisode):
     """The oracle planner's view of the truth: ``now -> dense_future`` of the episode."""
 
     def truth(now: float) -> tuple[np.ndarray, np.ndarray]:
@@ -366,7 +365,7 @@ def run_loop(
 
 def run_episode(
     workcell: Workcell,
-    episode: "HandEpisode",
+    episode: HandEpisode,
     planner: Planner,
     planning_period: float = 1.0,
     dt: float | None = None,

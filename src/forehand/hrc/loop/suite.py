@@ -28,17 +28,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from forehand.forecasting.forecast import HandForecast
-
 from forehand.hrc.cell.camera import Camera
-from forehand.hrc.loop.run import EpisodeLog, oracle_truth, run_episode, true_future
-from forehand.hrc.perception.hands import HandSourceConfig
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.loop.metrics import EpisodeMetrics, interferences, person_wait_seconds
+from forehand.hrc.loop.run import EpisodeLog, oracle_truth, run_episode, true_future
 from forehand.hrc.loop.timing import TimeLedger
+from forehand.hrc.perception.hands import HandSourceConfig
 from forehand.hrc.planning.occupancy import OccupancyConfig
-from forehand.hrc.sim.people import HandEpisode, PeopleConfig, generate_episode
 from forehand.hrc.planning.planners import make_planner
 from forehand.hrc.safety.supervisor import SafetyConfig
-from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.sim.people import HandEpisode, PeopleConfig, generate_episode
 
 PLANNER_NAMES = ("static", "reactive", "paper", "proactive", "oracle")
 PERFECT_OCCUPANCY = OccupancyConfig(uncertainty_growth=0.0)
@@ -196,8 +195,18 @@ def run_suite(
     run = SuiteRun(planners, seeds, {name: [] for name in planners})
     run.forecast_source = "perfect" if forecaster is None else "learned"
     jobs = [
-        _SeedJob(workcell, seed, seconds, planners, forecaster, people, safety, hand_source,
-                 seed in keep, workers > 1)  # fmt: skip
+        _SeedJob(
+            workcell,
+            seed,
+            seconds,
+            planners,
+            forecaster,
+            people,
+            safety,
+            hand_source,
+            seed in keep,
+            workers > 1,
+        )  # fmt: skip
         for seed in seeds
     ]
     started = time.perf_counter()
@@ -295,7 +304,11 @@ def _run_seed(job: _SeedJob, ledger: TimeLedger | None) -> _SeedResult:
             source = learned if learned is not None else perfect_forecast_fn(episode, camera)
             forecast_fn = RecordingForecast(source, ledger)
         log = run_episode(
-            workcell, episode, planner, forecast_fn=forecast_fn, supervisor_config=job.safety,
+            workcell,
+            episode,
+            planner,
+            forecast_fn=forecast_fn,
+            supervisor_config=job.safety,
             hand_source=job.hand_source,
         )
         ledger.stop(started)

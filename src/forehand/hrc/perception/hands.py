@@ -88,7 +88,9 @@ class HandSourceConfig:
             value = getattr(self, f.name)
             if f.name == "occlusion":
                 if not isinstance(value, bool):
-                    raise ValueError(f"HandSourceConfig.occlusion must be true or false, got {value!r}")
+                    raise ValueError(
+                        f"HandSourceConfig.occlusion must be true or false, got {value!r}"
+                    )
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"HandSourceConfig.{f.name} must be a number, got {value!r}")
@@ -128,7 +130,9 @@ class SimulatedHandSource:
     ) -> None:
         self.truth, self.num_frames, self.fps = truth, int(num_frames), float(fps)
         self.config = config or HandSourceConfig()
-        self.camera_position = None if camera_position is None else np.asarray(camera_position, float)
+        self.camera_position = (
+            None if camera_position is None else np.asarray(camera_position, float)
+        )
         self.arm_capsules = arm_capsules
         if self.config.occlusion and (self.camera_position is None or arm_capsules is None):
             raise ValueError(

@@ -31,15 +31,14 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from forehand.hrc.arm.ik import inspection_joints
-from forehand.hrc.perception.hands import HandReport, segment_distance
+from forehand.hrc.arm.ur10e import LINK_RADII, base_transform, forward_kinematics, link_frames
+from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.perception.hands import HandReport
 from forehand.hrc.safety.separation import (
     SeparationConfig,
     closest_point_velocity,
-    protective_distance,
     stopping_time,
 )
-from forehand.hrc.arm.ur10e import LINK_RADII, base_transform, forward_kinematics, link_frames
-from forehand.hrc.cell.workcell import Workcell
 
 TOOL_LENGTH = 0.06  # m, the inspection camera along the flange's z axis
 TOOL_RADIUS = 0.04  # m
@@ -388,8 +387,13 @@ class SafetySupervisor:
             age = age + lost_for
         # Judge the move at full slider: the speeds now divided by the slider, or, while held,
         # the move as it was when the pause began.
-        nominal = self._pause_qd if self.paused else (
-            None if qd is None else np.asarray(qd, dtype=np.float64) / max(speed_fraction, 1e-9))
+        nominal = (
+            self._pause_qd
+            if self.paused
+            else (
+                None if qd is None else np.asarray(qd, dtype=np.float64) / max(speed_fraction, 1e-9)
+            )
+        )
         too_close = self.danger(q, target_workpiece, hands, nominal, age)  # fmt: skip
         self.min_distance = min(self.min_distance, self.last_distance)
         if too_close:

@@ -72,11 +72,17 @@ from forehand.forecasting.fhp_format import (
     annotation_filename,
     sample_id,
 )
-
 from forehand.hrc.cell.camera import Camera
-from forehand.hrc.sim.episode import pixels, save_episode, visible
-from forehand.hrc.sim.people import CueConfig, HandEpisode, PeopleConfig, cue_schedule, elbows, generate_episode
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.sim.episode import pixels, save_episode, visible
+from forehand.hrc.sim.people import (
+    CueConfig,
+    HandEpisode,
+    PeopleConfig,
+    cue_schedule,
+    elbows,
+    generate_episode,
+)
 
 CONFIG_FILE = "export_config.json"
 BUSY_PERSON = PeopleConfig(rest_seconds=(0.5, 2.5), rest_probability=0.15, chain_probability=0.3)

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.sim.episode import load_episode
 from forehand.hrc.sim.people import CueConfig
-from forehand.hrc.cell.workcell import Workcell
 
 
 def replay_episode(
@@ -32,7 +32,6 @@ def replay_episode(
     pick-to-light cue (default ``CueConfig()``, on; ``CueConfig(enabled=False)``: none).
     """
     from forehand.forecasting.video import write_clip
-
     from forehand.hrc.sim.export import render_frames
     from forehand.hrc.sim.scene import SimScene
 

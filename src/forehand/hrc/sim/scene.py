@@ -37,8 +37,8 @@ import numpy as np
 
 from forehand.hrc.arm.dh import UR10E_A, UR10E_ALPHA, UR10E_D
 from forehand.hrc.cell.camera import extrinsics
-from forehand.hrc.sim.people import CUE_OFF
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.sim.people import CUE_OFF
 
 # Visual only: joint housing radius per link and the lateral tube offsets of the real arm
 # (along the shoulder / elbow axes), which the DH parameters fold into d4.

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from forehand.hrc.sim.scene import Appearance, HandPose, SimScene
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.sim.scene import Appearance, HandPose, SimScene
 
 
 def reaching_hands(workcell: Workcell) -> tuple[HandPose, HandPose]:

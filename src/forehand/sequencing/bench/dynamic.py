@@ -46,7 +46,9 @@ def read_best_tours(path: Path) -> dict[str, list[int]]:
 
 
 def build_sequences(
-    instance_files: Sequence[Path], tours: dict[str, list[int]], sequences_per_instance: int,
+    instance_files: Sequence[Path],
+    tours: dict[str, list[int]],
+    sequences_per_instance: int,
     settings: SequenceSettings | None = None,
 ) -> list[DynamicInstance]:
     out = []
@@ -80,13 +82,26 @@ def run_table2(
         "dynamicvns": DynamicVNSParams(gvns=unlimited, warm=unlimited, exact_up_to=0),
         "gvns": DynamicVNSParams(gvns=unlimited, warm_start=False, exact_up_to=0),
     }
-    refs = {inst.name: reference_costs(inst) for inst in tqdm(instances, disable=not progress, desc="reference costs")}
+    refs = {
+        inst.name: reference_costs(inst)
+        for inst in tqdm(instances, disable=not progress, desc="reference costs")
+    }
     rows = []
-    jobs = [(i, inst, m, r) for i in inits for inst in instances for m in methods for r in range(repeats)]
+    jobs = [
+        (i, inst, m, r)
+        for i in inits
+        for inst in instances
+        for m in methods
+        for r in range(repeats)
+    ]
     for init, inst, method, rep in tqdm(jobs, disable=not progress, desc="table 2"):
         result = solve_dynamic(
-            inst, params=methods[method], seed=rep, init=init,
-            time_limit_per_cycle=time_cap, target_costs=refs[inst.name],
+            inst,
+            params=methods[method],
+            seed=rep,
+            init=init,
+            time_limit_per_cycle=time_cap,
+            target_costs=refs[inst.name],
         )
         times = [c.result.runtime for c in result.cycles]
         reached = result.feasible and all(

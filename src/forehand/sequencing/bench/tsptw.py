@@ -16,8 +16,18 @@ from ..read import read
 from ..result import Result
 
 FIELDS = [
-    "set", "instance", "n", "solver", "seed", "time_limit", "cost", "feasible",
-    "best_known", "gap_pct", "runtime", "time_to_best_known",
+    "set",
+    "instance",
+    "n",
+    "solver",
+    "seed",
+    "time_limit",
+    "cost",
+    "feasible",
+    "best_known",
+    "gap_pct",
+    "runtime",
+    "time_to_best_known",
 ]
 SOLVERS = ("forehand", "pyvrp", "ortools", "exact")
 
@@ -47,7 +57,9 @@ def find_cases(
         elif not folder.is_dir():
             raise FileNotFoundError(f"{folder}: no such instance folder")
         else:
-            subdirs = sorted(p for p in folder.iterdir() if p.is_dir() and p.name != "best_known_tours")
+            subdirs = sorted(
+                p for p in folder.iterdir() if p.is_dir() and p.name != "best_known_tours"
+            )
             roots = subdirs if subdirs else [folder]
             files = [f for root in roots for f in sorted(root.glob(pattern)) if f.is_file()]
         for f in files:
@@ -117,7 +129,9 @@ def run_bench(
     functions = {name: solver_function(name) for name in solvers}
     output = Path(output)
     if output.exists() and not resume:
-        raise FileExistsError(f"{output} exists; pass --resume to continue it or choose another file")
+        raise FileExistsError(
+            f"{output} exists; pass --resume to continue it or choose another file"
+        )
     done = _done_keys(output) if output.exists() else set()
     jobs = [
         (case, solver, seed)
@@ -147,7 +161,9 @@ def run_bench(
         return list(csv.DictReader(f))
 
 
-def result_row(case: BenchCase, n: int, solver: str, seed: int, time_limit: float, result: Result) -> dict:
+def result_row(
+    case: BenchCase, n: int, solver: str, seed: int, time_limit: float, result: Result
+) -> dict:
     bk = case.best_known
     feasible = result.is_feasible()
     gap = (result.cost - bk) / bk * 100 if (bk and feasible) else ""
@@ -155,10 +171,17 @@ def result_row(case: BenchCase, n: int, solver: str, seed: int, time_limit: floa
         gap = 0.0  # equal to 4 decimals, the precision of the table
     ttb = result.time_to_cost(bk) if (bk is not None and feasible) else None
     return {
-        "set": case.set_name, "instance": case.path.name, "n": n, "solver": solver,
-        "seed": seed, "time_limit": f"{time_limit:g}", "cost": f"{result.cost:.4f}",
-        "feasible": int(feasible), "best_known": "" if bk is None else f"{bk:.4f}",
-        "gap_pct": gap if gap == "" else f"{gap:.6f}", "runtime": f"{result.runtime:.4f}",
+        "set": case.set_name,
+        "instance": case.path.name,
+        "n": n,
+        "solver": solver,
+        "seed": seed,
+        "time_limit": f"{time_limit:g}",
+        "cost": f"{result.cost:.4f}",
+        "feasible": int(feasible),
+        "best_known": "" if bk is None else f"{bk:.4f}",
+        "gap_pct": gap if gap == "" else f"{gap:.6f}",
+        "runtime": f"{result.runtime:.4f}",
         "time_to_best_known": "" if ttb is None else f"{ttb:.6f}",
     }
 
@@ -196,7 +219,10 @@ def summarise(rows: Iterable[dict]) -> list[Summary]:
         ttb = [float(r["time_to_best_known"]) for r in rs if r["time_to_best_known"] != ""]
         summaries.append(
             Summary(
-                set_name, solver, len({r["instance"] for r in rs}), len(rs),
+                set_name,
+                solver,
+                len({r["instance"] for r in rs}),
+                len(rs),
                 100 * sum(int(r["feasible"]) for r in rs) / len(rs),
                 100 * len(hits) / len(rs),
                 statistics.fmean(gaps) if gaps else float("nan"),

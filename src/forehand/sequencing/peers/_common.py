@@ -74,9 +74,7 @@ def to_integers(data: ProblemData, scale: int | None) -> IntegerInstance:
         tuple((int(a), int(b)) for a, b in scaled(np.array(ws, dtype=np.float64)))
         for ws in data.windows
     )
-    return IntegerInstance(
-        factor, scaled(durations), scaled(data.ready), scaled(data.due), windows
-    )
+    return IntegerInstance(factor, scaled(durations), scaled(data.ready), scaled(data.due), windows)
 
 
 def check_tour(data: ProblemData, tour: Sequence[int] | None) -> tuple[int, ...] | None:
