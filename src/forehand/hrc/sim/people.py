@@ -36,8 +36,8 @@ sample observes the 2 s before ``pre_45`` and asks where the hand is up to 1.5 s
 contact, up to 3 s) later, so from the frames alone the future is unobservable, and a video
 model trained on them does no better than guessing that the hands stay put (on the default
 export it did worse than that). Real assembly cells solve the person's half of this with
-pick-to-light: a lamp at the bin to pick from lights up before the pick. So here, as in the 2D
-generator (:mod:`forehand.forecasting.synthetic`), the workpiece a hand is about to touch
+pick-to-light: a lamp at the bin to pick from lights up before the pick. So here the workpiece a
+hand is about to touch
 lights up in that hand's colour ``lead`` seconds before every contact (``lead`` drawn per
 contact from ``CueConfig.lead_seconds``, default 1.9-2.3 s) and goes off at the contact. A
 light that is on says where the hand goes, its onset when: any reach that ends within ``lead``
