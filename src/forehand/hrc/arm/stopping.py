@@ -14,6 +14,14 @@ import math
 import numpy as np
 
 
+def stopping_time(qd: np.ndarray, deceleration: float) -> np.ndarray:
+    """(...,) seconds to rest for synchronised stops from joint velocities ``qd`` (..., 6), the
+    leading joint decelerating at ``deceleration`` rad/s^2."""
+    if not deceleration > 0 or not math.isfinite(deceleration):
+        raise ValueError(f"deceleration must be positive and finite, got {deceleration}")
+    return np.max(np.abs(np.asarray(qd, dtype=np.float64)), axis=-1) / deceleration
+
+
 def stopping_time_and_angle(qd: np.ndarray, deceleration: float) -> tuple[float, float]:
     """(seconds to rest, largest joint angle turned in rad) for a synchronised stop from joint
     velocities ``qd`` (rad/s) with the leading joint decelerating at ``deceleration`` rad/s^2.
@@ -25,5 +33,5 @@ def stopping_time_and_angle(qd: np.ndarray, deceleration: float) -> tuple[float,
     qd = np.asarray(qd, dtype=np.float64)
     if qd.ndim != 1 or qd.size == 0 or not np.all(np.isfinite(qd)):
         raise ValueError(f"qd must be a non-empty vector of finite joint velocities, got {qd!r}")
-    peak = float(np.max(np.abs(qd)))
-    return peak / deceleration, peak * peak / (2.0 * deceleration)
+    seconds = float(stopping_time(qd, deceleration))
+    return seconds, 0.5 * deceleration * seconds * seconds

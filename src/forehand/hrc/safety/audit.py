@@ -26,7 +26,11 @@ import numpy as np
 
 from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.safety.separation import stopping_time
+from forehand.hrc.safety.separation import (
+    closest_point_velocity,
+    protective_distance,
+    stopping_time,
+)
 from forehand.hrc.safety.supervisor import MOVING_SPEED, SafetySupervisor, arm_segments
 
 
@@ -54,27 +58,16 @@ def separation_audit(
     h = 0.01
     starts, ends, radii = arm_segments(q, base)  # (N, S, 3)
     starts2, ends2, _ = arm_segments(q + h * qd, base)
-    p = hands[:, :, None, :]  # (N, 2, 1, 3)
-    a, d = starts[:, None], (ends - starts)[:, None]  # (N, 1, S, 3)
-    length2 = np.maximum(np.sum(d * d, axis=-1), 1e-18)
-    t = np.clip(np.sum((p - a) * d, axis=-1) / length2, 0.0, 1.0)  # (N, 2, S)
-    here = a + t[..., None] * d
-    there = starts2[:, None] + t[..., None] * (ends2 - starts2)[:, None]
-    offset = p - here
-    distance = np.linalg.norm(offset, axis=-1)
+    velocity, direction, distance = closest_point_velocity(
+        starts[:, None], ends[:, None], starts2[:, None], ends2[:, None], h, hands[:, :, None, :]
+    )  # (N, 2, S, 3), (N, 2, S, 3), (N, 2, S)
     gap = distance - radii - hand_radius  # (N, 2, S)
-    toward = np.sum((there - here) / h * offset, axis=-1) / np.maximum(distance, 1e-9)
-    toward = np.maximum(np.nan_to_num(toward), 0.0)
+    toward = np.maximum(np.nan_to_num(np.sum(velocity * direction, axis=-1)), 0.0)
     stop = stopping_time(qd, supervisor.stop_deceleration)[:, None, None]  # (N, 1, 1)
     stopping = np.asarray(log.stopping, dtype=bool)[:, None, None]
     reaction = np.where(stopping, 0.0, sep.supervisor_period + sep.robot_latency)
-    required = (
-        sep.human_speed * (reaction + stop)
-        + toward * reaction
-        + 0.5 * toward * stop
-        + sep.intrusion
-        + sep.robot_uncertainty
-    )
+    # the protective separation distance with this reaction, less the perception's Z_d
+    required = protective_distance(toward, stop, sep, reaction) - sep.position_uncertainty
     seen = np.isfinite(gap)
     moving = np.max(np.abs(qd), axis=-1) > MOVING_SPEED  # (N,)
     margin = np.where(seen, gap - required, np.inf).min(axis=(1, 2))  # (N,)

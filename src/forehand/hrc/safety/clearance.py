@@ -15,7 +15,7 @@ as surely as a hand on its target. :class:`ArmClearance` measures, for table-pla
   adds while the arm moves (:mod:`forehand.hrc.safety.separation`): the largest fraction of its
   full-slider speed at which the arm keeps the protective separation distance from every hand,
   batched over poses (e.g. rollout candidates), hands and capsules; the supervisor's own
-  quadratic (:func:`protective_fraction`) and its slider settings (:func:`slider_settings`).
+  quadratic and its slider settings (:mod:`forehand.hrc.safety.separation`).
 
 Forecast hands are points on the table plane (the forecaster sees an image); they are lifted to
 ``hand_height`` above the table top, about a hand carried over the table (a hand lying lower is
@@ -29,10 +29,12 @@ import numpy as np
 from forehand.hrc.arm.ik import inspection_joints
 from forehand.hrc.arm.ur10e import LINK_RADII, base_transform, forward_kinematics, link_frames
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.safety.separation import SeparationConfig
+from forehand.hrc.safety.separation import (  # noqa: F401  (slider_settings: the rollout's)
+    SeparationConfig,
+    protective_fraction,
+    slider_settings,
+)
 from forehand.hrc.safety.supervisor import (
-    DEFAULT_STOP_DECELERATION,
-    SLIDER_STEPS,
     TOOL_LENGTH,
     TOOL_RADIUS,
     SafetyConfig,
@@ -43,41 +45,7 @@ from forehand.hrc.safety.supervisor import (
 # m above the table top assumed for a forecast (2D) hand point: a hand lifted mid-reach (a reach
 # arcs about 6 cm above the workpiece tops), the closest a hand gets to an arm above it.
 HAND_HEIGHT = 0.10
-# The slider settings slowest first, after a 0 for "stop": slider_settings looks them up.
-_SETTINGS = np.concatenate([[0.0], np.sort(np.asarray(SLIDER_STEPS, dtype=np.float64))])
 FAR = 1e3  # m: where an unseen hand is put for the separation (no capsule is near it)
-
-
-def slider_settings(fraction: np.ndarray) -> np.ndarray:
-    """(...) the fastest of the supervisor's ``SLIDER_STEPS`` at or below each ``fraction``
-    (...); 0 below the slowest (the arm must stop), as the supervisor picks one."""
-    fraction = np.asarray(fraction, dtype=np.float64)
-    count = np.searchsorted(_SETTINGS[1:], fraction + 1e-12, side="right")
-    return _SETTINGS[count]
-
-
-def protective_fraction(
-    gap: np.ndarray,
-    toward: np.ndarray,
-    stop_time: np.ndarray,
-    separation: SeparationConfig,
-    reaction_time: float | None = None,
-) -> np.ndarray:
-    """(...) the largest slider fraction ``k`` in [0, 1] at which a capsule ``gap`` m from a
-    hand (surface to surface), whose nearest point comes toward it at ``toward`` m/s and which
-    needs ``stop_time`` s to stop at full slider, keeps the protective separation distance
-    S_p(k) = v_h (T_r + k T_s) + k v T_r + k^2 v T_s / 2 + C + Z_d + Z_r (broadcast); 0 when
-    even at rest it would not (the supervisor's quadratic, capsule by capsule)."""
-    t_r = separation.reaction_time if reaction_time is None else reaction_time
-    v, t_s = np.maximum(toward, 0.0), stop_time
-    qa = 0.5 * v * t_s
-    qb = separation.human_speed * t_s + v * t_r
-    qc = separation.human_speed * t_r + separation.constant - gap
-    disc = np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        root = np.where(qa > 1e-12, (-qb + disc) / np.maximum(2 * qa, 1e-12),
-                        np.where(qb > 1e-12, -qc / np.maximum(qb, 1e-12), np.inf))  # fmt: skip
-    return np.where(qc <= 0, np.minimum(root, 1.0), 0.0)
 
 
 class ArmClearance:
@@ -96,8 +64,7 @@ class ArmClearance:
         self.hand_height = float(hand_height)
         # The supervisor's speed and separation monitoring, its defaults as the supervisor's.
         self.separation = separation or SeparationConfig()
-        decel = getattr(workcell.robot, "stop_deceleration", None)
-        self.stop_deceleration = float(stop_deceleration or decel or DEFAULT_STOP_DECELERATION)
+        self.stop_deceleration = float(stop_deceleration or workcell.robot.stop_deceleration)
         self.radii = np.append(LINK_RADII, TOOL_RADIUS)  # (7,) the capsules of chain_points
         self.inspection_q = inspection_joints(workcell)  # (n, 6)
         self._footprints = [piece.footprint() for piece in workcell.workpieces]

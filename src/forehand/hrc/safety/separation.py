@@ -38,6 +38,15 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from forehand.hrc.arm.stopping import stopping_time  # noqa: F401  (the separation's T_s)
+
+# The speed slider's settings (fractions of the planned speed) the supervisor uses; below the
+# slowest, the arm stops.
+SLIDER_STEPS = (1.0, 0.8, 0.6, 0.45, 0.35, 0.25, 0.18, 0.12, 0.08)
+MIN_FRACTION = SLIDER_STEPS[-1]
+# The settings slowest first, after a 0 for "stop": slider_settings looks them up.
+_SETTINGS = np.concatenate([[0.0], np.sort(np.asarray(SLIDER_STEPS, dtype=np.float64))])
+
 
 @dataclass(frozen=True)
 class SeparationConfig:
@@ -80,14 +89,6 @@ class SeparationConfig:
         return self.intrusion + self.position_uncertainty + self.robot_uncertainty
 
 
-def stopping_time(qd: np.ndarray, deceleration: float) -> np.ndarray:
-    """(...,) seconds for a synchronised joint stop from joint speeds ``qd`` (..., 6) at
-    ``deceleration`` rad/s^2 on the fastest joint."""
-    if not deceleration > 0:
-        raise ValueError(f"deceleration must be positive, got {deceleration}")
-    return np.max(np.abs(np.asarray(qd, dtype=np.float64)), axis=-1) / deceleration
-
-
 def protective_distance(
     toward_speed: np.ndarray | float,
     stop_seconds: np.ndarray | float,
@@ -106,6 +107,39 @@ def protective_distance(
     return s_h + s_r + s_s + config.constant
 
 
+def slider_settings(fraction: np.ndarray) -> np.ndarray:
+    """(...) the fastest of ``SLIDER_STEPS`` at or below each ``fraction`` (...); 0 below the
+    slowest (the arm must stop)."""
+    fraction = np.asarray(fraction, dtype=np.float64)
+    count = np.searchsorted(_SETTINGS[1:], fraction + 1e-12, side="right")
+    return _SETTINGS[count]
+
+
+def protective_fraction(
+    gap: np.ndarray,
+    toward: np.ndarray,
+    stop_time: np.ndarray,
+    separation: SeparationConfig,
+    reaction_time: float | np.ndarray | None = None,
+) -> np.ndarray:
+    """(...) the largest slider fraction ``k`` in [0, 1] at which a capsule ``gap`` m from a
+    hand (surface to surface), whose nearest point comes toward it at ``toward`` m/s and which
+    needs ``stop_time`` s to stop at full slider, keeps the protective separation distance
+    S_p(k) = v_h (T_r + k T_s) + k v T_r + k^2 v T_s / 2 + C + Z_d + Z_r (broadcast): the speed
+    toward the hand and the stopping time both scale with ``k``. 0 when even at rest it would
+    not."""
+    t_r = separation.reaction_time if reaction_time is None else reaction_time
+    v, t_s = np.maximum(toward, 0.0), stop_time
+    qa = 0.5 * v * t_s
+    qb = separation.human_speed * t_s + v * t_r
+    qc = separation.human_speed * t_r + separation.constant - gap
+    disc = np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = np.where(qa > 1e-12, (-qb + disc) / np.maximum(2 * qa, 1e-12),
+                        np.where(qb > 1e-12, -qc / np.maximum(qb, 1e-12), np.inf))  # fmt: skip
+    return np.where(qc <= 0, np.minimum(root, 1.0), 0.0)
+
+
 def closest_point_velocity(
     starts: np.ndarray,
     ends: np.ndarray,
@@ -113,14 +147,15 @@ def closest_point_velocity(
     ends_next: np.ndarray,
     dt: float,
     point: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity (S, 3) of each capsule's point nearest ``point`` (3,) and the unit direction
-    (S, 3) from that point to ``point``, from the capsule axes now and ``dt`` later."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each capsule axis (..., 3) and ``point`` (..., 3) (broadcast): the velocity (..., 3)
+    of the axis point nearest ``point``, from the axes now and ``dt`` later, the unit direction
+    (..., 3) from it to ``point`` and the distance (...) between them."""
     d = ends - starts
     length2 = np.maximum(np.sum(d * d, axis=-1), 1e-18)
     t = np.clip(np.sum((point - starts) * d, axis=-1) / length2, 0.0, 1.0)
-    here = starts + t[:, None] * d
-    there = starts_next + t[:, None] * (ends_next - starts_next)
+    here = starts + t[..., None] * d
+    there = starts_next + t[..., None] * (ends_next - starts_next)
     offset = point - here
-    norm = np.linalg.norm(offset, axis=-1, keepdims=True)
-    return (there - here) / dt, offset / np.maximum(norm, 1e-9)
+    distance = np.linalg.norm(offset, axis=-1)
+    return (there - here) / dt, offset / np.maximum(distance, 1e-9)[..., None], distance

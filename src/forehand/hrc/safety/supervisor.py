@@ -34,29 +34,21 @@ from forehand.hrc.arm.ik import inspection_joints
 from forehand.hrc.arm.ur10e import LINK_RADII, base_transform, forward_kinematics, link_frames
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.perception.hands import HandReport
-from forehand.hrc.safety.separation import (
+from forehand.hrc.safety.separation import (  # noqa: F401  (SLIDER_STEPS: the tests' and planners')
+    MIN_FRACTION,
+    SLIDER_STEPS,
     SeparationConfig,
     closest_point_velocity,
+    protective_distance,
+    protective_fraction,
+    slider_settings,
     stopping_time,
 )
 
 TOOL_LENGTH = 0.06  # m, the inspection camera along the flange's z axis
 TOOL_RADIUS = 0.04  # m
-DEFAULT_STOP_DECELERATION = 4.0  # rad/s^2, when the robot's configuration names none
 MOVING_SPEED = 1e-3  # rad/s: slower than this on every joint, the arm is at rest
-# The speed slider's settings (fractions of the planned speed) the supervisor uses; below the
-# slowest, the arm stops.
-SLIDER_STEPS = (1.0, 0.8, 0.6, 0.45, 0.35, 0.25, 0.18, 0.12, 0.08)
-MIN_FRACTION = SLIDER_STEPS[-1]
 EDGE_MARGIN = 0.06  # m: a hand lost this close to the table's edge (or off it) has left the view
-
-
-def _slider_step(fraction: float) -> float:
-    """The fastest slider setting at or below ``fraction`` (0 below the slowest)."""
-    for step in SLIDER_STEPS:
-        if fraction >= step - 1e-12:
-            return step
-    return 0.0
 
 
 @dataclass(frozen=True)
@@ -176,8 +168,7 @@ class SafetySupervisor:
         self.workcell = workcell
         self.config = config or SafetyConfig()
         self.separation = separation or SeparationConfig()
-        decel = getattr(workcell.robot, "stop_deceleration", None)
-        self.stop_deceleration = float(stop_deceleration or decel or DEFAULT_STOP_DECELERATION)
+        self.stop_deceleration = float(stop_deceleration or workcell.robot.stop_deceleration)
         self._footprints = [piece.footprint() for piece in workcell.workpieces]
         self._base = base_transform(workcell.robot)
         self._inspection_tips = np.array(
@@ -201,9 +192,7 @@ class SafetySupervisor:
         # where it could not move fast, and stops only where even MIN_FRACTION is too fast.
         self.allowed_fraction = 1.0  # the fastest protective setting at the latest update
         self.speed_fraction = 1.0  # what the arm must run at now
-        self.slowed_seconds = 0.0  # moving below full speed
         self._raise_since = -math.inf
-        self._slow_time: float | None = None
 
     def tool_tip(self, q: np.ndarray) -> np.ndarray:
         """(3,) world position of the tool's tip at joint pose ``q``."""
@@ -239,7 +228,7 @@ class SafetySupervisor:
             fraction, required = self._fastest_protective(q, np.asarray(qd, float), hands,
                                                           report_age)  # fmt: skip
             self.last_required = max(c.distance, required)
-            self.allowed_fraction = _slider_step(fraction)
+            self.allowed_fraction = float(slider_settings(fraction))
             too_close |= self.allowed_fraction < MIN_FRACTION
         self.last_target_distance = math.inf
         self.last_approach_distance = math.inf
@@ -275,23 +264,17 @@ class SafetySupervisor:
             if not np.isfinite(point).all():
                 continue
             t_r = sep.reaction_time + max(0.0, float(age) - sep.perception_latency)
-            velocity, direction = closest_point_velocity(starts, ends, starts2, ends2, h, point)
+            velocity, direction, distance = closest_point_velocity(
+                starts, ends, starts2, ends2, h, point
+            )
             v = np.maximum(np.sum(velocity * direction, axis=-1), 0.0)  # (S,) toward the hand
-            gap = _point_segment_distance(point, starts, ends) - radii - self.config.hand_radius
-            qa = 0.5 * v * stop
-            qb = sep.human_speed * stop + v * t_r
-            qc = sep.human_speed * t_r + sep.constant - gap
-            k = np.where(qc > 0, 0.0, 1.0)  # too close even standing still: stop
-            ok = qc <= 0
-            disc = np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))
-            root = np.where(qa > 1e-12, (-qb + disc) / np.maximum(2 * qa, 1e-12),
-                            np.where(qb > 1e-12, -qc / np.maximum(qb, 1e-12), np.inf))  # fmt: skip
-            k = np.where(ok, np.minimum(root, 1.0), k)
+            gap = distance - radii - self.config.hand_radius
+            k = protective_fraction(gap, v, stop, sep, t_r)
             i = int(np.argmin(k))
             if k[i] < best or required == self.config.distance:
                 best = min(best, float(k[i]))
                 kk = max(float(k[i]), 0.0)
-                required = float(qa[i] * kk * kk + qb[i] * kk + qc[i] + gap[i])
+                required = float(protective_distance(kk * v[i], kk * stop, sep, t_r))
         return best, required
 
     def _set_speed(self, time: float, allowed: float) -> None:
@@ -387,14 +370,13 @@ class SafetySupervisor:
             age = age + lost_for
         # Judge the move at full slider: the speeds now divided by the slider, or, while held,
         # the move as it was when the pause began.
-        nominal = (
-            self._pause_qd
-            if self.paused
-            else (
-                None if qd is None else np.asarray(qd, dtype=np.float64) / max(speed_fraction, 1e-9)
-            )
-        )
-        too_close = self.danger(q, target_workpiece, hands, nominal, age)  # fmt: skip
+        if self.paused:
+            nominal = self._pause_qd
+        elif qd is None:
+            nominal = None
+        else:
+            nominal = np.asarray(qd, dtype=np.float64) / max(speed_fraction, 1e-9)
+        too_close = self.danger(q, target_workpiece, hands, nominal, age)
         self.min_distance = min(self.min_distance, self.last_distance)
         if too_close:
             self._last_danger = time
@@ -408,15 +390,4 @@ class SafetySupervisor:
             self._raise_since = time
         if not self.paused:
             self._set_speed(time, self.allowed_fraction)
-            if self.speed_fraction < 1.0 and nominal is not None and np.any(nominal):
-                self.slowed_seconds += 0.0 if self._slow_time is None else time - self._slow_time
-            self._slow_time = time
         return self.paused
-
-
-def _point_segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(S,) distance from ``point`` (3,) to each segment a-b (S, 3)."""
-    d = b - a
-    length2 = np.maximum(np.sum(d * d, axis=-1), 1e-18)
-    t = np.clip(np.sum((point - a) * d, axis=-1) / length2, 0.0, 1.0)
-    return np.linalg.norm(point - (a + t[:, None] * d), axis=-1)
