@@ -57,6 +57,7 @@ from forehand.hrc.arm.travel import robot_poses
 from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.loop.clock import Clock
+from forehand.hrc.loop.jobs import Jobs
 from forehand.hrc.perception.hands import HandReport, HandSource, HandSourceConfig
 from forehand.hrc.planning.contract import PlanDecision, Planner, PlanningState
 from forehand.hrc.safety.separation import SeparationConfig
@@ -163,13 +164,15 @@ def oracle_truth(episode: HandEpisode):
 class _Loop:
     """The state of one run (kept small: the run itself is :func:`run_loop`)."""
 
-    def __init__(self, workcell, robot, planner, planning_period, supervisor, forecast_fn, start):
+    def __init__(self, workcell, robot, planner, planning_period, supervisor, forecast_fn, start,
+                 jobs=None):  # fmt: skip
         self.workcell, self.robot, self.planner = workcell, robot, planner
         self.planning_period, self.forecast_fn = planning_period, forecast_fn
         self.start = start
         self.poses = robot_poses(workcell)  # home, then each inspection pose
         self.supervisor = supervisor
-        self.remaining = list(range(len(workcell.workpieces)))
+        self.jobs = jobs
+        self.remaining = list(range(len(workcell.workpieces))) if jobs is None else []
         self.node = 0
         self.order: tuple[int, ...] = ()
         self.depart_at: float | None = None
@@ -221,10 +224,26 @@ class _Loop:
                     continue
                 self.visits.append(Visit(self.target, self.arrival, self.service_start, at))
                 self.remaining.remove(self.target)
+                if self.jobs is not None:
+                    self.jobs.inspected(self.target, at)
                 self.target, self.phase = None, "idle"
                 self.next_plan = event.time  # plan again now
             elif self.phase == "homing" and finish and isinstance(command, MoveJ):
                 self.node, self.phase, self.makespan = 0, "done", at
+            elif self.phase == "parking" and finish and isinstance(command, MoveJ):
+                self.node, self.phase = 0, "idle"
+
+    def sync_jobs(self, now: float) -> None:
+        """Take up the workpieces released since the last instant (and plan at once)."""
+        if self.jobs is None:
+            return
+        new = [w for w in self.jobs.pending() if w not in self.remaining]
+        if new:
+            self.remaining.extend(new)
+            self.next_plan = now
+
+    def all_done(self) -> bool:
+        return not self.remaining and (self.jobs is None or self.jobs.finished)
 
     def dispatch(self, now: float, obs: RobotObservation) -> None:
         if self.phase == "idle":
@@ -232,9 +251,18 @@ class _Loop:
                 if self.depart_at is not None and now < self.depart_at - 1e-9:
                     return  # the planner wants it to wait here
                 self.go(self.order[0] if self.order else self.remaining[0])
-            else:
+            elif self.all_done():
                 self.target, self.phase = None, "homing"
                 self.robot.send(MoveJ(self.poses[0]))
+            elif self.node != 0:  # nothing to inspect yet: out of the person's way, home
+                self.target, self.phase = None, "parking"
+                self.robot.send(MoveJ(self.poses[0]))
+        elif self.phase == "parking" and self.remaining and self.order:
+            if self.depart_at is None or now >= self.depart_at - 1e-9:
+                self.robot.send(Stop())  # a job came in on the way home: go there instead
+                self.paused = False
+                self.supervisor.motion_changed()
+                self.go(self.order[0])
         elif self.phase == "moving" and self.order and (obs.paused or self.retarget):
             first = self.order[0]
             if first != self.target:
@@ -269,6 +297,7 @@ class _Loop:
         """Decide at one instant: events, planning, dispatch, supervision."""
         obs = self.robot.observe()
         self.collect_events(obs)
+        self.sync_jobs(now)
         if (
             self.phase != "done"
             and self.remaining
@@ -293,8 +322,16 @@ def run_loop(
     supervisor: SafetySupervisor | None = None,
     forecast_fn: Callable[[float], HandForecast | None] | None = None,
     max_seconds: float = 120.0,
+    jobs: Jobs | None = None,
+    on_step: Callable[[float], None] | None = None,
 ) -> EpisodeLog:
     """Run the loop until the robot is home after its last visit or ``max_seconds``.
+
+    ``jobs``: the job stream (:class:`~forehand.hrc.loop.jobs.Jobs`); the robot inspects the
+    workpieces it releases, each once per release, parks at home while none waits, and finishes
+    when the stream is finished. Without it every workpiece is inspected once.
+    ``on_step(t)`` is called at the start of every step (``t`` in seconds since the start),
+    before the hands are read: a simulated world advances there.
 
     Every ``period`` seconds (the camera's frame period): read the hands, observe the robot,
     plan when due (every ``planning_period`` s and whenever a visit ends), dispatch, supervise.
@@ -309,7 +346,7 @@ def run_loop(
         )
     supervisor = supervisor or SafetySupervisor(workcell)
     start = clock.now()
-    loop = _Loop(workcell, robot, planner, planning_period, supervisor, forecast_fn, start)
+    loop = _Loop(workcell, robot, planner, planning_period, supervisor, forecast_fn, start, jobs)
     columns: dict[str, list] = {k: [] for k in (
         "times", "q", "qd", "paused", "stopping", "target", "hands", "distance",
         "target_distance", "required")}  # fmt: skip
@@ -317,6 +354,8 @@ def run_loop(
     try:
         while True:
             now = start + step * period
+            if on_step is not None:
+                on_step(now - start)
             report = hands.read(now)
             obs = loop.instant(now, report)
             for key, value in (

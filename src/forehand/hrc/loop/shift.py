@@ -1,0 +1,214 @@
+"""A shift in simulation: a person with a routine, a job stream, the robot and a planner.
+
+:func:`run_shift` wires the loop (:func:`~forehand.hrc.loop.run.run_loop`) to the simulated
+world: a :class:`~forehand.hrc.sim.worker.Worker` who works through ``units`` units and reacts
+to the arm, its :class:`~forehand.hrc.sim.worker.JobBoard` as the loop's job stream, the
+simulated tracker reporting the person's hands (noise, latency, dropouts, occlusion by the arm)
+and the simulated arm and clock. The person starts ``warmup_seconds`` before the robot (so a
+forecaster has history); loop time 0 is the robot's start. Every planner on a seed meets the
+same person, routine, workcell and units (:mod:`forehand.hrc.sim.worker` draws a unit's
+randomness from the unit alone).
+
+Planner specs (:func:`parse_planner`): ``static``, ``reactive``, ``proactive:FORECAST`` (the
+proactive planner on dense forecast tracks, :mod:`forehand.hrc.loop.shift_forecasts`) and
+``priority:RULE[+DELAYs]`` (the hindsight reference's candidate policies).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from forehand.hrc.arm.ur10e import base_transform
+from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.loop.run import EpisodeLog, run_loop
+from forehand.hrc.loop.shift_forecasts import FORECASTS, make_forecast
+from forehand.hrc.perception.hands import HandSourceConfig
+from forehand.hrc.safety.separation import SeparationConfig
+from forehand.hrc.safety.supervisor import SafetyConfig
+from forehand.hrc.sim.routine import RoutineBook
+from forehand.hrc.sim.worker import JobBoard, Person, PersonConfig, Worker, draw_person
+
+BASE_PLANNERS = ("static", "reactive")
+
+
+@dataclass(frozen=True)
+class ShiftConfig:
+    """One shift's settings (seconds)."""
+
+    units: int = 12  # the fixed workload
+    warmup_seconds: float = 3.0  # the person works alone this long before the robot starts
+    max_seconds: float = 300.0  # the loop gives up after this (the shift counts as unfinished)
+    planning_period: float = 1.0
+    person: PersonConfig = field(default_factory=PersonConfig)
+    hand_source: HandSourceConfig = field(default_factory=HandSourceConfig)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.units, bool) or not isinstance(self.units, int) or self.units < 1:
+            raise ValueError(f"shift.units must be a positive integer, got {self.units!r}")
+        for name in ("warmup_seconds", "max_seconds", "planning_period"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0) or (name != "warmup_seconds" and value == 0):
+                raise ValueError(f"shift.{name} must be finite and positive, got {value}")
+
+
+def parse_planner(spec: str) -> tuple[str, str | None]:
+    """``"proactive:routine"`` -> ``("proactive", "routine")``; ValueError naming the spec."""
+    name, _, arg = spec.partition(":")
+    if name in BASE_PLANNERS and not arg:
+        return name, None
+    if name == "proactive":
+        if arg not in FORECASTS:
+            raise ValueError(
+                f"planner {spec!r}: proactive needs a forecast, one of {', '.join(FORECASTS)} "
+                f"(e.g. proactive:{FORECASTS[0]})"
+            )
+        return name, arg
+    if name == "priority" and arg:
+        return name, arg
+    raise ValueError(
+        f"unknown planner {spec!r}; known: static, reactive, proactive:FORECAST "
+        f"({', '.join(FORECASTS)})"
+    )
+
+
+class _Jobs:
+    """The board in the loop's clock (the board keeps the shift's, warm-up included)."""
+
+    def __init__(self, board: JobBoard, offset: float) -> None:
+        self.board, self.offset = board, offset
+
+    def pending(self) -> tuple[int, ...]:
+        return self.board.pending()
+
+    def inspected(self, workpiece: int, time: float) -> None:
+        self.board.inspected(workpiece, time + self.offset)
+
+    @property
+    def finished(self) -> bool:
+        return self.board.finished
+
+
+@dataclass
+class ShiftRun:
+    """One planner on one shift: the loop's log, the person and the job board afterwards."""
+
+    planner: str
+    seed: int
+    log: EpisodeLog
+    worker: Worker
+    board: JobBoard
+    warmup: float
+
+
+def run_shift(
+    workcell: Workcell,
+    seed: int,
+    planner: str,
+    config: ShiftConfig | None = None,
+    *,
+    person: Person | None = None,
+    routines: RoutineBook | None = None,
+    safety: SafetyConfig | None = None,
+    separation: SeparationConfig | None = None,
+    planner_factory=None,
+) -> ShiftRun:
+    """Run ``planner`` (a spec, :func:`parse_planner`) through shift ``seed``.
+
+    ``person`` defaults to :func:`~forehand.hrc.sim.worker.draw_person` of ``seed``;
+    ``planner_factory(workcell, worker, board, hands)``, when given, builds the planner
+    instead (the hindsight reference's policies)."""
+    from forehand.hrc.arm.robot import SimulatedUR10e
+    from forehand.hrc.perception.hands import SimulatedHandSource
+    from forehand.hrc.safety.audit import separation_audit
+    from forehand.hrc.safety.supervisor import SafetySupervisor, arm_segments
+
+    from .clock import SimulatedClock
+
+    config = config or ShiftConfig()
+    person = person or draw_person(seed, workcell, config.person, routines)
+    board = JobBoard(config.units)
+    worker = Worker(workcell, person, board, config.person, seed=seed)
+    fps = worker.fps
+    warm = int(round(config.warmup_seconds * fps))
+    robot = SimulatedUR10e(workcell)
+    robot.connect()
+    base = base_transform(workcell.robot)
+
+    def capsules():
+        return arm_segments(robot.q, base)
+
+    worker.advance_to(warm, capsules)  # the person starts alone; the arm waits at home
+    total = warm + int(math.ceil((config.max_seconds + 1.0) * fps))
+
+    def truth(frame: int) -> np.ndarray:
+        return worker.positions(frame + warm)
+
+    hand_config = config.hand_source
+    if hand_config.seed == 0:  # the tracker's dropouts differ per shift, same for every planner
+        from dataclasses import replace
+
+        hand_config = replace(hand_config, seed=int(seed) + 1)
+    source = SimulatedHandSource(
+        truth, total - warm, fps, hand_config, np.asarray(workcell.camera.position), capsules
+    )
+    history = _ReportHistory(source)
+
+    def on_step(t: float) -> None:
+        worker.advance_to(warm + int(math.floor(t * fps + 1e-9)) + 1, capsules)
+
+    if planner_factory is not None:
+        made = planner_factory(workcell, worker, board, history)
+        name = str(getattr(made, "name", planner))
+    else:
+        made, name = _build(planner, workcell, worker, board, history, warm, safety)
+    supervisor = SafetySupervisor(workcell, safety, separation)
+    log = run_loop(
+        workcell, robot, history, SimulatedClock(robot), made, period=1.0 / fps,
+        planning_period=config.planning_period, supervisor=supervisor,
+        max_seconds=config.max_seconds, jobs=_Jobs(board, config.warmup_seconds),
+        on_step=on_step,
+    )  # fmt: skip
+    log.planner = name
+    robot.disconnect()
+    worker.advance_to(warm + int(math.floor(log.times[-1] * fps + 1e-9)) + 1)
+    true = np.stack([worker.positions(warm + int(math.floor(t * fps + 1e-9))) for t in log.times])
+    audit = separation_audit(workcell, log, true, supervisor)
+    log.true_min_distance = audit.min_distance
+    log.separation_violations = audit.violations
+    log.violation_seconds = audit.violation_seconds
+    log.fast_hand_violations = audit.fast_hand_violations
+    return ShiftRun(name, int(seed), log, worker, board, config.warmup_seconds)
+
+
+def _build(spec, workcell, worker, board, history, warm, safety):
+    from forehand.hrc.planning.oracle import OraclePlanner
+    from forehand.hrc.planning.registry import make_planner
+
+    name, arg = parse_planner(spec)
+    if name == "static":
+        return make_planner("static", workcell), spec
+    if name == "reactive":
+        return make_planner("reactive", workcell, safety=safety), spec
+    if name == "proactive":
+        forecast = make_forecast(arg, workcell, worker, board, history, warm / worker.fps)
+        planner = OraclePlanner(workcell, truth=forecast, safety=safety)
+        return planner, spec
+    raise ValueError(f"planner {spec!r} needs a planner_factory")
+
+
+class _ReportHistory:
+    """A HandSource that remembers its last reports (for forecasts made from them)."""
+
+    def __init__(self, source, keep: int = 30) -> None:
+        self.source, self.keep = source, keep
+        self.reports: list = []
+
+    def read(self, now: float):
+        report = self.source.read(now)
+        self.reports.append(report)
+        if len(self.reports) > self.keep:
+            del self.reports[0]
+        return report
