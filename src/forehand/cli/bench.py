@@ -1,4 +1,5 @@
-"""``forehand bench tsptw|dynamic``: the benchmark protocols of forehand.sequencing.bench."""
+"""``forehand bench tsptw|dynamic|collab``: the sequencer's benchmark protocols and the
+collaboration benchmark (forehand.hrc.loop.collab)."""
 
 from __future__ import annotations
 
@@ -55,6 +56,66 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     d.add_argument("--tsptw-dir", type=Path, default=None, help="default: shared/tsptw")
     d.set_defaults(run=run_dynamic)
 
+    c = kinds.add_parser(
+        "collab",
+        help="planners on paired shifts of a person with a routine, with references and intervals",
+        description="Every planner runs the same shifts (person, routine, workcell, units); "
+        "differences against reactive get bootstrap 95%% intervals. Rows per seed and planner "
+        "go to --json as they finish (resume an interrupted run with --resume).",
+    )
+    c.add_argument("--workcell", type=Path, default=None, metavar="TOML",
+                   help="one workcell for every shift (default: the layout family, drawn per seed)")
+    c.add_argument("--split", choices=("dev", "heldout"), default="dev",
+                   help="dev seeds tune, heldout seeds report (default: dev)")
+    c.add_argument("--seeds", default=None, metavar="A-B",
+                   help="explicit seeds (A-B or a comma list), overriding the split's")
+    c.add_argument("--episodes", type=int, default=100, metavar="N", help="shifts (default 100)")
+    c.add_argument("--units", type=int, default=8, metavar="N",
+                   help="the fixed workload: units of work per shift (default 8)")
+    c.add_argument("--seconds", type=float, default=300.0, metavar="S",
+                   help="a shift ends unfinished after S seconds (default 300)")
+    c.add_argument("--forecaster", default="routine", metavar="NAME",
+                   help="what a bare 'proactive' in --planners plans on: routine, knowable, "
+                   "perfect or constant-velocity (default routine)")
+    c.add_argument("--planners", default=",".join(_default_planners()), metavar="LIST",
+                   help="comma list of static, reactive, proactive[:FORECAST] (default: %(default)s)")
+    c.add_argument("--deviation", default="0.1", metavar="RATES",
+                   help="the person's deviation rate, or a comma list to sweep (default 0.1)")
+    c.add_argument("--no-hindsight", action="store_true", help="skip the hindsight reference")
+    c.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    c.add_argument("--json", type=Path, default=Path("bench-collab.json"), metavar="FILE")
+    c.add_argument("--resume", action="store_true", help="continue an interrupted run in --json")
+    c.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                   help="with several deviation rates: throughput gain over reactive per rate")
+    c.set_defaults(run=run_collab)
+
+
+def _default_planners() -> tuple[str, ...]:
+    return ("static", "reactive", "proactive:constant-velocity", "proactive:routine",
+            "proactive:knowable", "proactive:perfect")  # fmt: skip
+
+
+def _seed_list(text: str) -> tuple[int, ...]:
+    seeds: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        low, dash, high = part.partition("-")
+        try:
+            if dash:
+                a, b = int(low), int(high)
+                if b < a:
+                    raise ValueError
+                seeds += range(a, b + 1)
+            else:
+                seeds.append(int(part))
+        except ValueError:
+            raise ValueError(f"--seeds: {part!r} is not a seed or a range A-B (A <= B)") from None
+    if not seeds:
+        raise ValueError("--seeds: no seeds given")
+    return tuple(seeds)
+
 
 def run_tsptw(args: argparse.Namespace) -> int:
     from forehand.sequencing.bench.tsptw import (
@@ -102,4 +163,71 @@ def run_dynamic(args: argparse.Namespace) -> int:
         f"{len(instances)} sequences from {len(files)} {args.set} instances, {args.repeats} repeats"
     )
     print(format_table2(rows))
+    return 0
+
+
+VIDEO_FORECASTERS = ("default",)
+
+
+def run_collab(args: argparse.Namespace) -> int:
+    import sys
+
+    from tqdm.auto import tqdm
+
+    from forehand.hrc.cell.workcell import Workcell
+    from forehand.hrc.loop.collab import (
+        BenchSettings,
+        format_summary,
+        run_to_file,
+        section_results,
+        split_seeds,
+        with_deviation,
+    )
+    from forehand.hrc.loop.shift import ShiftConfig
+    from forehand.hrc.loop.shift_forecasts import FORECASTS
+
+    if args.forecaster not in FORECASTS:
+        if args.forecaster in VIDEO_FORECASTERS or args.forecaster.endswith(".pt"):
+            raise ValueError(
+                f"--forecaster {args.forecaster}: the video forecaster needs the shift's rendered "
+                "frames, which bench collab does not render yet; use one of "
+                f"{', '.join(FORECASTS)}"
+            )
+        raise ValueError(f"--forecaster: unknown {args.forecaster!r}; known: {', '.join(FORECASTS)}")
+    planners = tuple(
+        f"proactive:{args.forecaster}" if p.strip() == "proactive" else p.strip()
+        for p in args.planners.split(",") if p.strip()
+    )  # fmt: skip
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
+    seeds = _seed_list(args.seeds) if args.seeds else split_seeds(args.split, args.episodes)
+    try:
+        rates = [float(v) for v in args.deviation.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"--deviation: {args.deviation!r} is not a comma list of rates") from None
+    workcell = Workcell.from_toml(args.workcell) if args.workcell else None
+    shift = ShiftConfig(units=args.units, max_seconds=args.seconds)
+    base = BenchSettings(seeds=seeds, planners=planners, shift=shift, workcell=workcell,
+                         hindsight=not args.no_hindsight)  # fmt: skip
+    sections = {f"deviation={r:g}": with_deviation(base, r) for r in rates}
+    total = len(seeds) * len(sections)
+    bar = tqdm(total=total, desc="shifts", unit="shift", file=sys.stderr)
+
+    def progress(section: str, result) -> None:
+        bar.update(1)
+        bar.set_postfix_str(f"{section} seed {result.seed} ({result.layout})")
+
+    document = run_to_file(sections, args.json, workers=args.workers, resume=args.resume,
+                           progress=progress)  # fmt: skip
+    bar.close()
+    for name, section in document["sections"].items():
+        print(f"## {name}: {len(section['seeds'])} shifts, seeds {section['seeds'][0]}..{section['seeds'][-1]}")
+        print(format_summary(section_results(section)))
+        print()
+    if args.plot is not None:
+        from forehand.hrc.loop.collab_plots import plot_deviation_sweep
+
+        plot_deviation_sweep(document, args.plot)
+        print(f"plot written to {args.plot}")
+    print(f"rows written to {args.json}")
     return 0

@@ -19,7 +19,7 @@ from forehand.hrc.cell.workcell import Workcell, Workpiece
 KINDS = ("row", "grid", "random")
 BIN_INSET = 0.1  # m from the table's side edges to the side bins' centres
 BIN_FROM_EDGE = 0.1  # m from the person's edge of the table to the bins' centres
-Y_RANGE = (0.04, 0.32)  # where workpieces go (m): clear of the bins and the resting hands
+Y_RANGE = (0.08, 0.32)  # where workpieces go (m): clear of the bins and the resting hands
 HALF_SPAN = 0.5  # m: workpieces within |x| <= this (joint-space sweeps between pieces
 # farther apart swing the wrist out over the person's side of the table)
 
@@ -62,7 +62,7 @@ def bin_positions(workcell: Workcell) -> dict[str, np.ndarray]:
 
 
 def _row(n: int, half: float) -> list[tuple[float, float]]:
-    rows = [0.14] if n <= 8 else [0.26, 0.08]
+    rows = [0.16] if n <= 8 else [0.28, 0.1]
     per = [n // len(rows) + (i < n % len(rows)) for i in range(len(rows))]
     points = []
     for y, count in zip(rows, per):
@@ -72,7 +72,7 @@ def _row(n: int, half: float) -> list[tuple[float, float]]:
 
 
 def _grid(n: int, half: float) -> list[tuple[float, float]]:
-    rows = 2 if n <= 8 else (3 if n <= 12 else 4)
+    rows = 2 if n <= 8 else 3
     cols = math.ceil(n / rows)
     ys = np.linspace(Y_RANGE[1] - 0.02, Y_RANGE[0], rows)
     xs = np.linspace(-half, half, cols)

@@ -157,11 +157,11 @@ class SimulatedHandSource:
 
     def _occluded(self, hands: np.ndarray) -> np.ndarray:
         starts, ends, radii = self.arm_capsules()
+        seen = np.isfinite(hands).all(axis=1)
         hidden = np.zeros(NUM_HANDS, dtype=bool)
-        for h in range(NUM_HANDS):
-            if np.isfinite(hands[h]).all():
-                gap = segment_distance(self.camera_position, hands[h], starts, ends)
-                hidden[h] = bool(np.any(gap < radii))
+        if seen.any():
+            gap = segment_distance(self.camera_position, hands[seen], starts, ends)  # (h, S)
+            hidden[seen] = (gap < radii).any(axis=-1)
         return hidden
 
 
@@ -176,14 +176,19 @@ def _dropouts(rng: np.random.Generator, frames: int, config: HandSourceConfig) -
     return dropped
 
 
+_RAY = np.linspace(0.0, 1.0, 64)[:, None]
+
+
 def segment_distance(p0: np.ndarray, p1: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(S,) closest distance between the segment p0-p1 (3,) and each segment a-b (S, 3), sampled
-    on p0-p1 (the camera ray: 64 points resolve a 4 cm capsule over 1.5 m)."""
-    s = np.linspace(0.0, 1.0, 64)[:, None]
-    ray = p0 + s * (p1 - p0)  # (64, 3)
+    """(..., S) closest distance between the segment p0-p1 (p1 (3,) or (..., 3)) and each
+    segment a-b (S, 3), sampled on p0-p1 (the camera ray: 64 points resolve a 4 cm capsule over
+    1.5 m)."""
+    p1 = np.asarray(p1, dtype=np.float64)
+    ray = p0 + _RAY * (p1[..., None, :] - p0)  # (..., 64, 3)
     d = b - a  # (S, 3)
     length2 = np.maximum(np.sum(d * d, axis=-1), 1e-18)
-    t = np.clip(np.einsum("rk,sk->rs", ray, d) - np.sum(a * d, axis=-1), 0.0, None) / length2
-    t = np.clip(t, 0.0, 1.0)  # (64, S)
-    nearest = a[None] + t[..., None] * d[None]
-    return np.linalg.norm(ray[:, None, :] - nearest, axis=-1).min(axis=0)
+    t = (ray @ d.T - np.sum(a * d, axis=-1)) / length2
+    t = np.clip(t, 0.0, 1.0)  # (..., 64, S)
+    nearest = a + t[..., None] * d  # (..., 64, S, 3)
+    gap = ray[..., :, None, :] - nearest
+    return np.sqrt(np.einsum("...k,...k->...", gap, gap)).min(axis=-2)

@@ -10,6 +10,8 @@ the order in which the person goes through the workpieces).
 
 What the person does, step by step (30 fps, the palm centres are the tracked points):
 
+- **making room**: an idle hand whose resting place the arm has come close to backs off the
+  table until the arm has gone (a person waiting for the robot does not block it);
 - **the end**: when the shift's units are done the person leaves the table (out of view);
 - **units**: the next workpiece is the routine's next in the person's sequence; if it still
   waits for the robot the person waits up to ``patience`` s, then takes the next free one in
@@ -83,6 +85,8 @@ class PersonConfig:
     jitter: float = 0.004
     linger: float = 0.5  # s a hand stays where it worked before returning to rest
     rest_y: float = -0.39  # hands rest along the person's edge, out of the arm's separation
+    rest_clearance: float = 0.35  # an idle hand with the arm this close to its rest backs off
+    make_room: float = 0.2  # m it backs off by (off the table, towards the person)
     touch_seconds: float = 0.6  # median of a deviation's extra touch
 
     def __post_init__(self) -> None:
@@ -98,7 +102,7 @@ class PersonConfig:
         if self.reach_seconds[0] <= 0 or self.speed[0] <= 0:
             raise ValueError("person.reach_seconds and person.speed must be positive")
         for name in ("arm_clearance", "patience", "fitts_noise", "lift", "jitter", "linger",
-                     "touch_seconds", "arm_patience"):  # fmt: skip
+                     "touch_seconds", "arm_patience", "rest_clearance", "make_room"):  # fmt: skip
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"person.{name} must be finite and >= 0, got {value}")
@@ -593,9 +597,14 @@ class Worker:
             if hand.linger > 0:
                 hand.linger -= 1
             return
-        if np.linalg.norm(hand.position - hand.rest) > 0.01:
-            n = self._reach_frames(hand.position, hand.rest, BIN_WIDTH, 0.0)
-            hand.queue = list(_reach(hand.position, hand.rest, n, self.config.lift))
+        # With nothing to do the hand rests, or, with the arm close to its resting place (a
+        # robot held by the supervisor for this very hand), it makes room: back off the table.
+        back = hand.rest + np.array([0.0, -self.config.make_room, 0.0])
+        crowded = capsules is not None and _surface_distance(hand.rest, capsules) < self.config.rest_clearance
+        goal = back if crowded else hand.rest
+        if np.linalg.norm(hand.position - goal) > 0.01:
+            n = self._reach_frames(hand.position, goal, BIN_WIDTH, 0.0)
+            hand.queue = list(_reach(hand.position, goal, n, 0.0 if crowded else self.config.lift))
             hand.unit, hand.step, hand.record = None, None, None
 
     def _plan_step(self, h: int, unit: _Unit, i: int, goal: np.ndarray) -> None:

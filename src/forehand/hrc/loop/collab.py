@@ -1,0 +1,450 @@
+"""The collaboration benchmark: planners on paired shifts, references, intervals, splits.
+
+Every seed is one shift: a workcell of the family (:func:`~forehand.hrc.cell.layouts.make_layout`,
+or the one given), a person (:func:`~forehand.hrc.sim.worker.draw_person`: speed, handedness,
+routine variant, sequence), a fixed workload of ``units`` units, and the tracker's noise. Every
+planner meets the same shift (paired), and each difference against ``reactive`` gets a bootstrap
+95 % interval over the seeds.
+
+References, each simulated against the true shift (the same person reacting to the robot):
+
+- **hindsight**: the best of many fixed policies (orders: first released first, the shortest
+  tour of the table, the one the person needs next, random rankings; each with and without a
+  departure delay) and of every planner run on the seed, chosen after the fact: about the most
+  any forecaster could gain with this robot;
+- **proactive:knowable**: the proactive planner on the truth cut to what could be known now
+  (the reach in flight and the current step); **proactive:perfect**: on the person's whole
+  intended future.
+
+Splits: ``dev`` seeds (0 .. 99 999) are for tuning; ``heldout`` seeds (from 1 000 000) are for
+reporting. The person, routine variant, layout and units all derive from the seed, so the
+held-out split's people and workcells are never the development ones; :func:`check_purpose`
+refuses to tune on held-out seeds, and :func:`run_benchmark` asks what a run is for.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field, fields, replace
+
+import numpy as np
+
+from forehand.hrc.cell.layouts import LayoutFamily, describe_layout, make_layout
+from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.loop.metrics import paired_difference
+from forehand.hrc.loop.shift import ShiftConfig, parse_planner, run_shift
+from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
+
+SPLITS = {"dev": (0, 100_000), "heldout": (1_000_000, 2_000_000)}
+DEFAULT_PLANNERS = (
+    "static",
+    "reactive",
+    "proactive:constant-velocity",
+    "proactive:routine",
+    "proactive:knowable",
+    "proactive:perfect",
+)
+BASELINE = "reactive"
+HINDSIGHT = "hindsight"
+HINDSIGHT_DELAY = 1.0  # s, the departure delay tried with each order
+
+
+def split_seeds(split: str, episodes: int, first: int = 0) -> tuple[int, ...]:
+    """``episodes`` seeds of ``split`` (``dev`` or ``heldout``), from its ``first``-th."""
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; known: {', '.join(SPLITS)}")
+    low, high = SPLITS[split]
+    if first < 0 or low + first + episodes > high:
+        raise ValueError(f"split {split!r} has {high - low} seeds")
+    return tuple(range(low + first, low + first + episodes))
+
+
+def split_of(seed: int) -> str | None:
+    for name, (low, high) in SPLITS.items():
+        if low <= seed < high:
+            return name
+    return None
+
+
+def check_purpose(seeds: Iterable[int], purpose: str) -> None:
+    """``purpose`` is ``"report"`` or ``"tune"``; tuning on a held-out seed is refused."""
+    if purpose not in ("report", "tune"):
+        raise ValueError(f"purpose must be 'report' or 'tune', got {purpose!r}")
+    if purpose == "tune":
+        held = [s for s in seeds if split_of(s) == "heldout"]
+        if held:
+            raise ValueError(
+                f"seeds {held[:5]}{'...' if len(held) > 5 else ''} are held out: they are for "
+                "reporting only; tune on the dev split"
+            )
+
+
+@dataclass(frozen=True)
+class BenchSettings:
+    """One benchmark configuration (what ``forehand bench collab`` takes)."""
+
+    seeds: tuple[int, ...]
+    planners: tuple[str, ...] = DEFAULT_PLANNERS
+    shift: ShiftConfig = field(default_factory=ShiftConfig)
+    family: LayoutFamily = field(default_factory=LayoutFamily)
+    workcell: Workcell | None = None  # one workcell for every seed instead of the family
+    hindsight: bool = True
+    random_orders: int = 1  # random rankings among the hindsight's candidates
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+        object.__setattr__(self, "planners", tuple(self.planners))
+        if not self.seeds:
+            raise ValueError("seeds: at least one seed is needed")
+        for spec in self.planners:
+            parse_planner(spec)
+        if BASELINE not in self.planners:
+            raise ValueError(f"planners must include {BASELINE!r}, the baseline of every difference")
+
+
+@dataclass
+class SeedResult:
+    seed: int
+    layout: str
+    metrics: dict[str, ShiftMetrics]
+    hindsight_from: str = ""
+    seconds: float = 0.0
+
+
+def _hindsight_candidates(workcell: Workcell, seed: int, count: int):
+    """(name, factory) of the fixed policies the hindsight reference tries."""
+    from forehand.hrc.planning.priority import PriorityPlanner
+
+    rng = np.random.default_rng([seed, 0x41D5])
+    n = len(workcell.workpieces)
+    ranks = [tuple(int(v) for v in rng.permutation(n)) for _ in range(count)]
+    out = []
+    for delay in (0.0, HINDSIGHT_DELAY):
+        for rule in ("fifo", "tour", "needed"):
+            def factory(wc, worker, board, hands, rule=rule, delay=delay):
+                kwargs = {}
+                if rule == "needed":
+                    kwargs = dict(sequence=worker.person.sequence,
+                                  needed_after=lambda: worker.current_piece)  # fmt: skip
+                return PriorityPlanner(wc, rule, delay=delay, **kwargs)
+
+            out.append((f"{rule}+{delay:g}s", factory))
+    for k, rank in enumerate(ranks):
+        def factory(wc, worker, board, hands, rank=rank):
+            return PriorityPlanner(wc, "rank", rank=rank)
+
+        out.append((f"random{k}", factory))
+    return out
+
+
+def _better(a: ShiftMetrics, b: ShiftMetrics) -> bool:
+    """``a`` beats ``b``: finished sooner (a finished shift beats an unfinished one), or, both
+    unfinished, more inspections."""
+    if a.finished != b.finished:
+        return a.finished
+    if a.finished:
+        return a.time_to_finish < b.time_to_finish
+    return a.inspections > b.inspections
+
+
+def run_seed(settings: BenchSettings, seed: int) -> SeedResult:
+    """Every planner (and the hindsight reference) on shift ``seed``."""
+    started = time.perf_counter()
+    workcell = settings.workcell or make_layout(seed, settings.family)
+    layout = "given workcell" if settings.workcell else describe_layout(seed, settings.family)
+    result = SeedResult(seed, layout, {})
+    for spec in settings.planners:
+        result.metrics[spec] = shift_metrics(run_shift(workcell, seed, spec, settings.shift))
+    if settings.hindsight:
+        best_name, best = max(result.metrics.items(), key=lambda kv: kv[1].throughput)
+        for name, metrics in result.metrics.items():
+            if _better(metrics, best):
+                best_name, best = name, metrics
+        for name, factory in _hindsight_candidates(workcell, seed, settings.random_orders):
+            run = run_shift(workcell, seed, name, settings.shift, planner_factory=factory)
+            metrics = shift_metrics(run)
+            if _better(metrics, best):
+                best_name, best = name, metrics
+        result.metrics[HINDSIGHT] = best
+        result.hindsight_from = best_name
+    result.seconds = time.perf_counter() - started
+    return result
+
+
+def _run_seed_job(job):
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    return run_seed(*job)
+
+
+def run_benchmark(
+    settings: BenchSettings,
+    purpose: str,
+    *,
+    workers: int = 1,
+    progress: Callable[[SeedResult], None] | None = None,
+    done: Sequence[SeedResult] = (),
+) -> list[SeedResult]:
+    """Every seed of ``settings`` (in seed order); ``purpose`` ``"report"`` or ``"tune"``
+    (:func:`check_purpose`). ``done``: results already computed (a resumed run), skipped.
+    ``workers`` > 1 runs seeds in spawned processes."""
+    check_purpose(settings.seeds, purpose)
+    have = {r.seed: r for r in done}
+    todo = [s for s in settings.seeds if s not in have]
+    results = dict(have)
+    if workers <= 1 or len(todo) <= 1:
+        for seed in todo:
+            results[seed] = run_seed(settings, seed)
+            if progress:
+                progress(results[seed])
+    else:
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=context) as pool:
+            for result in pool.map(_run_seed_job, [(settings, s) for s in todo]):
+                results[result.seed] = result
+                if progress:
+                    progress(result)
+    return [results[s] for s in settings.seeds]
+
+
+# -- summaries ---------------------------------------------------------------------------------
+
+REPORTED = (
+    ("throughput", "inspections / min", "{:.2f}"),
+    ("time_to_finish", "time to finish (s)", "{:.1f}"),
+    ("robot_idle", "robot idle", "{:.0%}"),
+    ("robot_paused", "robot paused", "{:.0%}"),
+    ("person_idle", "person idle", "{:.0%}"),
+    ("person_waiting", "person waits for robot", "{:.0%}"),
+    ("concurrent", "concurrent activity", "{:.0%}"),
+    ("stops_per_minute", "stops / min", "{:.2f}"),
+    ("min_separation", "min separation (m)", "{:.3f}"),
+    ("violations", "violations", "{:.0f}"),
+)
+
+
+def columns(results: Sequence[SeedResult]) -> list[str]:
+    return list(results[0].metrics)
+
+
+def values(results: Sequence[SeedResult], planner: str, metric: str) -> np.ndarray:
+    return np.array([getattr(r.metrics[planner], metric) for r in results], dtype=np.float64)
+
+
+def relative_difference(a: np.ndarray, b: np.ndarray, resamples: int = 10_000, seed: int = 0):
+    """100 (mean a / mean b - 1) over paired seeds with a bootstrap 95 % interval (resampling
+    seeds): robust to single seeds with zero stops, unlike a mean of per-seed ratios."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    a, b = a[ok], b[ok]
+    if not len(a) or b.sum() == 0:
+        return math.nan, math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    index = rng.integers(0, len(a), size=(resamples, len(a)))
+    ratios = a[index].sum(axis=1) / np.maximum(b[index].sum(axis=1), 1e-12)
+    low, high = np.percentile(100 * (ratios - 1), [2.5, 97.5])
+    return float(100 * (a.sum() / b.sum() - 1)), float(low), float(high)
+
+
+def summary(results: Sequence[SeedResult]) -> dict:
+    """Per planner: the mean of every metric, and against the baseline the paired differences
+    (throughput and stops per minute relative, in %, the others absolute) with intervals."""
+    out: dict = {"episodes": len(results), "planners": {}}
+    for planner in columns(results):
+        row: dict = {}
+        for metric, _, _ in REPORTED:
+            v = values(results, planner, metric)
+            row[metric] = float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
+        row["finished"] = float(np.mean(values(results, planner, "finished")))
+        row["violations"] = float(np.nansum(values(results, planner, "violations")))
+        if planner != BASELINE:
+            base = lambda m: values(results, BASELINE, m)  # noqa: E731
+            mine = lambda m: values(results, planner, m)  # noqa: E731
+            row["throughput_vs_reactive_pct"] = relative_difference(mine("throughput"), base("throughput"))
+            row["stops_vs_reactive_pct"] = relative_difference(mine("stops_per_minute"), base("stops_per_minute"))
+            for metric in ("time_to_finish", "person_waiting", "robot_paused", "concurrent"):
+                d = paired_difference(mine(metric), base(metric))
+                row[f"{metric}_vs_reactive"] = (d.mean, d.low, d.high)
+        out["planners"][planner] = row
+    return out
+
+
+def _interval(triple) -> str:
+    mean, low, high = triple
+    if not math.isfinite(mean):
+        return "n/a"
+    return f"{mean:+.1f} [{low:+.1f}, {high:+.1f}]"
+
+
+def format_summary(results: Sequence[SeedResult]) -> str:
+    """Markdown: the differences against reactive, then the means of every metric."""
+    s = summary(results)
+    lines = [
+        "| planner | throughput vs reactive (%) | stops/min vs reactive (%) | time to finish vs "
+        "reactive (s) | person waits vs reactive (pp) | finished |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for planner, row in s["planners"].items():
+        if planner == BASELINE:
+            continue
+        wait = row["person_waiting_vs_reactive"]
+        lines.append(
+            f"| {planner} | {_interval(row['throughput_vs_reactive_pct'])} | "
+            f"{_interval(row['stops_vs_reactive_pct'])} | {_interval(row['time_to_finish_vs_reactive'])}"
+            f" | {_interval(tuple(100 * v for v in wait))} | {row['finished']:.0%} |"
+        )
+    lines += ["", "| planner | " + " | ".join(t for _, t, _ in REPORTED) + " |",
+              "| --- |" + " ---: |" * len(REPORTED)]  # fmt: skip
+    for planner, row in s["planners"].items():
+        cells = []
+        for metric, _, fmt in REPORTED:
+            value = row[metric]
+            cells.append(fmt.format(value) if math.isfinite(value) else "n/a")
+        lines.append(f"| {planner} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def rows(results: Sequence[SeedResult]) -> list[dict]:
+    """One row per seed and planner (the JSON's ``episodes``)."""
+    out = []
+    for r in results:
+        for planner, m in r.metrics.items():
+            row = {"seed": r.seed, "split": split_of(r.seed), "layout": r.layout,
+                   "planner": planner, **m.as_dict()}  # fmt: skip
+            if planner == HINDSIGHT:
+                row["hindsight_from"] = r.hindsight_from
+            out.append(row)
+    return out
+
+
+def with_deviation(settings: BenchSettings, deviation: float) -> BenchSettings:
+    person = replace(settings.shift.person, deviation=float(deviation))
+    return replace(settings, shift=replace(settings.shift, person=person))
+
+
+# -- files ---------------------------------------------------------------------------------------
+
+FORMAT = "forehand-collab-bench"
+
+
+def settings_record(settings: BenchSettings) -> dict:
+    """What identifies a run's configuration (a resumed run must match it)."""
+    return {
+        "planners": list(settings.planners),
+        "shift": asdict(settings.shift),
+        "family": asdict(settings.family),
+        "workcell": None if settings.workcell is None else settings.workcell.to_toml(),
+        "hindsight": settings.hindsight,
+        "random_orders": settings.random_orders,
+    }
+
+
+def result_from_rows(seed_rows: list[dict]) -> SeedResult:
+    names = [f.name for f in fields(ShiftMetrics)]
+    first = seed_rows[0]
+    result = SeedResult(int(first["seed"]), str(first["layout"]), {})
+    for row in seed_rows:
+        result.metrics[row["planner"]] = ShiftMetrics(**{k: row[k] for k in names})
+        if row["planner"] == HINDSIGHT:
+            result.hindsight_from = row.get("hindsight_from", "")
+    return result
+
+
+def document(
+    sections: dict[str, tuple[BenchSettings, list[SeedResult]]], with_summary: bool = True
+) -> dict:
+    """The JSON document: per section (a deviation rate) its settings, one row per seed and
+    planner, and the summary with the interval of each difference (None while running)."""
+    out = {"format": FORMAT, "version": 1, "sections": {}}
+    for name, (settings, results) in sections.items():
+        out["sections"][name] = {
+            "settings": settings_record(settings),
+            "seeds": list(settings.seeds),
+            "episodes": rows(results),
+            "summary": summary(results) if results and with_summary else None,
+        }
+    return out
+
+
+def load_document(path) -> dict:
+    """A results file written by :func:`document`; errors name the file and the field."""
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not JSON ({error})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ValueError(f"{path}: format: not a {FORMAT} file")
+    if not isinstance(data.get("sections"), dict):
+        raise ValueError(f"{path}: sections: missing")
+    return data
+
+
+def section_results(section: dict) -> list[SeedResult]:
+    by_seed: dict[int, list[dict]] = {}
+    for row in section["episodes"]:
+        by_seed.setdefault(int(row["seed"]), []).append(row)
+    return [result_from_rows(by_seed[s]) for s in sorted(by_seed)]
+
+
+def run_to_file(
+    sections: dict[str, BenchSettings],
+    path,
+    *,
+    purpose: str = "report",
+    workers: int = 1,
+    resume: bool = False,
+    progress: Callable[[str, SeedResult], None] | None = None,
+) -> dict:
+    """Run every section (e.g. one per deviation rate) and keep ``path`` (JSON) up to date
+    after every seed, atomically, so an interrupted run resumes (``resume``) where it stopped.
+    An existing file is never replaced unless resuming it; a resumed file must hold the same
+    settings."""
+    import json
+    from pathlib import Path
+
+    from forehand.atomic import write_atomic
+
+    path = Path(path)
+    done: dict[str, list[SeedResult]] = {name: [] for name in sections}
+    if path.exists():
+        if not resume:
+            raise FileExistsError(f"{path} exists; pass --resume to continue it or choose another file")
+        old = load_document(path)
+        for name, settings in sections.items():
+            section = old["sections"].get(name)
+            if section is None:
+                continue
+            if section["settings"] != json.loads(json.dumps(settings_record(settings))):
+                raise ValueError(f"{path}: sections.{name}.settings differ from this run's; "
+                                 "resume with the same options")  # fmt: skip
+            done[name] = [r for r in section_results(section) if r.seed in set(settings.seeds)]
+    state = {name: (settings, list(done[name])) for name, settings in sections.items()}
+
+    def save() -> None:
+        ordered = {}
+        for name, (settings, results) in state.items():
+            order = {s: i for i, s in enumerate(settings.seeds)}
+            ordered[name] = (settings, sorted(results, key=lambda r: order[r.seed]))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, json.dumps(document(ordered, final), indent=1, allow_nan=True))
+
+    final = False
+    for name, settings in sections.items():
+        def note(result: SeedResult, name=name) -> None:
+            state[name][1].append(result)
+            save()
+            if progress:
+                progress(name, result)
+
+        run_benchmark(settings, purpose, workers=workers, progress=note, done=done[name])
+    final = True
+    save()
+    return document({n: (s, sorted(r, key=lambda x: x.seed)) for n, (s, r) in state.items()})

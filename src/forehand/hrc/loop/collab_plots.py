@@ -1,0 +1,108 @@
+"""Pictures of the collaboration benchmark: the gain over reactive against the deviation rate,
+and a shift's Gantt chart (the person's steps, the robot's visits and pauses)."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from forehand.hrc.loop.collab import BASELINE, section_results, summary
+
+
+def sweep_points(document: dict) -> dict[str, list[tuple[float, float, float, float]]]:
+    """Per planner: (deviation, mean, low, high) of its throughput gain over reactive (%)."""
+    points: dict[str, list] = {}
+    for name, section in document["sections"].items():
+        match = re.fullmatch(r"deviation=([0-9.eE+-]+)", name)
+        if match is None:
+            continue
+        rate = float(match.group(1))
+        rows = summary(section_results(section))["planners"]
+        for planner, row in rows.items():
+            if planner == BASELINE:
+                continue
+            points.setdefault(planner, []).append((rate, *row["throughput_vs_reactive_pct"]))
+    return {k: sorted(v) for k, v in points.items()}
+
+
+def plot_deviation_sweep(document: dict, path: str | Path) -> Path:
+    """Throughput gain over reactive (%, bootstrap 95 % intervals) against the person's
+    deviation rate, one line per planner; a dashed line at zero."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    points = sweep_points(document)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    for k, (planner, rows) in enumerate(sorted(points.items())):
+        rows = [r for r in rows if math.isfinite(r[1])]
+        if not rows:
+            continue
+        x = np.array([r[0] for r in rows]) + 0.004 * (k - len(points) / 2)  # side by side
+        mean = np.array([r[1] for r in rows])
+        err = np.array([[r[1] - r[2] for r in rows], [r[3] - r[1] for r in rows]])
+        ax.errorbar(x, mean, yerr=err, marker="o", capsize=3, label=planner)
+    ax.axhline(0.0, color="k", linestyle="--", linewidth=0.8)
+    ax.set_xlabel("person's deviation rate")
+    ax.set_ylabel("throughput vs reactive (%)")
+    ax.set_title("Gain over reactive, held-out shifts (95 % intervals)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def plot_gantt(runs: dict, path: str | Path, seconds: float | None = None) -> Path:
+    """One band per planner: the person's steps (at a workpiece, at a bin), the robot's moves,
+    inspections and pauses over the shift (``runs``: planner -> ShiftRun)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9.0, 0.9 + 0.75 * len(runs)), dpi=110)
+    ticks, labels = [], []
+    for row, (name, run) in enumerate(runs.items()):
+        y = 2 * row
+        fps, warm = run.worker.fps, run.warmup
+        for step in run.worker.steps:
+            start, end = step.start / fps - warm, step.end / fps - warm
+            if end < 0:
+                continue
+            color = "tab:orange" if step.workpiece >= 0 else "navajowhite"
+            ax.broken_barh([(start, end - start)], (y + 1.0, 0.8), color=color, linewidth=0)
+        log = run.log
+        for visit in log.visits:
+            ax.broken_barh([(visit.service_start, visit.end - visit.service_start)], (y + 0.1, 0.8),
+                           color="tab:blue", linewidth=0)  # fmt: skip
+        paused = log.paused.astype(int)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], paused, [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            ax.broken_barh([(log.times[a], (b - a) * log.dt)], (y + 0.1, 0.8), color="tab:red",
+                           linewidth=0)  # fmt: skip
+        ticks += [y + 0.5, y + 1.4]
+        labels += [f"{name}: robot", "person"]
+    ax.set_yticks(ticks, labels, fontsize=7)
+    ax.set_xlabel("s since the robot started")
+    if seconds:
+        ax.set_xlim(0, seconds)
+    from matplotlib.patches import Patch
+
+    ax.legend(handles=[Patch(color="tab:orange", label="step at a workpiece"),
+                       Patch(color="navajowhite", label="step at a bin"),
+                       Patch(color="tab:blue", label="inspection"),
+                       Patch(color="tab:red", label="paused (supervisor)")],
+              fontsize=7, loc="upper right", ncol=4)  # fmt: skip
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
