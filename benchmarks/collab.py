@@ -92,7 +92,9 @@ def main() -> None:
             winners: dict[str, int] = {}
             for r in results:
                 winners[r.hindsight_from] = winners.get(r.hindsight_from, 0) + 1
-            ranked = ", ".join(f"{k} {v}" for k, v in sorted(winners.items(), key=lambda kv: -kv[1]))
+            ranked = ", ".join(
+                f"{k} {v}" for k, v in sorted(winners.items(), key=lambda kv: -kv[1])
+            )
             parts += ["", f"hindsight's best policy per shift: {ranked}"]
     parts += ["", targets(document)]
     if not args.quick:
@@ -117,11 +119,26 @@ def targets(document: dict) -> str:
             return
         mean, low, high = planners[planner][key]
         met = (high <= bound) if below else (low >= bound)
-        lines.append(f"| {label} | {mean:+.1f} % [{low:+.1f}, {high:+.1f}] | {'yes' if met else 'no'} |")
+        lines.append(
+            f"| {label} | {mean:+.1f} % [{low:+.1f}, {high:+.1f}] | {'yes' if met else 'no'} |"
+        )
 
-    check("hindsight >= +20 % throughput vs reactive", "hindsight", "throughput_vs_reactive_pct", 20)
-    check("proactive:knowable >= +15 % throughput", "proactive:knowable", "throughput_vs_reactive_pct", 15)
-    check("proactive:knowable <= -50 % stops per minute", "proactive:knowable", "stops_vs_reactive_pct", -50, below=True)
+    check(
+        "hindsight >= +20 % throughput vs reactive", "hindsight", "throughput_vs_reactive_pct", 20
+    )
+    check(
+        "proactive:knowable >= +15 % throughput",
+        "proactive:knowable",
+        "throughput_vs_reactive_pct",
+        15,
+    )
+    check(
+        "proactive:knowable <= -50 % stops per minute",
+        "proactive:knowable",
+        "stops_vs_reactive_pct",
+        -50,
+        below=True,
+    )
     return "\n".join(lines)
 
 

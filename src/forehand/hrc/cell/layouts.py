@@ -43,7 +43,9 @@ class LayoutFamily:
         object.__setattr__(self, "workpieces", (low, high))
         a, b = (float(v) for v in self.service_seconds)
         if not 0 <= a <= b or not math.isfinite(b):
-            raise ValueError(f"service_seconds must be a range (low, high), got {self.service_seconds}")
+            raise ValueError(
+                f"service_seconds must be a range (low, high), got {self.service_seconds}"
+            )
         object.__setattr__(self, "service_seconds", (a, b))
         if not self.min_spacing > 0:
             raise ValueError(f"min_spacing must be positive, got {self.min_spacing}")
@@ -80,7 +82,13 @@ def _grid(n: int, half: float) -> list[tuple[float, float]]:
     return points[:n]
 
 
-def _random(n: int, half: float, spacing: float, rng: np.random.Generator) -> list[tuple[float, float]]:
+def _random(
+    n: int, half: float, spacing: float, rng: np.random.Generator
+) -> list[tuple[float, float]]:
+    # Many pieces do not fit ``spacing`` apart: pack them as tight as the area allows, but never
+    # so tight that two 8 cm footprints could overlap (0.115 m > 0.08 sqrt 2).
+    area = 2 * half * (Y_RANGE[1] - Y_RANGE[0])
+    spacing = max(0.115, min(spacing, 0.85 * math.sqrt(area / n)))
     for _ in range(200):
         points: list[tuple[float, float]] = []
         for _ in range(2000):
@@ -94,7 +102,9 @@ def _random(n: int, half: float, spacing: float, rng: np.random.Generator) -> li
     raise ValueError(f"cannot place {n} workpieces {spacing} m apart on the table")
 
 
-def make_layout(seed: int, family: LayoutFamily | None = None, base: Workcell | None = None) -> Workcell:
+def make_layout(
+    seed: int, family: LayoutFamily | None = None, base: Workcell | None = None
+) -> Workcell:
     """The workcell of ``family`` drawn from ``seed`` (table, robot and camera from ``base``)."""
     family = family or LayoutFamily()
     base = base or Workcell()

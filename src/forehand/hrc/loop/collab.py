@@ -103,7 +103,9 @@ class BenchSettings:
         for spec in self.planners:
             parse_planner(spec)
         if BASELINE not in self.planners:
-            raise ValueError(f"planners must include {BASELINE!r}, the baseline of every difference")
+            raise ValueError(
+                f"planners must include {BASELINE!r}, the baseline of every difference"
+            )
 
 
 @dataclass
@@ -125,6 +127,7 @@ def _hindsight_candidates(workcell: Workcell, seed: int, count: int):
     out = []
     for delay in (0.0, HINDSIGHT_DELAY):
         for rule in ("fifo", "tour", "needed"):
+
             def factory(wc, worker, board, hands, rule=rule, delay=delay):
                 kwargs = {}
                 if rule == "needed":
@@ -134,6 +137,7 @@ def _hindsight_candidates(workcell: Workcell, seed: int, count: int):
 
             out.append((f"{rule}+{delay:g}s", factory))
     for k, rank in enumerate(ranks):
+
         def factory(wc, worker, board, hands, rank=rank):
             return PriorityPlanner(wc, "rank", rank=rank)
 
@@ -262,10 +266,19 @@ def summary(results: Sequence[SeedResult]) -> dict:
         row["finished"] = float(np.mean(values(results, planner, "finished")))
         row["violations"] = float(np.nansum(values(results, planner, "violations")))
         if planner != BASELINE:
-            base = lambda m: values(results, BASELINE, m)  # noqa: E731
-            mine = lambda m: values(results, planner, m)  # noqa: E731
-            row["throughput_vs_reactive_pct"] = relative_difference(mine("throughput"), base("throughput"))
-            row["stops_vs_reactive_pct"] = relative_difference(mine("stops_per_minute"), base("stops_per_minute"))
+
+            def base(metric: str) -> np.ndarray:
+                return values(results, BASELINE, metric)
+
+            def mine(metric: str, planner: str = planner) -> np.ndarray:
+                return values(results, planner, metric)
+
+            row["throughput_vs_reactive_pct"] = relative_difference(
+                mine("throughput"), base("throughput")
+            )
+            row["stops_vs_reactive_pct"] = relative_difference(
+                mine("stops_per_minute"), base("stops_per_minute")
+            )
             for metric in ("time_to_finish", "person_waiting", "robot_paused", "concurrent"):
                 d = paired_difference(mine(metric), base(metric))
                 row[f"{metric}_vs_reactive"] = (d.mean, d.low, d.high)
@@ -416,7 +429,9 @@ def run_to_file(
     done: dict[str, list[SeedResult]] = {name: [] for name in sections}
     if path.exists():
         if not resume:
-            raise FileExistsError(f"{path} exists; pass --resume to continue it or choose another file")
+            raise FileExistsError(
+                f"{path} exists; pass --resume to continue it or choose another file"
+            )
         old = load_document(path)
         for name, settings in sections.items():
             section = old["sections"].get(name)
@@ -438,6 +453,7 @@ def run_to_file(
 
     final = False
     for name, settings in sections.items():
+
         def note(result: SeedResult, name=name) -> None:
             state[name][1].append(result)
             save()

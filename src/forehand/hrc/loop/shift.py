@@ -50,7 +50,9 @@ class ShiftConfig:
             raise ValueError(f"shift.units must be a positive integer, got {self.units!r}")
         for name in ("warmup_seconds", "max_seconds", "planning_period"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0) or (name != "warmup_seconds" and value == 0):
+            if not (math.isfinite(value) and value >= 0) or (
+                name != "warmup_seconds" and value == 0
+            ):
                 raise ValueError(f"shift.{name} must be finite and positive, got {value}")
 
 

@@ -58,13 +58,17 @@ class Step:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"{field} must be a number, got {value!r}")
             if not math.isfinite(value) or value < 0 or (field == "seconds" and value == 0):
-                raise ValueError(f"{field} must be finite and {'positive' if field == 'seconds' else 'non-negative'}, got {value}")
+                raise ValueError(
+                    f"{field} must be finite and {'positive' if field == 'seconds' else 'non-negative'}, got {value}"
+                )
         object.__setattr__(self, "after", tuple(self.after))
         if not isinstance(self.inspect, bool):
             raise ValueError(f"inspect must be true or false, got {self.inspect!r}")
         if self.inspect and self.place != PIECE:
-            raise ValueError("inspect: only a step at the unit's workpiece (place = \"piece\") "
-                             "can ask for an inspection")
+            raise ValueError(
+                'inspect: only a step at the unit\'s workpiece (place = "piece") '
+                "can ask for an inspection"
+            )
 
 
 @dataclass(frozen=True)
@@ -87,7 +91,9 @@ class Routine:
         names = [s.name for s in self.steps]
         for i, step in enumerate(self.steps):
             if names.index(step.name) != i:
-                raise ValueError(f"steps[{i}].name: {step.name!r} already names steps[{names.index(step.name)}]")
+                raise ValueError(
+                    f"steps[{i}].name: {step.name!r} already names steps[{names.index(step.name)}]"
+                )
             for k, before in enumerate(step.after):
                 if before not in names:
                     raise ValueError(f"steps[{i}].after[{k}]: no step is named {before!r}")
@@ -104,7 +110,7 @@ class Routine:
                         "the steps in the routine's nominal order"
                     )
         if not any(s.place == PIECE for s in self.steps):
-            raise ValueError("steps: no step is at the unit's workpiece (place = \"piece\")")
+            raise ValueError('steps: no step is at the unit\'s workpiece (place = "piece")')
 
     def predecessors(self) -> tuple[frozenset[int], ...]:
         """Per step, the indices of the steps it waits for."""
@@ -184,7 +190,9 @@ class RoutineBook:
             routine.check_places(workpiece_names, f"routines[{i}].")
 
     @classmethod
-    def from_toml(cls, path: str | Path, workpiece_names: tuple[str, ...] | None = None) -> RoutineBook:
+    def from_toml(
+        cls, path: str | Path, workpiece_names: tuple[str, ...] | None = None
+    ) -> RoutineBook:
         """Load ``[[routines]]`` from ``path``; with ``workpiece_names``, check every place."""
         import tomllib
 

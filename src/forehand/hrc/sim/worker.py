@@ -75,6 +75,8 @@ class PersonConfig:
     arm_clearance: float = 0.15  # the arm's surface this close to a place keeps the person off
     patience: float = 2.0  # s waiting for the routine's next workpiece before taking another
     arm_patience: float = 4.0  # s holding off the arm before reaching anyway
+    max_open: int = 2  # units under way at once (a unit waiting for an inspection lets the
+    # person start the next)
     right_handed: float = 0.85  # share of right-handed people
     fitts_a: tuple[float, float] = (0.2, 0.35)  # s, drawn per person
     fitts_b: tuple[float, float] = (0.12, 0.24)  # s per bit, drawn per person
@@ -101,6 +103,12 @@ class PersonConfig:
             object.__setattr__(self, name, value)
         if self.reach_seconds[0] <= 0 or self.speed[0] <= 0:
             raise ValueError("person.reach_seconds and person.speed must be positive")
+        if (
+            isinstance(self.max_open, bool)
+            or not isinstance(self.max_open, int)
+            or self.max_open < 1
+        ):
+            raise ValueError(f"person.max_open must be a positive integer, got {self.max_open!r}")
         for name in ("arm_clearance", "patience", "fitts_noise", "lift", "jitter", "linger",
                      "touch_seconds", "arm_patience", "rest_clearance", "make_room"):  # fmt: skip
             value = getattr(self, name)
@@ -275,8 +283,6 @@ class Worker:
     ``advance_to(frame, arm)`` simulates up to (not including) ``frame``; ``arm()`` gives the
     arm's capsules now (None: no arm). ``positions(frame)`` is the (2, 3) truth of a simulated
     frame (NaN rows once a hand has left). ``seed`` fixes the units' random streams.
-    ``max_open``: units the person keeps under way at once (a unit waiting for a mid-unit
-    inspection lets them start the next).
     """
 
     def __init__(
@@ -287,11 +293,11 @@ class Worker:
         config: PersonConfig | None = None,
         seed: int = 0,
         fps: float = 30.0,
-        max_open: int = 2,
     ) -> None:
         self.workcell, self.person, self.board = workcell, person, board
         self.config = config or PersonConfig()
-        self.seed, self.fps, self.max_open = int(seed), float(fps), int(max_open)
+        self.seed, self.fps = int(seed), float(fps)
+        self.max_open = self.config.max_open
         self.regions = _Regions(workcell, _occupancy_config())
         bins = bin_positions(workcell)
         dominant_side = "bin_right" if person.right_handed else "bin_left"
@@ -600,7 +606,10 @@ class Worker:
         # With nothing to do the hand rests, or, with the arm close to its resting place (a
         # robot held by the supervisor for this very hand), it makes room: back off the table.
         back = hand.rest + np.array([0.0, -self.config.make_room, 0.0])
-        crowded = capsules is not None and _surface_distance(hand.rest, capsules) < self.config.rest_clearance
+        crowded = (
+            capsules is not None
+            and _surface_distance(hand.rest, capsules) < self.config.rest_clearance
+        )
         goal = back if crowded else hand.rest
         if np.linalg.norm(hand.position - goal) > 0.01:
             n = self._reach_frames(hand.position, goal, BIN_WIDTH, 0.0)
