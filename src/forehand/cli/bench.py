@@ -65,6 +65,8 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     )
     c.add_argument("--workcell", type=Path, default=None, metavar="TOML",
                    help="one workcell for every shift (default: the layout family, drawn per seed)")
+    c.add_argument("--routines", type=Path, default=None, metavar="TOML",
+                   help="the routines people follow ([[routines]] tables; default: built-in)")
     c.add_argument("--split", choices=("dev", "heldout"), default="dev",
                    help="dev seeds tune, heldout seeds report (default: dev)")
     c.add_argument("--seeds", default=None, metavar="A-B",
@@ -206,9 +208,15 @@ def run_collab(args: argparse.Namespace) -> int:
     except ValueError:
         raise ValueError(f"--deviation: {args.deviation!r} is not a comma list of rates") from None
     workcell = Workcell.from_toml(args.workcell) if args.workcell else None
+    routines = None
+    if args.routines:
+        from forehand.hrc.sim.routine import RoutineBook
+
+        names = None if workcell is None else tuple(w.name for w in workcell.workpieces)
+        routines = RoutineBook.from_toml(args.routines, names)
     shift = ShiftConfig(units=args.units, max_seconds=args.seconds)
     base = BenchSettings(seeds=seeds, planners=planners, shift=shift, workcell=workcell,
-                         hindsight=not args.no_hindsight)  # fmt: skip
+                         hindsight=not args.no_hindsight, routines=routines)  # fmt: skip
     sections = {f"deviation={r:g}": with_deviation(base, r) for r in rates}
     total = len(seeds) * len(sections)
     bar = tqdm(total=total, desc="shifts", unit="shift", file=sys.stderr)

@@ -114,3 +114,31 @@ def test_cli_collab_runs_explicit_seeds_and_writes_json(capsys, tmp_path):
     assert "proactive:knowable" in text and "throughput vs reactive" in text
     data = json.loads(out.read_text())
     assert data["sections"]["deviation=0.1"]["seeds"] == [4]
+
+
+def test_cli_refuses_a_routine_file_that_cannot_be_done(capsys, tmp_path):
+    from forehand.hrc.cell.workcell import Workcell
+    from forehand.hrc.sim.routine import Routine, RoutineBook, Step
+    from forehand.settings import to_toml
+
+    workcell = tmp_path / "cell.toml"
+    workcell.write_text(Workcell().to_toml())  # workpieces wp0..wp3
+    book = RoutineBook((Routine("jig", (Step("a", "dominant", "piece", 1.0),
+                                        Step("b", "support", "wp9", 1.0))),))  # fmt: skip
+    routines = tmp_path / "routines.toml"
+    routines.write_text(to_toml(book))
+    args = ["bench", "collab", "--workcell", str(workcell), "--routines", str(routines),
+            "--json", str(tmp_path / "x.json")]  # fmt: skip
+    assert main(args) == 2
+    assert "routines.toml: routines[0].steps[1].place: 'wp9' is not" in capsys.readouterr().err
+    routines.write_text(
+        '[[routines]]\nname = "loop"\n'
+        '[[routines.steps]]\nname = "a"\nhand = "dominant"\nplace = "piece"\nseconds = 1.0\n'
+        'after = ["b"]\n'
+        '[[routines.steps]]\nname = "b"\nhand = "support"\nplace = "piece"\nseconds = 1.0\n'
+        'after = ["a"]\n'
+    )
+    assert main(args) == 2
+    assert (
+        "routines[0]: steps: the partial order has a cycle: a -> b -> a" in capsys.readouterr().err
+    )

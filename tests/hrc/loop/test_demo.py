@@ -10,7 +10,9 @@ from forehand.forecasting.model import make_model
 from forehand.forecasting.train import CHECKPOINT_FORMAT
 from forehand.forecasting.train_config import TrainConfig
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.loop.collab import split_of
 from forehand.hrc.loop.demo import DemoConfig, load_forecaster, run_demo
+from forehand.hrc.loop.demo_shifts import shipped_sweep
 from forehand.hrc.loop.metrics import aggregate
 from forehand.hrc.loop.suite import run_suite
 from forehand.settings import to_toml
@@ -21,7 +23,8 @@ def report(tmp_path_factory):
     """One short demo with perfect forecasts (fast): the report folder and its summary."""
     out = tmp_path_factory.mktemp("demo") / "report"
     config = DemoConfig(episodes=2, seconds=8.0, forecaster="perfect", video_seconds=4.0,
-                        video_size=(160, 120), keyframes=2)  # fmt: skip
+                        video_size=(160, 120), keyframes=2, shift_units=1,
+                        shift_planners=("reactive", "proactive:knowable"))  # fmt: skip
     summary = run_demo(out, config, progress=False)
     return out, summary
 
@@ -37,6 +40,19 @@ def test_demo_writes_every_part_of_the_report(report):
     saved = json.loads((out / "summary.json").read_text())
     assert saved["seeds"] == [0, 1] and set(saved["aggregates"]) == set(planners)
     assert saved["loop_step_ms"]["count"] > 0
+
+
+def test_demo_shows_a_held_out_shift_per_planner_and_the_deviation_sweep(report):
+    out, summary = report
+    shift = summary["shift"]
+    assert split_of(shift["seed"]) == "heldout"
+    assert set(shift["metrics"]) == {"reactive", "proactive:knowable"}
+    for metrics in shift["metrics"].values():
+        assert metrics["finished"] and metrics["inspections"] == 2  # 1 unit: two inspections
+    assert (out / "shift_gantt.png").stat().st_size > 1000
+    assert "| proactive:knowable |" in (out / "shift_comparison.md").read_text()
+    assert shipped_sweep() is not None, "the package ships the benchmark's sweep"
+    assert (out / "deviation_gain.png").stat().st_size > 1000
 
 
 def test_demo_csv_rows_agree_with_the_json_aggregates(report):
@@ -134,7 +150,8 @@ def test_a_workcell_without_four_workpieces_leaves_the_paper_planner_out(tmp_pat
     cell = Workcell()
     three = dataclasses.replace(cell, workpieces=cell.workpieces[:3])
     config = DemoConfig(episodes=1, seconds=4.0, forecaster="perfect", video_seconds=2.0,
-                        video_size=(160, 120), keyframes=1)  # fmt: skip
+                        video_size=(160, 120), keyframes=1, shift_units=1,
+                        shift_planners=("reactive",))  # fmt: skip
     with pytest.warns(RuntimeWarning, match="paper planner is left out"):
         summary = run_demo(tmp_path / "three", config, three, progress=False)
     assert set(summary["aggregates"]) == {"static", "reactive", "proactive", "oracle"}

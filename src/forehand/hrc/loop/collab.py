@@ -38,6 +38,7 @@ from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.loop.metrics import paired_difference
 from forehand.hrc.loop.shift import ShiftConfig, parse_planner, run_shift
 from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
+from forehand.hrc.sim.routine import RoutineBook
 
 SPLITS = {"dev": (0, 100_000), "heldout": (1_000_000, 2_000_000)}
 DEFAULT_PLANNERS = (
@@ -94,6 +95,7 @@ class BenchSettings:
     workcell: Workcell | None = None  # one workcell for every seed instead of the family
     hindsight: bool = True
     random_orders: int = 1  # random rankings among the hindsight's candidates
+    routines: RoutineBook | None = None  # the variants people follow (default: the built-in)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
@@ -161,15 +163,18 @@ def run_seed(settings: BenchSettings, seed: int) -> SeedResult:
     workcell = settings.workcell or make_layout(seed, settings.family)
     layout = "given workcell" if settings.workcell else describe_layout(seed, settings.family)
     result = SeedResult(seed, layout, {})
+    routines = settings.routines
     for spec in settings.planners:
-        result.metrics[spec] = shift_metrics(run_shift(workcell, seed, spec, settings.shift))
+        run = run_shift(workcell, seed, spec, settings.shift, routines=routines)
+        result.metrics[spec] = shift_metrics(run)
     if settings.hindsight:
         best_name, best = max(result.metrics.items(), key=lambda kv: kv[1].throughput)
         for name, metrics in result.metrics.items():
             if _better(metrics, best):
                 best_name, best = name, metrics
         for name, factory in _hindsight_candidates(workcell, seed, settings.random_orders):
-            run = run_shift(workcell, seed, name, settings.shift, planner_factory=factory)
+            run = run_shift(workcell, seed, name, settings.shift, routines=routines,
+                            planner_factory=factory)  # fmt: skip
             metrics = shift_metrics(run)
             if _better(metrics, best):
                 best_name, best = name, metrics
@@ -353,6 +358,7 @@ def settings_record(settings: BenchSettings) -> dict:
         "workcell": None if settings.workcell is None else settings.workcell.to_toml(),
         "hindsight": settings.hindsight,
         "random_orders": settings.random_orders,
+        "routines": None if settings.routines is None else asdict(settings.routines),
     }
 
 

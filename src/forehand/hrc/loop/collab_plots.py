@@ -13,7 +13,10 @@ from forehand.hrc.loop.collab import BASELINE, section_results, summary
 
 
 def sweep_points(document: dict) -> dict[str, list[tuple[float, float, float, float]]]:
-    """Per planner: (deviation, mean, low, high) of its throughput gain over reactive (%)."""
+    """Per planner: (deviation, mean, low, high) of its throughput gain over reactive (%); a
+    document holding ``points`` (the summary the package ships) gives them as they are."""
+    if "points" in document:
+        return {k: sorted(tuple(v) for v in rows) for k, rows in document["points"].items()}
     points: dict[str, list] = {}
     for name, section in document["sections"].items():
         match = re.fullmatch(r"deviation=([0-9.eE+-]+)", name)
@@ -26,6 +29,11 @@ def sweep_points(document: dict) -> dict[str, list[tuple[float, float, float, fl
                 continue
             points.setdefault(planner, []).append((rate, *row["throughput_vs_reactive_pct"]))
     return {k: sorted(v) for k, v in points.items()}
+
+
+def sweep_summary(document: dict, source: str) -> dict:
+    """The small file the package ships for the demo's picture: ``source`` and the points."""
+    return {"source": source, "points": sweep_points(document)}
 
 
 def plot_deviation_sweep(document: dict, path: str | Path) -> Path:

@@ -1,6 +1,9 @@
-"""``forehand demo``: every planner on the default scenario suite, a comparison and a report.
+"""``forehand demo``: a held-out shift per planner, then every planner on the paper's scenario.
 
-The default workcell (4 workpieces, the paper's layout), seeded hand episodes, and the five
+First a short held-out shift of a person with a routine (:mod:`forehand.hrc.loop.demo_shifts`:
+``shift_gantt.png``, ``shift_comparison.md`` and ``deviation_gain.png``, the benchmark's
+throughput gain over reactive against the deviation rate). Then the paper's scenario: the
+default workcell (4 workpieces, the paper's layout), seeded hand episodes, and the five
 planners (static, reactive, paper, proactive, oracle) under the same safety supervisor. The
 forecast-driven planners use the default forecaster that ships with the package
 (``forehand/data/forecaster_sim_xxs.pt``, trained on the simulated workcell by
@@ -53,7 +56,11 @@ TIME_PARTS = ("render", "forecast", "plan", "report")  # summary["time"], then "
 class DemoConfig:
     """What ``forehand demo`` runs (loadable from TOML, ``[demo]`` keys = these fields)."""
 
-    episodes: int = 8
+    # A held-out shift of a person with a routine, per planner (forehand.hrc.loop.demo_shifts)
+    shift_units: int = 4
+    shift_planners: tuple[str, ...] = ("static", "reactive", "proactive:routine",
+                                       "proactive:knowable")  # fmt: skip
+    episodes: int = 6
     seconds: float = 45.0  # per episode: the person stays about as long as the robot works
     first_seed: int = 0
     planners: tuple[str, ...] = PLANNER_NAMES
@@ -77,6 +84,13 @@ class DemoConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "planners", tuple(self.planners))
+        object.__setattr__(self, "shift_planners", tuple(self.shift_planners))
+        from forehand.hrc.loop.shift import parse_planner
+
+        for spec in self.shift_planners:
+            parse_planner(spec)
+        if not (isinstance(self.shift_units, int) and self.shift_units >= 1):
+            raise ValueError(f"demo.shift_units must be a whole number >= 1, got {self.shift_units!r}")
         object.__setattr__(self, "forecaster_frame", tuple(int(v) for v in self.forecaster_frame))
         object.__setattr__(self, "video_size", tuple(int(v) for v in self.video_size))
         if not (isinstance(self.episodes, int) and self.episodes >= 1):
@@ -179,8 +193,16 @@ def run_demo(
     )
     total = config.episodes * len(config.planners)
     video_frames = int(config.video_seconds * config.video_fps)
-    bar = tqdm(total=total + video_frames, desc="forehand demo", unit="step", disable=not progress,
-               file=sys.stderr)  # fmt: skip
+    bar = tqdm(total=total + video_frames + 1, desc="forehand demo", unit="step",
+               disable=not progress, file=sys.stderr)  # fmt: skip
+    from forehand.hrc.loop.demo_shifts import run_shifts, write_shift_report
+
+    with ledger.part("plan"):
+        shift_seed, shifts = run_shifts(planners=config.shift_planners, units=config.shift_units,
+                                        workers=config.workers)  # fmt: skip
+    with ledger.part("report"):
+        shift_summary = write_shift_report(out, shift_seed, shifts)
+    bar.update(1)
     run = run_suite(
         loop_cell, episodes=config.episodes, seconds=config.seconds,
         first_seed=config.first_seed, planners=config.planners, forecaster=forecaster,
@@ -188,6 +210,7 @@ def run_demo(
         workers=config.workers,
     )  # fmt: skip
     summary = _summary(run, config, source)
+    summary["shift"] = {k: v for k, v in shift_summary.items() if k != "text"}
     table = format_table({name: aggregate(rows) for name, rows in run.metrics.items()})
     with ledger.part("report"):
         _write_tables(out, run, summary, table)
@@ -196,7 +219,9 @@ def run_demo(
     summary["wall_seconds"] = time.perf_counter() - started
     summary["time"] = ledger.breakdown(summary["wall_seconds"], TIME_PARTS)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
-    print(f"{config.episodes} episodes of {config.seconds:.0f} s, {source}\n\n{table}\n")
+    print(f"{shift_summary['text']}\n")
+    print(f"The paper's scenario (a person without a routine): {config.episodes} episodes of "
+          f"{config.seconds:.0f} s, {source}\n\n{table}\n")  # fmt: skip
     print(_targets_text(summary))
     print(f"\n{format_breakdown(summary['time'], summary['wall_seconds'])}")
     print(f"report: {out}/ ({summary['wall_seconds']:.0f} s)")

@@ -1,0 +1,98 @@
+"""The demo's shifts: one short held-out shift of a person with a routine, per planner.
+
+Every planner works the same held-out shift (the same workcell of the layout family, person,
+routine and units; :mod:`forehand.hrc.loop.collab`), and the demo writes what a reader looks at
+first: ``shift_gantt.png`` (the person's steps, the robot's inspections and pauses, one band per
+planner), ``shift_comparison.md`` (the shift's metrics per planner) and
+``deviation_gain.png``, the throughput gain over reactive against the person's deviation rate
+with 95 % intervals, drawn from the benchmark's results that ship with the package
+(``forehand/data/collab_sweep.json``, written by ``benchmarks/collab.py``): one shift shows
+what happens, only the benchmark's hundreds of paired shifts say what it is worth.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from importlib import resources
+from pathlib import Path
+
+from forehand.hrc.cell.layouts import describe_layout, make_layout
+from forehand.hrc.loop.collab import split_seeds
+from forehand.hrc.loop.shift import ShiftConfig, ShiftRun, run_shift
+from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
+
+DEMO_PLANNERS = ("static", "reactive", "proactive:routine", "proactive:knowable")
+SWEEP_FILE = "collab_sweep.json"
+
+
+def shipped_sweep() -> dict | None:
+    """The benchmark's sweep summary that ships with the package (None when absent)."""
+    path = Path(str(resources.files("forehand") / "data" / SWEEP_FILE))
+    if not path.is_file():
+        return None
+    return json.loads(path.read_text())
+
+
+def _one(job: tuple[int, str, ShiftConfig]) -> tuple[str, ShiftRun]:
+    seed, planner, config = job
+    return planner, run_shift(make_layout(seed), seed, planner, config)
+
+
+def run_shifts(
+    seed: int | None = None,
+    planners: tuple[str, ...] = DEMO_PLANNERS,
+    units: int = 4,
+    workers: int = 1,
+) -> tuple[int, dict[str, ShiftRun]]:
+    """Every planner on held-out shift ``seed`` (default: the held-out split's first)."""
+    seed = split_seeds("heldout", 1)[0] if seed is None else int(seed)
+    config = ShiftConfig(units=units)
+    jobs = [(seed, p, config) for p in planners]
+    if workers > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context) as pool:
+            runs = dict(pool.map(_one, jobs))
+    else:
+        runs = dict(map(_one, jobs))
+    return seed, {p: runs[p] for p in planners}
+
+
+def comparison(seed: int, metrics: dict[str, ShiftMetrics]) -> str:
+    lines = [
+        f"Held-out shift {seed} ({describe_layout(seed)}), "
+        f"{next(iter(metrics.values())).inspections} inspections each",
+        "",
+        "| planner | time to finish (s) | inspections / min | robot paused | person waits "
+        "for robot | stops / min | min separation (m) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for name, m in metrics.items():
+        finish = f"{m.time_to_finish:.1f}" if math.isfinite(m.time_to_finish) else "unfinished"
+        lines.append(
+            f"| {name} | {finish} | {m.throughput:.2f} | {m.robot_paused:.0%} | "
+            f"{m.person_waiting:.0%} | {m.stops_per_minute:.1f} | {m.min_separation:.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def write_shift_report(out: Path, seed: int, runs: dict[str, ShiftRun]) -> dict:
+    """``shift_gantt.png``, ``shift_comparison.md``, ``deviation_gain.png``; the metrics."""
+    from forehand.hrc.loop.collab_plots import plot_deviation_sweep, plot_gantt
+
+    metrics = {name: shift_metrics(run) for name, run in runs.items()}
+    longest = max(run.log.times[-1] for run in runs.values())
+    plot_gantt(runs, out / "shift_gantt.png", seconds=longest)
+    text = comparison(seed, metrics)
+    sweep = shipped_sweep()
+    if sweep is not None:
+        plot_deviation_sweep(sweep, out / "deviation_gain.png")
+        text += (
+            f"\n\nThroughput gain over reactive against the deviation rate "
+            f"(deviation_gain.png): {sweep.get('source', 'the benchmark')}."
+        )
+    (out / "shift_comparison.md").write_text(f"# forehand demo: a shift\n\n{text}\n")
+    return {"seed": seed, "metrics": {k: m.as_dict() for k, m in metrics.items()}, "text": text}
