@@ -78,7 +78,8 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    help="a shift ends unfinished after S seconds (default 300)")
     c.add_argument("--forecaster", default="routine", metavar="NAME",
                    help="what a bare 'proactive' in --planners plans on: routine, knowable, "
-                   "perfect or constant-velocity (default routine)")
+                   "perfect, constant-velocity, default (the shipped video forecaster on the "
+                   "shift's frames) or a checkpoint .pt (default routine)")
     c.add_argument("--planners", default=",".join(_default_planners()), metavar="LIST",
                    help="comma list of static, reactive, proactive[:FORECAST] (default: %(default)s)")
     c.add_argument("--deviation", default="0.1", metavar="RATES",
@@ -168,8 +169,6 @@ def run_dynamic(args: argparse.Namespace) -> int:
     return 0
 
 
-VIDEO_FORECASTERS = ("default",)
-
 
 def run_collab(args: argparse.Namespace) -> int:
     import sys
@@ -185,17 +184,16 @@ def run_collab(args: argparse.Namespace) -> int:
         split_seeds,
         with_deviation,
     )
-    from forehand.hrc.loop.shift import ShiftConfig
+    from forehand.hrc.loop.shift import ShiftConfig, is_video_forecaster
     from forehand.hrc.loop.shift_forecasts import FORECASTS
 
-    if args.forecaster not in FORECASTS:
-        if args.forecaster in VIDEO_FORECASTERS or args.forecaster.endswith(".pt"):
-            raise ValueError(
-                f"--forecaster {args.forecaster}: the video forecaster needs the shift's rendered "
-                "frames, which bench collab does not render yet; use one of "
-                f"{', '.join(FORECASTS)}"
-            )
-        raise ValueError(f"--forecaster: unknown {args.forecaster!r}; known: {', '.join(FORECASTS)}")
+    if args.forecaster not in FORECASTS and not is_video_forecaster(args.forecaster):
+        raise ValueError(
+            f"--forecaster: unknown {args.forecaster!r}; known: {', '.join(FORECASTS)}, default "
+            "or a checkpoint .pt"
+        )
+    if args.forecaster.endswith(".pt") and not Path(args.forecaster).is_file():
+        raise FileNotFoundError(f"--forecaster: {args.forecaster}: checkpoint not found")
     planners = tuple(
         f"proactive:{args.forecaster}" if p.strip() == "proactive" else p.strip()
         for p in args.planners.split(",") if p.strip()

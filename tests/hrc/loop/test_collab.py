@@ -98,8 +98,10 @@ def test_settings_must_include_the_baseline():
 def test_cli_collab_errors_name_the_option(capsys, tmp_path):
     assert main(["bench", "collab", "--seeds", "5-2", "--json", str(tmp_path / "a.json")]) == 2
     assert "--seeds: '5-2' is not a seed or a range" in capsys.readouterr().err
-    assert main(["bench", "collab", "--forecaster", "default"]) == 2
-    assert "does not render yet" in capsys.readouterr().err
+    assert main(["bench", "collab", "--forecaster", "oracle"]) == 2
+    assert "--forecaster: unknown 'oracle'" in capsys.readouterr().err
+    assert main(["bench", "collab", "--forecaster", str(tmp_path / "none.pt")]) == 2
+    assert "none.pt: checkpoint not found" in capsys.readouterr().err
     assert main(["bench", "collab", "--planners", "reactive,oracle"]) == 2
     assert "unknown planner 'oracle'" in capsys.readouterr().err
 

@@ -112,3 +112,15 @@ def test_priority_rules_order_the_pending_workpieces():
     assert delayed.plan(later).depart_at == pytest.approx(2.5)  # from when it became idle
     with pytest.raises(ValueError, match="needs a permutation"):
         PriorityPlanner(WORKCELL, "rank", rank=(0, 0, 1, 2))
+
+
+def test_the_video_forecaster_plans_on_the_shifts_frames_from_the_start():
+    pytest.importorskip("torch")
+    from forehand.hrc.loop.demo import default_checkpoint
+
+    if not default_checkpoint().is_file():
+        pytest.skip("no default forecaster in this checkout")
+    run = run_shift(WORKCELL, 11, "proactive:default", ShiftConfig(units=1, max_seconds=60.0))
+    assert run.log.finished and len(run.log.visits) == 2
+    # the warm-up gives the forecaster its 2 s of frames: no decision falls back to reactive
+    assert all("fallback" not in d.extras for _, d in run.log.decisions)

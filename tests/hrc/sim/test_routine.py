@@ -86,3 +86,10 @@ def test_routines_load_from_toml_and_errors_name_the_file(tmp_path):
         RoutineBook.from_toml(path)
     with pytest.raises(FileNotFoundError, match="routine file not found"):
         RoutineBook.from_toml(tmp_path / "none.toml")
+
+
+def test_the_shipped_routines_file_is_the_built_in_routines():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[3] / "configs" / "routines.toml"
+    assert RoutineBook.from_toml(path) == DEFAULT_ROUTINES

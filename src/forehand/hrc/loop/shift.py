@@ -11,7 +11,10 @@ randomness from the unit alone).
 
 Planner specs (:func:`parse_planner`): ``static``, ``reactive``, ``proactive:FORECAST`` (the
 proactive planner on dense forecast tracks, :mod:`forehand.hrc.loop.shift_forecasts`) and
-``priority:RULE[+DELAYs]`` (the hindsight reference's candidate policies).
+``priority:RULE[+DELAYs]`` (the hindsight reference's candidate policies), and
+``proactive:default`` / ``proactive:CKPT.pt``: the proactive planner on the video forecaster,
+reading the shift's overhead frames (:mod:`forehand.hrc.loop.shift_frames`, rendered at 160 x
+120 from what has happened: the person's hands and the arm where it was).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from forehand.hrc.sim.routine import RoutineBook
 from forehand.hrc.sim.worker import JobBoard, Person, PersonConfig, Worker, draw_person
 
 BASE_PLANNERS = ("static", "reactive")
+VIDEO_FRAME = (160, 120)  # the shipped forecaster's camera size (as forehand demo renders)
 
 
 @dataclass(frozen=True)
@@ -62,9 +66,10 @@ def parse_planner(spec: str) -> tuple[str, str | None]:
     if name in BASE_PLANNERS and not arg:
         return name, None
     if name == "proactive":
-        if arg not in FORECASTS:
+        if arg not in FORECASTS and not is_video_forecaster(arg):
             raise ValueError(
-                f"planner {spec!r}: proactive needs a forecast, one of {', '.join(FORECASTS)} "
+                f"planner {spec!r}: proactive needs a forecast, one of {', '.join(FORECASTS)}, "
+                f"'default' (the shipped video forecaster) or a checkpoint .pt "
                 f"(e.g. proactive:{FORECASTS[0]})"
             )
         return name, arg
@@ -74,6 +79,25 @@ def parse_planner(spec: str) -> tuple[str, str | None]:
         f"unknown planner {spec!r}; known: static, reactive, proactive:FORECAST "
         f"({', '.join(FORECASTS)})"
     )
+
+
+def is_video_forecaster(arg: str) -> bool:
+    """``default`` (the shipped checkpoint) or a checkpoint file: the video forecaster."""
+    return arg == "default" or arg.endswith(".pt")
+
+
+_FORECASTERS: dict[str, object] = {}  # loaded once per process
+
+
+def _video_forecaster(arg: str):
+    if arg not in _FORECASTERS:
+        from forehand.hrc.loop.demo import load_forecaster
+
+        forecaster, _ = load_forecaster(arg, threads=1)
+        if forecaster is None:
+            raise FileNotFoundError("no default forecaster ships with this install")
+        _FORECASTERS[arg] = forecaster
+    return _FORECASTERS[arg]
 
 
 class _Jobs:
@@ -158,12 +182,27 @@ def run_shift(
     )
     history = _ReportHistory(source)
 
+    arm_path: list[np.ndarray] = []  # the arm at every loop step (the video forecaster's frames)
+
     def on_step(t: float) -> None:
+        arm_path.append(robot.q.copy())
         worker.advance_to(warm + int(math.floor(t * fps + 1e-9)) + 1, capsules)
 
+    forecast_fn, frames = None, None
     if planner_factory is not None:
         made = planner_factory(workcell, worker, board, history)
         name = str(getattr(made, "name", planner))
+    elif planner.startswith("proactive:") and is_video_forecaster(planner.partition(":")[2]):
+        from forehand.hrc.loop.shift_frames import ShiftFrames, video_forecast
+        from forehand.hrc.loop.suite import LEARNED_OCCUPANCY, with_image_size
+        from forehand.hrc.planning.registry import make_planner
+
+        cell = with_image_size(workcell, VIDEO_FRAME)
+        frames = ShiftFrames(cell, worker, arm_path, warm)
+        forecaster = _video_forecaster(planner.partition(":")[2])
+        forecast_fn = video_forecast(cell, frames, forecaster, config.warmup_seconds)
+        made = make_planner("proactive", cell, config=LEARNED_OCCUPANCY, safety=safety)
+        name = planner
     else:
         made, name = _build(planner, workcell, worker, board, history, warm, safety)
     supervisor = SafetySupervisor(workcell, safety, separation)
@@ -171,8 +210,10 @@ def run_shift(
         workcell, robot, history, SimulatedClock(robot), made, period=1.0 / fps,
         planning_period=config.planning_period, supervisor=supervisor,
         max_seconds=config.max_seconds, jobs=_Jobs(board, config.warmup_seconds),
-        on_step=on_step,
+        on_step=on_step, forecast_fn=forecast_fn,
     )  # fmt: skip
+    if frames is not None:
+        frames.close()
     log.planner = name
     robot.disconnect()
     worker.advance_to(warm + int(math.floor(log.times[-1] * fps + 1e-9)) + 1)
