@@ -144,3 +144,9 @@ def test_cli_refuses_a_routine_file_that_cannot_be_done(capsys, tmp_path):
     assert (
         "routines[0]: steps: the partial order has a cycle: a -> b -> a" in capsys.readouterr().err
     )
+
+
+def test_a_section_without_shifts_formats_as_such():
+    from forehand.hrc.loop.collab import format_summary
+
+    assert format_summary([]) == "(no shifts yet)"

@@ -208,3 +208,21 @@ def test_idle_robot_sets_off_at_depart_at(workcell):
     moving = np.flatnonzero(np.any(log.q[1:] != log.q[:-1], axis=1))
     assert log.times[moving[0]] == pytest.approx(1.5, abs=1.0 / 30 + 1e-9)
     assert log.finished and log.safety_stops == 0
+
+
+def test_a_planner_that_always_wants_to_wait_longer_cannot_keep_the_robot_idle():
+    """Every replan asks to set off 1 s from now; the wait begun is not extended."""
+
+    class Procrastinator:
+        name = "procrastinator"
+
+        def plan(self, state):
+            return PlanDecision(tuple(state.remaining), depart_at=state.time + 1.0)
+
+    workcell = Workcell()
+    episode = generate_episode(workcell, duration_s=40.0, rng=3)
+    log = run_episode(workcell, episode, Procrastinator(), planning_period=0.25,
+                      hand_source=PERFECT)  # fmt: skip
+    assert log.finished
+    departed = log.times[np.flatnonzero(log.target >= 0)[0]]
+    assert departed == pytest.approx(1.0, abs=log.dt + 1e-9)  # after the first wait, not never

@@ -300,6 +300,8 @@ def _interval(triple) -> str:
 
 def format_summary(results: Sequence[SeedResult]) -> str:
     """Markdown: the differences against reactive, then the means of every metric."""
+    if not results:
+        return "(no shifts yet)"
     s = summary(results)
     lines = [
         "| planner | throughput vs reactive (%) | stops/min vs reactive (%) | time to finish vs "

@@ -18,7 +18,8 @@ supervisor holds it (the arm is at rest then), or when the newest decision says 
 (the planner found the target becomes busy before the robot could finish there): then a newer
 order with another first workpiece re-targets it (the simulated arm stops at once and sets off
 anew). A started service (dwell) is always finished. An idle robot sets off for the first
-workpiece no earlier than the decision's ``depart_at`` (waiting where it is, not over a hand). The safety supervisor is consulted
+workpiece no earlier than the decision's ``depart_at`` (waiting where it is, not over a hand;
+a later decision may shorten a wait under way but not extend it). The safety supervisor is consulted
 every frame (and at every instant a visit ends) with the current target, and pauses or resumes
 the robot whatever the planner said. ``robot_node`` in the planning state is the node the robot
 last reached (0 = home, ``i`` = workpiece ``i - 1``); the current target stays in ``remaining``
@@ -176,6 +177,7 @@ class _Loop:
         self.node = 0
         self.order: tuple[int, ...] = ()
         self.depart_at: float | None = None
+        self.waiting_until: float | None = None  # the wait an idle robot has begun
         self.retarget = False
         self.target: int | None = None
         self.phase = "idle"  # idle, moving, dwelling, homing, done
@@ -209,7 +211,14 @@ class _Loop:
         self.decisions.append((now - self.start, decision))
         self.order = tuple(decision.order)
         self.retarget = bool(decision.retarget)
-        self.depart_at = None if decision.depart_at is None else decision.depart_at + self.start
+        depart = None if decision.depart_at is None else decision.depart_at + self.start
+        if self.phase == "idle" and depart is not None:
+            # A wait under way is never extended by a later replan: a planner that, every
+            # second, wants to wait one more second would otherwise keep the robot idle for ever.
+            if self.waiting_until is not None:
+                depart = min(depart, self.waiting_until)
+            self.waiting_until = depart
+        self.depart_at = depart
         self.next_plan = now + self.planning_period
 
     def collect_events(self, obs: RobotObservation) -> None:
@@ -275,6 +284,7 @@ class _Loop:
                     self.go(first)
 
     def go(self, workpiece: int) -> None:
+        self.waiting_until = None
         self.target, self.phase = workpiece, "moving"
         self.service_start = math.nan
         self.robot.send(MoveJ(self.poses[workpiece + 1]))
