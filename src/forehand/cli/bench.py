@@ -60,7 +60,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         "collab",
         help="planners on paired shifts of a person with a routine, with references and intervals",
         description="Every planner runs the same shifts (person, routine, workcell, units); "
-        "differences against reactive get bootstrap 95%% intervals. Rows per seed and planner "
+        "differences against reactive get bootstrap 95 % intervals. Rows per seed and planner "
         "go to --json as they finish (resume an interrupted run with --resume).",
     )
     c.add_argument("--workcell", type=Path, default=None, metavar="TOML",

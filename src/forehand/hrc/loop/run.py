@@ -180,7 +180,7 @@ class _Loop:
         self.waiting_until: float | None = None  # the wait an idle robot has begun
         self.retarget = False
         self.target: int | None = None
-        self.phase = "idle"  # idle, moving, dwelling, homing, done
+        self.phase = "idle"  # idle, moving, dwelling, parking (more work to come), homing, done
         self.arrival = math.nan
         self.service_start = math.nan
         self.next_plan = start
