@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 from _results import RESULTS, parse_args, provenance, write_report
 
@@ -61,9 +62,12 @@ def main() -> None:
         base = BenchSettings(seeds=sweep_seeds, planners=SWEEP_PLANNERS, shift=shift,
                              hindsight=False)  # fmt: skip
         sections[f"deviation={rate:g}"] = with_deviation(base, rate)
-    path = RESULTS / ("collab_quick.json" if args.quick else "collab.json")
-    if args.quick and path.exists():
-        path.unlink()
+    if args.quick:  # a smoke run: rows to a temporary file, nothing under results/
+        import tempfile
+
+        path = Path(tempfile.mkdtemp(prefix="forehand-collab-")) / "collab.json"
+    else:
+        path = RESULTS / "collab.json"
     meta = provenance() if not args.quick else {}
     started = time.perf_counter()
 
@@ -111,8 +115,6 @@ def main() -> None:
 
 def write_sweep_for_demo(document: dict, meta: dict) -> None:
     """The sweep's points, for ``forehand demo``'s picture (src/forehand/data/collab_sweep.json)."""
-    from pathlib import Path
-
     from forehand.hrc.loop.collab_plots import sweep_summary
 
     episodes = {name: len(s["seeds"]) for name, s in document["sections"].items()}

@@ -124,3 +124,21 @@ def test_the_video_forecaster_plans_on_the_shifts_frames_from_the_start():
     assert run.log.finished and len(run.log.visits) == 2
     # the warm-up gives the forecaster its 2 s of frames: no decision falls back to reactive
     assert all("fallback" not in d.extras for _, d in run.log.decisions)
+
+
+def test_shift_frames_render_only_what_has_happened():
+    from forehand.hrc.loop.shift_frames import ShiftFrames
+    from forehand.hrc.loop.suite import with_image_size
+    from forehand.hrc.sim.worker import JobBoard, Worker, draw_person
+
+    cell = with_image_size(WORKCELL, (160, 120))
+    worker = Worker(cell, draw_person(2, cell), JobBoard(1), seed=2)
+    worker.advance_to(10)
+    frames = ShiftFrames(cell, worker, [], warm=90)
+    assert frames.shape == (10, 120, 160, 3)
+    images = frames[np.array([0, 9])]
+    assert images.shape == (2, 120, 160, 3) and images.dtype == np.uint8
+    assert frames[9].shape == (120, 160, 3)
+    with pytest.raises(IndexError, match="not simulated yet"):
+        frames[np.array([10])]
+    frames.close()
