@@ -75,14 +75,17 @@ def _convert(value: Any, kind: Any, where: str) -> Any:
     return value
 
 
-def load_toml(cls: type[T], path: str | Path, table: str | None = None) -> T:
-    """Load ``cls`` from a TOML file (optionally from one of its tables)."""
+def load_toml(
+    cls: type[T], path: str | Path, table: str | None = None, what: str = "settings"
+) -> T:
+    """Load ``cls`` from a TOML file (optionally from one of its tables); ``what`` names the
+    kind of file in the error for a missing one (``routine file not found``)."""
     path = Path(path)
     try:
         with path.open("rb") as handle:
             document = tomllib.load(handle)
     except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: settings file not found") from None
+        raise FileNotFoundError(f"{path}: {what} file not found") from None
     except tomllib.TOMLDecodeError as error:
         raise SettingsError(f"{path}: {error}") from None
     if table is not None:

@@ -39,11 +39,7 @@ def sweep_summary(document: dict, source: str) -> dict:
 def plot_deviation_sweep(document: dict, path: str | Path) -> Path:
     """Throughput gain over reactive (%, bootstrap 95 % intervals) against the person's
     deviation rate, one line per planner; a dashed line at zero."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     points = sweep_points(document)
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     for k, (planner, rows) in enumerate(sorted(points.items())):
@@ -59,22 +55,13 @@ def plot_deviation_sweep(document: dict, path: str | Path) -> Path:
     ax.set_ylabel("throughput vs reactive (%)")
     ax.set_title("Gain over reactive, held-out shifts (95 % intervals)")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_gantt(runs: dict, path: str | Path, seconds: float | None = None) -> Path:
     """One band per planner: the person's steps (at a workpiece, at a bin), the robot's moves,
     inspections and pauses over the shift (``runs``: planner -> ShiftRun)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9.0, 0.9 + 0.75 * len(runs)), dpi=110)
     ticks, labels = [], []
     for row, (name, run) in enumerate(runs.items()):
@@ -108,6 +95,23 @@ def plot_gantt(runs: dict, path: str | Path, seconds: float | None = None) -> Pa
                        Patch(color="tab:blue", label="inspection"),
                        Patch(color="tab:red", label="paused (supervisor)")],
               fontsize=7, loc="upper right", ncol=4)  # fmt: skip
+    return _save(fig, path)
+
+
+def _pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (no display on a headless machine)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: str | Path) -> Path:
+    """Lay out, write and close ``fig``."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

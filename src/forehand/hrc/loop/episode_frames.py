@@ -42,7 +42,7 @@ def select_frames(episode: HandEpisode, frames: Iterable[int]) -> HandEpisode:
     )
 
 
-class _LentScene:
+class LentScene:
     """A scene lent to ``render_frames`` (which closes the scene it is given) that stays open:
     one scene, one GL context, for every batch of frames."""
 
@@ -137,7 +137,7 @@ class EpisodeFrames:
         with self.ledger.part("render"):
             images = render_frames(
                 self.workcell, select_frames(self.episode, frames), self.robot_path[frames],
-                _LentScene(self._open()), self.cue, lights=self.lights[frames],
+                LentScene(self._open()), self.cue, lights=self.lights[frames],
             )  # fmt: skip
         self.rendered += len(frames)
         return images

@@ -20,7 +20,8 @@ reading the shift's overhead frames (:mod:`forehand.hrc.loop.shift_frames`, rend
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections import deque
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -174,8 +175,6 @@ def run_shift(
 
     hand_config = config.hand_source
     if hand_config.seed == 0:  # the tracker's dropouts differ per shift, same for every planner
-        from dataclasses import replace
-
         hand_config = replace(hand_config, seed=int(seed) + 1)
     source = SimulatedHandSource(
         truth, total - warm, fps, hand_config, np.asarray(workcell.camera.position), capsules
@@ -192,28 +191,21 @@ def run_shift(
     if planner_factory is not None:
         made = planner_factory(workcell, worker, board, history)
         name = str(getattr(made, "name", planner))
-    elif planner.startswith("proactive:") and is_video_forecaster(planner.partition(":")[2]):
-        from forehand.hrc.loop.shift_frames import ShiftFrames, video_forecast
-        from forehand.hrc.loop.suite import LEARNED_OCCUPANCY, with_image_size
-        from forehand.hrc.planning.registry import make_planner
-
-        cell = with_image_size(workcell, VIDEO_FRAME)
-        frames = ShiftFrames(cell, worker, arm_path, warm)
-        forecaster = _video_forecaster(planner.partition(":")[2])
-        forecast_fn = video_forecast(cell, frames, forecaster, config.warmup_seconds)
-        made = make_planner("proactive", cell, config=LEARNED_OCCUPANCY, safety=safety)
-        name = planner
     else:
-        made, name = _build(planner, workcell, worker, board, history, warm, safety)
+        made, forecast_fn, frames = _build(planner, workcell, worker, board, history, warm,
+                                           safety, arm_path)  # fmt: skip
+        name = planner
     supervisor = SafetySupervisor(workcell, safety, separation)
-    log = run_loop(
-        workcell, robot, history, SimulatedClock(robot), made, period=1.0 / fps,
-        planning_period=config.planning_period, supervisor=supervisor,
-        max_seconds=config.max_seconds, jobs=_Jobs(board, config.warmup_seconds),
-        on_step=on_step, forecast_fn=forecast_fn,
-    )  # fmt: skip
-    if frames is not None:
-        frames.close()
+    try:
+        log = run_loop(
+            workcell, robot, history, SimulatedClock(robot), made, period=1.0 / fps,
+            planning_period=config.planning_period, supervisor=supervisor,
+            max_seconds=config.max_seconds, jobs=_Jobs(board, config.warmup_seconds),
+            on_step=on_step, forecast_fn=forecast_fn,
+        )  # fmt: skip
+    finally:
+        if frames is not None:
+            frames.close()
     log.planner = name
     robot.disconnect()
     worker.advance_to(warm + int(math.floor(log.times[-1] * fps + 1e-9)) + 1)
@@ -226,19 +218,28 @@ def run_shift(
     return ShiftRun(name, int(seed), log, worker, board, config.warmup_seconds)
 
 
-def _build(spec, workcell, worker, board, history, warm, safety):
+def _build(spec, workcell, worker, board, history, warm, safety, arm_path):
+    """(planner, forecast_fn for the loop or None, the frames to close or None) of ``spec``."""
     from forehand.hrc.planning.oracle import OraclePlanner
     from forehand.hrc.planning.registry import make_planner
 
     name, arg = parse_planner(spec)
     if name == "static":
-        return make_planner("static", workcell), spec
+        return make_planner("static", workcell), None, None
     if name == "reactive":
-        return make_planner("reactive", workcell, safety=safety), spec
+        return make_planner("reactive", workcell, safety=safety), None, None
+    if name == "proactive" and is_video_forecaster(arg):
+        from forehand.hrc.loop.shift_frames import ShiftFrames, video_forecast
+        from forehand.hrc.loop.suite import LEARNED_OCCUPANCY, with_image_size
+
+        cell = with_image_size(workcell, VIDEO_FRAME)
+        frames = ShiftFrames(cell, worker, arm_path, warm)
+        forecast_fn = video_forecast(cell, frames, _video_forecaster(arg), warm / worker.fps)
+        planner = make_planner("proactive", cell, config=LEARNED_OCCUPANCY, safety=safety)
+        return planner, forecast_fn, frames
     if name == "proactive":
         forecast = make_forecast(arg, workcell, worker, board, history, warm / worker.fps)
-        planner = OraclePlanner(workcell, truth=forecast, safety=safety)
-        return planner, spec
+        return OraclePlanner(workcell, truth=forecast, safety=safety), None, None
     raise ValueError(f"planner {spec!r} needs a planner_factory")
 
 
@@ -246,12 +247,10 @@ class _ReportHistory:
     """A HandSource that remembers its last reports (for forecasts made from them)."""
 
     def __init__(self, source, keep: int = 30) -> None:
-        self.source, self.keep = source, keep
-        self.reports: list = []
+        self.source = source
+        self.reports: deque = deque(maxlen=keep)
 
     def read(self, now: float):
         report = self.source.read(now)
         self.reports.append(report)
-        if len(self.reports) > self.keep:
-            del self.reports[0]
         return report

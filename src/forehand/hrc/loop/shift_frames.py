@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.loop.episode_frames import LentScene
 from forehand.hrc.loop.timing import TimeLedger
 from forehand.hrc.sim.people import CueConfig, HandEpisode, shoulders
 from forehand.hrc.sim.worker import Worker
@@ -75,25 +76,13 @@ class ShiftFrames:
         if self._scene is None:
             self._scene = SimScene(self.workcell, Appearance(shadows=False))
         with self.ledger.part("render"):
-            return render_frames(self.workcell, hands, arm, _Lent(self._scene),
+            return render_frames(self.workcell, hands, arm, LentScene(self._scene),
                                  CueConfig(enabled=False))  # fmt: skip
 
     def close(self) -> None:
         if self._scene is not None:
             self._scene.close()
             self._scene = None
-
-
-class _Lent:
-    """The scene lent to ``render_frames`` (which closes what it is given), kept open."""
-
-    def __init__(self, scene) -> None:
-        self._scene = scene
-
-    def __getattr__(self, name):
-        if name == "close":
-            return lambda: None
-        return getattr(self._scene, name)
 
 
 def video_forecast(workcell: Workcell, frames: ShiftFrames, forecaster, warmup: float):

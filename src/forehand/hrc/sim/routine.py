@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from forehand.settings import SettingsError, from_mapping
+from forehand.settings import SettingsError, load_toml
 
 HAND_ROLES = ("dominant", "support")
 PIECE = "piece"
@@ -194,22 +194,12 @@ class RoutineBook:
         cls, path: str | Path, workpiece_names: tuple[str, ...] | None = None
     ) -> RoutineBook:
         """Load ``[[routines]]`` from ``path``; with ``workpiece_names``, check every place."""
-        import tomllib
-
-        path = Path(path)
-        try:
-            with path.open("rb") as handle:
-                document = tomllib.load(handle)
-        except FileNotFoundError:
-            raise FileNotFoundError(f"{path}: routine file not found") from None
-        except tomllib.TOMLDecodeError as error:
-            raise SettingsError(f"{path}: {error}") from None
-        try:
-            book = from_mapping(cls, document)
-            if workpiece_names is not None:
+        book = load_toml(cls, path, what="routine")
+        if workpiece_names is not None:
+            try:
                 book.check_places(workpiece_names)
-        except (SettingsError, ValueError) as error:
-            raise SettingsError(f"{path}: {error}") from None
+            except ValueError as error:
+                raise SettingsError(f"{path}: {error}") from None
         return book
 
 

@@ -54,6 +54,7 @@ from forehand.hrc.sim.people import (
     RIGHT,
     Contact,
     HandEpisode,
+    PeopleConfig,
     _Regions,
     _smooth_noise,
     minimum_jerk,
@@ -298,7 +299,7 @@ class Worker:
         self.config = config or PersonConfig()
         self.seed, self.fps = int(seed), float(fps)
         self.max_open = self.config.max_open
-        self.regions = _Regions(workcell, _occupancy_config())
+        self.regions = _Regions(workcell, PeopleConfig())
         bins = bin_positions(workcell)
         dominant_side = "bin_right" if person.right_handed else "bin_left"
         support_side = "bin_left" if person.right_handed else "bin_right"
@@ -670,9 +671,3 @@ def _surface_distance(point: np.ndarray, capsules: Capsules) -> float:
     t = np.clip(np.einsum("ij,ij->i", point - starts, d) / length2, 0.0, 1.0)
     nearest = starts + t[:, None] * d
     return float(np.min(np.linalg.norm(point - nearest, axis=1) - radii))
-
-
-def _occupancy_config():
-    from forehand.hrc.sim.people import PeopleConfig
-
-    return PeopleConfig()
