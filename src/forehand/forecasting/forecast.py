@@ -7,6 +7,7 @@ key frames p3, p2, p1, p lie 1, 16, 31 and 46 frames (at 30 fps) after it, and t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -21,6 +22,47 @@ from .fhp_format import (
 
 # pre_frame is at least 45 frames after pre_45, and contact is never before pre_frame.
 MIN_CONTACT_DELAY_FRAMES = float(KEYFRAME_OFFSETS_FRAMES[-1])
+
+
+@dataclass(frozen=True, eq=False)
+class WorkpieceOccupancy:
+    """Per workpiece, the probability that it is occupied (serving it would stop the arm) in
+    each ``bin_seconds`` bin after the forecast's ``t0``: ``probabilities`` (W, B) in [0, 1]."""
+
+    probabilities: np.ndarray
+    bin_seconds: float = 0.25
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.probabilities, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] < 1:
+            raise ValueError(
+                f"occupancy probabilities must be (workpieces, bins), got shape {p.shape}"
+            )
+        if not np.isfinite(p).all() or (p < 0).any() or (p > 1).any():
+            raise ValueError("occupancy probabilities must be finite and within [0, 1]")
+        if not (math.isfinite(self.bin_seconds) and self.bin_seconds > 0):
+            raise ValueError(f"occupancy bin_seconds must be positive, got {self.bin_seconds}")
+        object.__setattr__(self, "probabilities", p)
+
+    @property
+    def horizon(self) -> float:
+        """Seconds after t0 the occupancy covers."""
+        return self.probabilities.shape[1] * self.bin_seconds
+
+    def busy_intervals(self, t0: float, threshold: float) -> list[list[tuple[float, float]]]:
+        """Per workpiece, the merged intervals (absolute s) of the bins whose probability is
+        at least ``threshold`` (a risk level: 0.3 marks a bin busy at a 30 % chance)."""
+        out = []
+        for row in self.probabilities >= threshold:
+            runs: list[tuple[float, float]] = []
+            for b in np.flatnonzero(row):
+                a, e = t0 + b * self.bin_seconds, t0 + (b + 1) * self.bin_seconds
+                if runs and abs(runs[-1][1] - a) < 1e-9:
+                    runs[-1] = (runs[-1][0], e)
+                else:
+                    runs.append((a, e))
+            out.append(runs)
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,6 +84,23 @@ class HandForecast:
     positions_m: np.ndarray | None = None  # (2, 5, 2)
 
     key_names: tuple[str, ...] = KEYFRAME_NAMES
+    # A track forecaster's extras: the spread (m, a Laplace scale's standard deviation) of each
+    # key point on the table, and the workpieces' occupancy.
+    uncertainty_m: np.ndarray | None = None  # (2, 5)
+    occupancy: WorkpieceOccupancy | None = None
+
+    def __post_init__(self) -> None:
+        if self.uncertainty_m is not None:
+            u = np.asarray(self.uncertainty_m, dtype=np.float64)
+            if u.shape != (2, 5) or not np.isfinite(u).all() or (u < 0).any():
+                raise ValueError(
+                    f"uncertainty_m must be (2, 5) finite and >= 0, got shape {u.shape}"
+                )
+            object.__setattr__(self, "uncertainty_m", u)
+        if self.occupancy is not None and not isinstance(self.occupancy, WorkpieceOccupancy):
+            raise ValueError(
+                f"occupancy must be a WorkpieceOccupancy, got {type(self.occupancy).__name__}"
+            )
 
     @property
     def key_times(self) -> np.ndarray:

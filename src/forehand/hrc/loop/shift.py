@@ -11,10 +11,14 @@ randomness from the unit alone).
 
 Planner specs (:func:`parse_planner`): ``static``, ``reactive``, ``proactive:FORECAST`` (the
 proactive planner on dense forecast tracks, :mod:`forehand.hrc.loop.shift_forecasts`) and
-``priority:RULE[+DELAYs]`` (the hindsight reference's candidate policies), and
-``proactive:default`` / ``proactive:CKPT.pt``: the proactive planner on the video forecaster,
-reading the shift's overhead frames (:mod:`forehand.hrc.loop.shift_frames`, rendered at 160 x
-120 from what has happened: the person's hands and the arm where it was).
+``priority:RULE[+DELAYs]`` (the hindsight reference's candidate policies);
+``proactive:track`` / ``proactive:TRACK_CKPT.pt``: the probabilistic planner
+(:mod:`forehand.hrc.planning.probabilistic`) on the track forecaster
+(:mod:`forehand.hrc.tracks`: the hand source's reports and the work as the cell knows it, no
+rendering); ``proactive:video`` (or ``default``) / ``proactive:CKPT.pt``: the proactive planner
+on the video forecaster, reading the shift's overhead frames
+(:mod:`forehand.hrc.loop.shift_frames`, rendered at 160 x 120 from what has happened: the
+person's hands and the arm where it was).
 """
 
 from __future__ import annotations
@@ -67,11 +71,11 @@ def parse_planner(spec: str) -> tuple[str, str | None]:
     if name in BASE_PLANNERS and not arg:
         return name, None
     if name == "proactive":
-        if arg not in FORECASTS and not is_video_forecaster(arg):
+        if arg not in FORECASTS and not is_video_forecaster(arg) and not is_track_forecaster(arg):
             raise ValueError(
                 f"planner {spec!r}: proactive needs a forecast, one of {', '.join(FORECASTS)}, "
-                f"'default' (the shipped video forecaster) or a checkpoint .pt "
-                f"(e.g. proactive:{FORECASTS[0]})"
+                f"'track' (the shipped track forecaster), 'video' (the shipped video "
+                f"forecaster) or a checkpoint .pt (e.g. proactive:track)"
             )
         return name, arg
     if name == "priority" and arg:
@@ -82,9 +86,48 @@ def parse_planner(spec: str) -> tuple[str, str | None]:
     )
 
 
+def is_track_forecaster(arg: str) -> bool:
+    """``track`` (the shipped checkpoint) or a track forecaster's checkpoint file."""
+    if arg == "track":
+        return True
+    return arg.endswith(".pt") and _checkpoint_kind(arg) == "track"
+
+
 def is_video_forecaster(arg: str) -> bool:
-    """``default`` (the shipped checkpoint) or a checkpoint file: the video forecaster."""
-    return arg == "default" or arg.endswith(".pt")
+    """``video``/``default`` (the shipped checkpoint) or a video forecaster's checkpoint."""
+    if arg in ("default", "video"):
+        return True
+    return arg.endswith(".pt") and _checkpoint_kind(arg) != "track"
+
+
+_KINDS: dict[str, str] = {}
+
+
+def _checkpoint_kind(path: str) -> str:
+    """"track" or "video" (a file that cannot be read counts as video: its loader says why)."""
+    if path not in _KINDS:
+        from forehand.forecasting.checkpoint import load_weights
+        from forehand.forecasting.track_train import CHECKPOINT_KIND
+
+        try:
+            state = load_weights(path)
+            kind = "track" if isinstance(state, dict) and state.get("kind") == CHECKPOINT_KIND else "video"
+        except (OSError, ValueError):
+            kind = "video"
+        _KINDS[path] = kind
+    return _KINDS[path]
+
+
+def track_checkpoint(arg: str) -> str:
+    """The checkpoint file of a track forecaster spec."""
+    if arg == "track":
+        from forehand.hrc.tracks.forecaster import DEFAULT_TRACK_CHECKPOINT
+
+        if not DEFAULT_TRACK_CHECKPOINT.is_file():
+            raise FileNotFoundError(f"{DEFAULT_TRACK_CHECKPOINT}: no track forecaster ships "
+                                    "with this install")  # fmt: skip
+        return str(DEFAULT_TRACK_CHECKPOINT)
+    return arg
 
 
 _FORECASTERS: dict[str, object] = {}  # loaded once per process
@@ -94,11 +137,24 @@ def _video_forecaster(arg: str):
     if arg not in _FORECASTERS:
         from forehand.hrc.loop.demo import load_forecaster
 
-        forecaster, _ = load_forecaster(arg, threads=1)
+        forecaster, _ = load_forecaster("default" if arg == "video" else arg, threads=1)
         if forecaster is None:
             raise FileNotFoundError("no default forecaster ships with this install")
         _FORECASTERS[arg] = forecaster
     return _FORECASTERS[arg]
+
+
+_TRACK_MODELS: dict[str, object] = {}  # loaded once per process
+
+
+def _track_forecaster(path: str, workcell: Workcell):
+    """A TrackForecaster for ``workcell`` sharing one loaded network per checkpoint."""
+    from forehand.hrc.tracks.forecaster import TrackForecaster
+
+    if path not in _TRACK_MODELS:
+        _TRACK_MODELS[path] = TrackForecaster(path, workcell)
+    shared = _TRACK_MODELS[path]
+    return shared.for_workcell(workcell)
 
 
 class _Jobs:
@@ -141,12 +197,15 @@ def run_shift(
     safety: SafetyConfig | None = None,
     separation: SeparationConfig | None = None,
     planner_factory=None,
+    observer=None,
 ) -> ShiftRun:
     """Run ``planner`` (a spec, :func:`parse_planner`) through shift ``seed``.
 
     ``person`` defaults to :func:`~forehand.hrc.sim.worker.draw_person` of ``seed``;
     ``planner_factory(workcell, worker, board, hands)``, when given, builds the planner
-    instead (the hindsight reference's policies)."""
+    instead (the hindsight reference's policies); ``observer(workcell, worker, board, hands,
+    robot)``, when given, is called once before the loop starts (a recorder registers its
+    listeners on ``hands.listeners``)."""
     from forehand.hrc.arm.robot import SimulatedUR10e
     from forehand.hrc.perception.hands import SimulatedHandSource
     from forehand.hrc.safety.audit import separation_audit
@@ -192,9 +251,13 @@ def run_shift(
         made = planner_factory(workcell, worker, board, history)
         name = str(getattr(made, "name", planner))
     else:
-        made, forecast_fn, frames = _build(planner, workcell, worker, board, history, warm,
-                                           safety, arm_path)  # fmt: skip
+        made, forecast_fn, frames, observe = _build(planner, workcell, worker, board, history,
+                                                    warm, safety, arm_path)  # fmt: skip
         name = planner
+        if observe is not None:
+            observe(workcell, worker, board, history, robot)
+    if observer is not None:
+        observer(workcell, worker, board, history, robot)
     supervisor = SafetySupervisor(workcell, safety, separation)
     try:
         log = run_loop(
@@ -219,15 +282,26 @@ def run_shift(
 
 
 def _build(spec, workcell, worker, board, history, warm, safety, arm_path):
-    """(planner, forecast_fn for the loop or None, the frames to close or None) of ``spec``."""
+    """(planner, forecast_fn for the loop or None, the frames to close or None, an observer to
+    register or None) of ``spec``."""
     from forehand.hrc.planning.oracle import OraclePlanner
     from forehand.hrc.planning.registry import make_planner
 
     name, arg = parse_planner(spec)
     if name == "static":
-        return make_planner("static", workcell), None, None
+        return make_planner("static", workcell), None, None, None
     if name == "reactive":
-        return make_planner("reactive", workcell, safety=safety), None, None
+        return make_planner("reactive", workcell, safety=safety), None, None, None
+    if name == "proactive" and is_track_forecaster(arg):
+        from forehand.hrc.planning.probabilistic import ProbabilisticPlanner
+        from forehand.hrc.tracks.forecaster import LiveTrackForecast
+        from forehand.hrc.tracks.record import ShiftObserver
+
+        forecaster = _track_forecaster(track_checkpoint(arg), workcell)
+        observer = ShiftObserver(forecaster.history_seconds)
+        live = LiveTrackForecast(forecaster, observer)
+        planner = ProbabilisticPlanner(workcell, predict=live, safety=safety)
+        return planner, None, None, observer
     if name == "proactive" and is_video_forecaster(arg):
         from forehand.hrc.loop.shift_frames import ShiftFrames, video_forecast
         from forehand.hrc.loop.suite import LEARNED_OCCUPANCY, with_image_size
@@ -236,10 +310,10 @@ def _build(spec, workcell, worker, board, history, warm, safety, arm_path):
         frames = ShiftFrames(cell, worker, arm_path, warm)
         forecast_fn = video_forecast(cell, frames, _video_forecaster(arg), warm / worker.fps)
         planner = make_planner("proactive", cell, config=LEARNED_OCCUPANCY, safety=safety)
-        return planner, forecast_fn, frames
+        return planner, forecast_fn, frames, None
     if name == "proactive":
         forecast = make_forecast(arg, workcell, worker, board, history, warm / worker.fps)
-        return OraclePlanner(workcell, truth=forecast, safety=safety), None, None
+        return OraclePlanner(workcell, truth=forecast, safety=safety), None, None, None
     raise ValueError(f"planner {spec!r} needs a planner_factory")
 
 
@@ -249,8 +323,11 @@ class _ReportHistory:
     def __init__(self, source, keep: int = 30) -> None:
         self.source = source
         self.reports: deque = deque(maxlen=keep)
+        self.listeners: list = []  # called with (now, report) after every read
 
     def read(self, now: float):
         report = self.source.read(now)
         self.reports.append(report)
+        for listener in self.listeners:
+            listener(now, report)
         return report

@@ -298,34 +298,39 @@ class ProactivePlanner:
     ) -> tuple[tuple[int, ...], float]:
         """The candidate order (and, for an idle robot, departure delay) whose rollout against
         the predicted hands (:mod:`forehand.hrc.planning.rollout`) finishes first, each predicted
-        supervisor stop counted as ``stop_cost`` s."""
+        supervisor stop counted as ``stop_cost`` s; over several futures (:meth:`_futures`),
+        the one of least expected cost."""
         s = self.settings
-        tracks = self._tracks(state)
+        futures = self._futures(state)
         gap = self.config.track_gap
-        horizon = min(tracks_end(tracks) - state.time, self._horizon_end(state))
         robot = self.workcell.robot
         candidates = rollout_candidates(order)
-
-        def run(orders, delays=None):
-            return rollout(
-                self.clearance, self._poses, self._service, state.robot_q, state.time,
-                [[v - 1 for v in o] for o in orders], lambda t: tracks_at(tracks, t, gap),
-                delays, speed=robot.speed, acceleration=robot.acceleration,
-                horizon=max(horizon, 0.0), step=s.rollout_step,
-                resume_after=self.clearance.safety.resume_after, margin=s.rollout_margin,
-            )  # fmt: skip
-
-        # One batch (a rollout costs about the same for 10 candidates as for 50): every
-        # candidate at once and, for an idle robot, after every departure delay.
+        # One batch per future (a rollout costs about the same for 10 candidates as for 50):
+        # every candidate at once and, for an idle robot, after every departure delay.
         delays = (0.0, *s.departure_delays) if moving is None else (0.0,)
         tries = [(o, d) for d in delays for o in candidates]
-        result = run([o for o, _ in tries], [d for _, d in tries])
-        score = result.finish + s.stop_cost * result.stops
+        score = np.zeros(len(tries))
+        for weight, tracks in futures:
+            horizon = min(tracks_end(tracks) - state.time, self._horizon_end(state))
+            result = rollout(
+                self.clearance, self._poses, self._service, state.robot_q, state.time,
+                [[v - 1 for v in o] for o, _ in tries],
+                lambda t, tracks=tracks: tracks_at(tracks, t, gap), [d for _, d in tries],
+                speed=robot.speed, acceleration=robot.acceleration, horizon=max(horizon, 0.0),
+                step=s.rollout_step, resume_after=self.clearance.safety.resume_after,
+                margin=s.rollout_margin,
+            )  # fmt: skip
+            score = score + weight * (result.finish + s.stop_cost * result.stops)
         if moving is not None:  # turning away stops the arm and restarts it: not free
             score = score + s.retarget_cost * np.array([o[0] != moving + 1 for o, _ in tries])
         score = score + 1e-6 * (np.array([d for _, d in tries]) > 0)  # ties: go now
         chosen, delay = tries[int(np.argmin(score))]  # ties: the sequencer's order
         return tuple(chosen), float(delay)
+
+    def _futures(self, state: PlanningState) -> list[tuple[float, list[Track]]]:
+        """The futures the rollouts score orders over, each with its probability (weights sum
+        to 1): here the one forecast; a probabilistic forecaster gives several."""
+        return [(1.0, self._tracks(state))]
 
     def _clear_departure(
         self, state: PlanningState, workpiece: int, depart: float | None

@@ -1,0 +1,55 @@
+"""``forehand tracks train``: the track forecaster trained on recorded development shifts.
+
+The shift files of ``data`` are split by seed: every tenth shift (seed % 10 == 9) validates
+(picks the best epoch), the rest train. Held-out seeds (>= 1 000 000) are refused: they are for
+reporting only (:func:`~forehand.hrc.loop.collab.check_purpose`).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from forehand.hrc.cell.layouts import LayoutFamily, make_layout
+
+VALIDATION_EVERY = 10
+
+
+def shift_files(folder: str | Path) -> dict[int, Path]:
+    """seed -> file of the ``shift_SEED.npz`` files in ``folder`` (FileNotFoundError if none)."""
+    folder = Path(folder)
+    files = {}
+    for path in sorted(folder.glob("shift_*.npz")):
+        match = re.fullmatch(r"shift_(\d+)\.npz", path.name)
+        if match:
+            files[int(match.group(1))] = path
+    if not files:
+        raise FileNotFoundError(f"{folder}: no shift_SEED.npz files (record them with "
+                                "forehand tracks record)")
+    return files
+
+
+def train_from_folder(data, out, config=None, resume: bool = False, progress: bool = True,
+                      family: LayoutFamily | None = None) -> dict:  # fmt: skip
+    """Train on the shift files of ``data`` into run folder ``out``; the best epoch's record."""
+    from forehand.forecasting.track_data import load_records, training_tensors
+    from forehand.forecasting.track_train import TrackTrainConfig, cell_record, train_tracks
+    from forehand.hrc.loop.collab import check_purpose
+    from forehand.hrc.tracks.forecaster import camera_record, table_size
+
+    config = config or TrackTrainConfig()
+    files = shift_files(data)
+    check_purpose(files, "tune")
+    val = [files[s] for s in files if s % VALIDATION_EVERY == VALIDATION_EVERY - 1]
+    train = [files[s] for s in files if s % VALIDATION_EVERY != VALIDATION_EVERY - 1]
+    if not val or not train:
+        raise ValueError(f"{data}: need shifts for training and validation (seed % 10 == 9 "
+                         f"validates); got {len(train)} and {len(val)}")
+    workcell = make_layout(min(files), family or LayoutFamily())
+    cell = cell_record(table_size(workcell), camera_record(workcell))
+    train_t = training_tensors(load_records(train, config.model))
+    val_t = training_tensors(load_records(val, config.model))
+    if progress:
+        print(f"{len(train)} training shifts ({len(train_t['history'])} samples), {len(val)} "
+              f"validation shifts ({len(val_t['history'])} samples)")
+    return train_tracks(config, train_t, val_t, out, cell, resume=resume, progress=progress)
