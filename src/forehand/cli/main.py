@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, demo, fhp, sim, solve
+from . import bench, demo, fhp, sim, solve, tracks
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -20,6 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_parser(commands)
     fhp.add_parser(commands)
     sim.add_parser(commands)
+    tracks.add_parser(commands)
     return parser
 
 

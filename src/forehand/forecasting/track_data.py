@@ -31,7 +31,9 @@ class TrackDataError(ValueError):
 def _check(path: Path, data: dict, config: TrackModelConfig | None) -> None:
     missing = [k for k in KEYS if k not in data]
     if missing:
-        raise TrackDataError(f"{path}: missing arrays {missing} (record with forehand tracks record)")
+        raise TrackDataError(
+            f"{path}: missing arrays {missing} (record with forehand tracks record)"
+        )
     s = len(data["history"])
     g = len(GRID)
     w = data["workpieces"].shape[1] if data["workpieces"].ndim == 3 else -1

@@ -140,8 +140,11 @@ class TrackForecasterNet(nn.Module):
         keep = mask.unsqueeze(-1).to(w.dtype)
         count = keep.sum(dim=1).clamp(min=1.0)
         mean = (w * keep).sum(dim=1) / count
-        peak = w.masked_fill(keep == 0, -1e4).amax(dim=1)
-        peak = torch.where(keep.sum(dim=1) > 0, peak, torch.zeros_like(peak))
+        if w.shape[1]:
+            peak = w.masked_fill(keep == 0, -1e4).amax(dim=1)
+            peak = torch.where(keep.sum(dim=1) > 0, peak, torch.zeros_like(peak))
+        else:  # no workpieces (motion without a cell, e.g. handwriting)
+            peak = torch.zeros_like(mean)
         z = self.fuse(torch.cat([h, c, mean, peak], dim=-1))
         trajectory = self.trajectory(z).view(b, m, 2, g, 3)
         per_piece = torch.cat([z.unsqueeze(1).expand_as(w), w], dim=-1)

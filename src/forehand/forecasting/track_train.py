@@ -170,6 +170,7 @@ def train_tracks(
         optimizer.load_state_dict(last["optimizer"])
         generator.set_state(last["generator"])
         start_epoch, best, elapsed = last["epoch"], last["best"], last["elapsed"]
+        torch.set_rng_state(last["torch_rng"])  # dropout draws from the global generator
     with atomic_path(written) as tmp:
         tmp.write_text(settings)
     n = len(train["history"])
@@ -198,7 +199,7 @@ def train_tracks(
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             optimizer.step()
-            sums += float(loss) * len(index)
+            sums += float(loss.detach()) * len(index)
             bar.update()
         bar.close()
         val_parts = evaluate_loss(model, val)
@@ -214,7 +215,8 @@ def train_tracks(
             best = record
             save_atomic(shipped_state(model, cell, record), run_dir / "best.pt")
         save_atomic({"model": model.state_dict(), "optimizer": optimizer.state_dict(),
-                     "generator": generator.get_state(), "epoch": epoch + 1, "best": best,
+                     "generator": generator.get_state(), "torch_rng": torch.get_rng_state(),
+                     "epoch": epoch + 1, "best": best,
                      "elapsed": elapsed}, run_dir / "last.pt")  # fmt: skip
     best = dict(best)
     best["parameters"] = parameter_count(model)

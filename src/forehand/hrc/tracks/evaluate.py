@@ -133,9 +133,14 @@ def evaluate_records(forecaster, records: dict, workcell, threshold: float = 0.5
     w = len(workcell.workpieces)
     mask = records["mask"][:, :w]
     observations = [
-        TrackObservation(float(records["t0"][i]), records["history"][i], records["context"][i],
-                         records["workpieces"][i, :w], records["anchors"][i],
-                         np.ones(2, bool))  # fmt: skip
+        TrackObservation(
+            float(records["t0"][i]),
+            records["history"][i],
+            records["context"][i],
+            records["workpieces"][i, :w],
+            records["anchors"][i],
+            np.ones(2, bool),
+        )  # fmt: skip
         for i in range(n)
     ]
     predictions = []
@@ -177,8 +182,9 @@ def evaluate_records(forecaster, records: dict, workcell, threshold: float = 0.5
         "samples": n,
         "displacement_px": table,
         "brier": {k: brier(v, y, mask) for k, v in occupancy.items()},
-        "overlap": {k: overlap(v, y, mask, threshold) for k, v in occupancy.items()
-                    if k != "base rate"},
+        "overlap": {
+            k: overlap(v, y, mask, threshold) for k, v in occupancy.items() if k != "base rate"
+        },
         "_occupancy": (p_track, y, mask),
     }
 

@@ -128,7 +128,10 @@ def label_snapshots(workcell, history: np.ndarray, frames: Sequence[int], arriva
     T = len(history)
     offsets = np.round(np.asarray(GRID) * fps).astype(int)
     near = occupied_frames(workcell, history)
-    bins = (np.arange(int(round(OCCUPANCY_BIN * OCCUPANCY_BINS * fps))) // round(OCCUPANCY_BIN * fps))
+    # frame f + j (j = 1, 2, ...) lies j / fps s after the snapshot: in bin floor(j / 7.5)
+    ahead_frames = np.arange(1, int(round(OCCUPANCY_BIN * OCCUPANCY_BINS * fps)) + 1)
+    bins = np.minimum((ahead_frames / (OCCUPANCY_BIN * fps) + 1e-9).astype(int),
+                      OCCUPANCY_BINS - 1)  # fmt: skip
     truth, contact, contact_truth, occupied = [], [], [], []
     nan = np.full((2, 3), np.nan)
     for f in frames:
@@ -175,6 +178,9 @@ def record_shift(workcell, seed: int, planner: str, shift=None, history_seconds:
         "seen_now": np.stack([o.seen_now for o in obs]),
         "truth": labels.truth, "contact": labels.contact, "contact_truth": labels.contact_truth,
         "occupied": labels.occupied,
+        # the shift's truth, so labels can be made again by another rule
+        "shift_truth": history.astype(np.float32), "arrivals": arrivals,
+        "snapshot_frames": np.array([f for _, _, f in snaps], dtype=int),
     }  # fmt: skip
 
 

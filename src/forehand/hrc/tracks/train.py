@@ -24,8 +24,9 @@ def shift_files(folder: str | Path) -> dict[int, Path]:
         if match:
             files[int(match.group(1))] = path
     if not files:
-        raise FileNotFoundError(f"{folder}: no shift_SEED.npz files (record them with "
-                                "forehand tracks record)")
+        raise FileNotFoundError(
+            f"{folder}: no shift_SEED.npz files (record them with " "forehand tracks record)"
+        )
     return files
 
 
@@ -43,13 +44,17 @@ def train_from_folder(data, out, config=None, resume: bool = False, progress: bo
     val = [files[s] for s in files if s % VALIDATION_EVERY == VALIDATION_EVERY - 1]
     train = [files[s] for s in files if s % VALIDATION_EVERY != VALIDATION_EVERY - 1]
     if not val or not train:
-        raise ValueError(f"{data}: need shifts for training and validation (seed % 10 == 9 "
-                         f"validates); got {len(train)} and {len(val)}")
+        raise ValueError(
+            f"{data}: need shifts for training and validation (seed % 10 == 9 "
+            f"validates); got {len(train)} and {len(val)}"
+        )
     workcell = make_layout(min(files), family or LayoutFamily())
     cell = cell_record(table_size(workcell), camera_record(workcell))
     train_t = training_tensors(load_records(train, config.model))
     val_t = training_tensors(load_records(val, config.model))
     if progress:
-        print(f"{len(train)} training shifts ({len(train_t['history'])} samples), {len(val)} "
-              f"validation shifts ({len(val_t['history'])} samples)")
+        print(
+            f"{len(train)} training shifts ({len(train_t['history'])} samples), {len(val)} "
+            f"validation shifts ({len(val_t['history'])} samples)"
+        )
     return train_tracks(config, train_t, val_t, out, cell, resume=resume, progress=progress)

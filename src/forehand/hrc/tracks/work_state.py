@@ -76,8 +76,7 @@ def work_state_from_worker(workcell: Workcell, worker, orders: dict) -> WorkStat
     routine = worker.person.routine
     fps = worker.fps
     units = tuple(
-        OpenUnit(u.workpiece, len(u.done), len(u.steps), bool(u.gated(board)))
-        for u in worker.units
+        OpenUnit(u.workpiece, len(u.done), len(u.steps), bool(u.gated(board))) for u in worker.units
     )
     hands = []
     for hand in worker.hands:
@@ -105,4 +104,3 @@ def work_state_from_worker(workcell: Workcell, worker, orders: dict) -> WorkStat
         bool(worker.person.right_handed), int(board.units), int(board.units_done), units,
         tuple(int(w) for w in board.pending()), (hands[0], hands[1]), order,
     )  # fmt: skip
-
