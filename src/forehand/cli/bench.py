@@ -76,10 +76,11 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    help="the fixed workload: units of work per shift (default 8)")
     c.add_argument("--seconds", type=float, default=300.0, metavar="S",
                    help="a shift ends unfinished after S seconds (default 300)")
-    c.add_argument("--forecaster", default="routine", metavar="NAME",
-                   help="what a bare 'proactive' in --planners plans on: routine, knowable, "
-                   "perfect, constant-velocity, default (the shipped video forecaster on the "
-                   "shift's frames) or a checkpoint .pt (default routine)")
+    c.add_argument("--forecaster", default="track", metavar="NAME",
+                   help="what a bare 'proactive' in --planners plans on: track (the shipped "
+                   "track forecaster), video (the shipped video forecaster on the shift's "
+                   "frames), routine, knowable, perfect, constant-velocity, or a checkpoint .pt "
+                   "of either forecaster (default track)")
     c.add_argument("--planners", default=",".join(_default_planners()), metavar="LIST",
                    help="comma list of static, reactive, proactive[:FORECAST] (default: %(default)s)")
     c.add_argument("--deviation", default="0.1", metavar="RATES",
@@ -94,8 +95,8 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 
 
 def _default_planners() -> tuple[str, ...]:
-    return ("static", "reactive", "proactive:constant-velocity", "proactive:routine",
-            "proactive:knowable", "proactive:perfect")  # fmt: skip
+    return ("static", "reactive", "proactive:track", "proactive:constant-velocity",
+            "proactive:routine", "proactive:knowable", "proactive:perfect")  # fmt: skip
 
 
 def _seed_list(text: str) -> tuple[int, ...]:
@@ -184,16 +185,18 @@ def run_collab(args: argparse.Namespace) -> int:
         split_seeds,
         with_deviation,
     )
-    from forehand.hrc.loop.shift import ShiftConfig, is_video_forecaster
+    from forehand.hrc.loop.shift import ShiftConfig, is_track_forecaster, is_video_forecaster
     from forehand.hrc.loop.shift_forecasts import FORECASTS
 
-    if args.forecaster not in FORECASTS and not is_video_forecaster(args.forecaster):
-        raise ValueError(
-            f"--forecaster: unknown {args.forecaster!r}; known: {', '.join(FORECASTS)}, default "
-            "or a checkpoint .pt"
-        )
     if args.forecaster.endswith(".pt") and not Path(args.forecaster).is_file():
         raise FileNotFoundError(f"--forecaster: {args.forecaster}: checkpoint not found")
+    known = (args.forecaster in FORECASTS or is_video_forecaster(args.forecaster)
+             or is_track_forecaster(args.forecaster))  # fmt: skip
+    if not known:
+        raise ValueError(
+            f"--forecaster: unknown {args.forecaster!r}; known: track, video, "
+            f"{', '.join(FORECASTS)} or a checkpoint .pt"
+        )
     planners = tuple(
         f"proactive:{args.forecaster}" if p.strip() == "proactive" else p.strip()
         for p in args.planners.split(",") if p.strip()

@@ -44,6 +44,7 @@ SPLITS = {"dev": (0, 100_000), "heldout": (1_000_000, 2_000_000)}
 DEFAULT_PLANNERS = (
     "static",
     "reactive",
+    "proactive:track",
     "proactive:constant-velocity",
     "proactive:routine",
     "proactive:knowable",

@@ -58,7 +58,7 @@ class DemoConfig:
 
     # A held-out shift of a person with a routine, per planner (forehand.hrc.loop.demo_shifts)
     shift_units: int = 4
-    shift_planners: tuple[str, ...] = ("static", "reactive", "proactive:routine",
+    shift_planners: tuple[str, ...] = ("static", "reactive", "proactive:track",
                                        "proactive:knowable")  # fmt: skip
     episodes: int = 6
     seconds: float = 45.0  # per episode: the person stays about as long as the robot works

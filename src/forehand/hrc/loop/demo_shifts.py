@@ -22,7 +22,7 @@ from forehand.hrc.loop.collab import split_seeds
 from forehand.hrc.loop.shift import ShiftConfig, ShiftRun, run_shift
 from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
 
-DEMO_PLANNERS = ("static", "reactive", "proactive:routine", "proactive:knowable")
+DEMO_PLANNERS = ("static", "reactive", "proactive:track", "proactive:knowable")
 SWEEP_FILE = "collab_sweep.json"
 
 

@@ -1,0 +1,121 @@
+"""The track forecaster on held-out shifts and on LASA handwriting, and its speed.
+
+    python benchmarks/tracks.py                 # the shipped checkpoint, 60 held-out shifts
+    python benchmarks/tracks.py --checkpoint runs/tracks/best.pt
+
+Records the held-out shifts first when ``--data`` has none (``forehand tracks record --split
+heldout --routine``: seeds from 1 000 000, people, routines and layouts never trained on), then
+scores the forecaster and its baselines (``forehand.hrc.tracks.evaluate``), runs the LASA
+benchmark (``forehand.forecasting.lasa``) and times one forecast (median of 200, one thread).
+Writes ``benchmarks/results/tracks.md``, ``tracks.json`` and ``tracks_reliability.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+from _results import RESULTS, parse_args, provenance, write_report
+
+
+def forecast_seconds(checkpoint: str, data: Path, repeats: int = 200) -> float:
+    """Median wall time (s) of one forecast (observation -> prediction), one thread."""
+    from forehand.forecasting.track_data import load_records
+    from forehand.hrc.cell.layouts import make_layout
+    from forehand.hrc.tracks.features import TrackObservation
+    from forehand.hrc.tracks.forecaster import TrackForecaster
+    from forehand.hrc.tracks.train import shift_files
+
+    seed, path = next(iter(sorted(shift_files(data).items())))
+    cell = make_layout(seed)
+    forecaster = TrackForecaster(checkpoint, cell, threads=1)
+    r = load_records([path], forecaster.config)
+    w = len(cell.workpieces)
+    times = []
+    for i in range(min(repeats, len(r["history"]))):
+        obs = TrackObservation(float(r["t0"][i]), r["history"][i], r["context"][i],
+                               r["workpieces"][i, :w], r["anchors"][i], r["seen_now"][i])  # fmt: skip
+        tic = time.perf_counter()
+        forecaster.predict(obs)
+        times.append(time.perf_counter() - tic)
+    return statistics.median(times)
+
+
+def replan_seconds(checkpoint: str, seeds) -> dict[str, float]:
+    """Wall time of the probabilistic planner's replans on the track forecaster (the forecast
+    included: it is made inside the plan call) over whole held-out shifts, one process."""
+    import numpy as np
+
+    from forehand.hrc.cell.layouts import make_layout
+    from forehand.hrc.loop.shift import ShiftConfig, run_shift
+
+    seconds = []
+    for seed in seeds:
+        run = run_shift(make_layout(seed), seed, f"proactive:{checkpoint}", ShiftConfig(units=8))
+        seconds += [d.solve_seconds for t, d in run.log.decisions]
+    s = np.array(seconds)
+    return {"replans": int(len(s)), "median": float(np.median(s)),
+            "p90": float(np.percentile(s, 90)), "max": float(s.max())}  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--checkpoint", default="track")
+    parser.add_argument("--data", type=Path, default=Path("data/tracks_heldout"))
+    parser.add_argument("--episodes", type=int, default=60)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--lasa-epochs", type=int, default=20)
+    args = parse_args(parser)
+    from forehand.forecasting.lasa import format_lasa, run_lasa
+    from forehand.hrc.loop.collab import split_seeds
+    from forehand.hrc.loop.shift import track_checkpoint
+    from forehand.hrc.tracks.evaluate import evaluate_folder, format_evaluation, reliability_plot
+    from forehand.hrc.tracks.record import record_dataset
+
+    meta = provenance()
+    checkpoint = track_checkpoint(args.checkpoint)
+    started = time.perf_counter()
+    record_dataset(args.data, split_seeds("heldout", args.episodes), workers=args.workers,
+                   routine=True)  # fmt: skip
+    result = evaluate_folder(checkpoint, args.data)
+    lasa = run_lasa(epochs=args.lasa_epochs, threads=args.workers, progress=False)
+    seconds = forecast_seconds(checkpoint, args.data)
+    replans = replan_seconds(checkpoint, split_seeds("heldout", 3))
+    wall = time.perf_counter() - started
+    reliability_plot(result, RESULTS / "tracks_reliability.png")
+    document = {"provenance": meta, "checkpoint": str(checkpoint), "heldout": result,
+                "lasa": lasa, "forecast_seconds_median": seconds, "replan_seconds": replans}  # fmt: skip
+    (RESULTS / "tracks.json").write_text(json.dumps(document, indent=1))
+    body = [
+        f"Checkpoint `{Path(checkpoint).name}`; held-out shifts (seeds from 1 000 000: people, "
+        "routines and layouts never trained on), a snapshot every 0.5 s; the simulated tracker "
+        "(50 ms latency, 1 cm noise, dropouts, occlusion by the arm) as in the loop; pixels of "
+        f"the cell's 320 x 240 camera. Wall {wall / 60:.1f} min.",
+        "",
+        "## Held-out shifts",
+        "",
+        format_evaluation(result),
+        "",
+        "![reliability](tracks_reliability.png)",
+        "",
+        "## LASA handwriting (real pen motion)",
+        "",
+        format_lasa(lasa),
+        "",
+        "## Speed",
+        "",
+        f"One forecast (features already built, network and post-processing): median "
+        f"{1000 * seconds:.2f} ms on one thread. A replan of the probabilistic planner on it "
+        f"(the forecast, occupancy windows, DynamicVNS, expected-cost rollouts over the likely "
+        f"futures), {replans['replans']} replans of 3 held-out shifts: median "
+        f"{1000 * replans['median']:.1f} ms, p90 {1000 * replans['p90']:.1f} ms, max "
+        f"{1000 * replans['max']:.1f} ms.",
+    ]
+    write_report("tracks", "Track forecaster: held-out shifts and LASA", "\n".join(body))
+
+
+if __name__ == "__main__":
+    main()
