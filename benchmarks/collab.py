@@ -104,8 +104,9 @@ def main() -> None:
     if not args.quick:
         from forehand.hrc.loop.collab_plots import plot_deviation_sweep
 
-        plot_deviation_sweep(document, RESULTS / "collab_deviation.png")
-        write_sweep_for_demo(document, meta)
+        if len(document["sections"]) > 1:  # a sweep: its picture, and the demo's copy of it
+            plot_deviation_sweep(document, RESULTS / "collab_deviation.png")
+            write_sweep_for_demo(document, meta)
         (RESULTS / "collab.json").write_text(json.dumps(document, indent=1, allow_nan=True))
         write_report("collab", "Collaboration benchmark: planners on shifts of a person with a routine",
                      "\n".join(parts))  # fmt: skip
