@@ -110,12 +110,16 @@ def provenance(allow_dirty: bool | None = None) -> dict[str, str]:
     }
 
 
-def write_report(name: str, title: str, body: str, allow_dirty: bool | None = None) -> Path:
+def write_report(
+    name: str, title: str, body: str, allow_dirty: bool | None = None, meta: dict | None = None
+) -> Path:
     """Write benchmarks/results/<name>.md with provenance; returns the path.
 
-    Refuses a tree with uncommitted changes (:class:`DirtyTreeError`, see :func:`commit`).
+    Refuses a tree with uncommitted changes (:class:`DirtyTreeError`, see :func:`commit`);
+    ``meta``: the provenance taken when the run started (a long run records the code it
+    started from, whatever was edited meanwhile).
     """
-    meta = provenance(allow_dirty)  # before anything is written
+    meta = meta or provenance(allow_dirty)  # before anything is written
     RESULTS.mkdir(parents=True, exist_ok=True)
     lines = [f"# {title}", ""] + [f"- {k}: {v}" for k, v in meta.items()] + ["", body, ""]
     path = write_atomic(RESULTS / f"{name}.md", "\n".join(lines))

@@ -114,7 +114,8 @@ def main() -> None:
         f"{1000 * replans['median']:.1f} ms, p90 {1000 * replans['p90']:.1f} ms, max "
         f"{1000 * replans['max']:.1f} ms.",
     ]
-    write_report("tracks", "Track forecaster: held-out shifts and LASA", "\n".join(body))
+    write_report("tracks", "Track forecaster: held-out shifts and LASA", "\n".join(body),
+                 meta=meta)
 
 
 if __name__ == "__main__":

@@ -38,7 +38,7 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--overwrite", action="store_true", help="replace a shipped checkpoint")
     args = parser.parse_args()
-    from _results import write_report
+    from _results import provenance, write_report
 
     from forehand.forecasting.track_train import TrackTrainConfig
     from forehand.hrc.loop.collab import split_seeds
@@ -49,6 +49,7 @@ def main() -> int:
     if SHIPPED.exists() and not args.overwrite:
         print(f"{SHIPPED} exists; --overwrite to replace it", file=sys.stderr)
         return 2
+    meta = provenance()  # the code it starts from (refuses a dirty tree now, not at the end)
     started = time.perf_counter()
     dev, heldout, run = (args.work / n for n in ("tracks_dev", "tracks_heldout", "tracks_run"))
     record_dataset(dev, range(args.train_shifts), workers=args.workers)
@@ -95,7 +96,7 @@ def main() -> int:
         ),  # fmt: skip
     ]
     write_report("track_forecaster", "Track forecaster: training and the shipping decision",
-                 "\n".join(body))  # fmt: skip
+                 "\n".join(body), meta=meta)  # fmt: skip
     return 0 if beats else 1
 
 

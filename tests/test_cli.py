@@ -100,3 +100,16 @@ def test_bench_tsptw_writes_csv_and_summary(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "bk-hit%" in out.stdout and "Dumas" in out.stdout
     assert len(out_csv.read_text().splitlines()) == 2
+
+
+def test_tracks_commands_say_what_is_wrong_with_their_input(tmp_path):
+    """`forehand tracks`: an empty data folder, a missing checkpoint, a history out of range."""
+    empty = forehand("tracks", "train", "--data", str(tmp_path), "--out", str(tmp_path / "r"))
+    assert empty.returncode == 2 and "no shift_SEED.npz files" in empty.stderr
+    missing = forehand("tracks", "evaluate", "--data", str(tmp_path), "--checkpoint",
+                       str(tmp_path / "none.pt"))  # fmt: skip
+    assert missing.returncode == 2 and "none.pt: checkpoint not found" in missing.stderr
+    short = forehand("tracks", "record", "--out", str(tmp_path), "--history", "1")
+    assert short.returncode == 2 and "--history must be within 2-30 s" in short.stderr
+    help_text = forehand("tracks", "--help").stdout
+    assert all(step in help_text for step in ("record", "train", "evaluate", "lasa"))

@@ -1,7 +1,9 @@
 """``forehand demo``: a held-out shift per planner, then every planner on the paper's scenario.
 
-First a short held-out shift of a person with a routine (:mod:`forehand.hrc.loop.demo_shifts`:
-``shift_gantt.png``, ``shift_comparison.md`` and ``deviation_gain.png``, the benchmark's
+First a short held-out shift of a person with a routine for static, reactive, and the
+proactive planner on the shipped track forecaster (``forehand/data/track_forecaster.pt``, made
+by ``scripts/train_track_forecaster.py``) and on knowable forecasts
+(:mod:`forehand.hrc.loop.demo_shifts`: ``shift_gantt.png``, ``shift_comparison.md`` and ``deviation_gain.png``, the benchmark's
 throughput gain over reactive against the deviation rate). Then the paper's scenario: the
 default workcell (4 workpieces, the paper's layout), seeded hand episodes, and the five
 planners (static, reactive, paper, proactive, oracle) under the same safety supervisor. The
