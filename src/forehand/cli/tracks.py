@@ -31,6 +31,10 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also record the routine model's forecasts (the evaluation's baseline)",
     )
+    r.add_argument("--video", action="store_true",
+                   help="also the shipped video forecaster on the shift's rendered frames (slow)")
+    r.add_argument("--every", type=float, default=0.5, metavar="S",
+                   help="seconds between snapshots (default 0.5)")
     r.add_argument("--workers", type=int, default=2)
     r.set_defaults(run=run_record)
 
@@ -89,8 +93,11 @@ def run_record(args: argparse.Namespace) -> int:
 
     if not 2.0 <= args.history <= 30.0:
         raise ValueError(f"--history must be within 2-30 s, got {args.history}")
+    if not args.every > 0:
+        raise ValueError(f"--every must be positive, got {args.every}")
     paths = record_dataset(args.out, _seeds(args), history_seconds=args.history,
-                           workers=args.workers, routine=args.routine)  # fmt: skip
+                           workers=args.workers, routine=args.routine, video=args.video,
+                           every=args.every)  # fmt: skip
     print(f"{len(paths)} shift files in {args.out}")
     return 0
 

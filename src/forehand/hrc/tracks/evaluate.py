@@ -167,6 +167,9 @@ def evaluate_records(forecaster, records: dict, workcell, threshold: float = 0.5
                     key_routine[i, h, :, k] = np.interp(times[i], grid, routine[i, h, :, k])
         key_routine = np.where(np.isfinite(key_routine), key_routine, key_no_motion)
         methods["routine"] = (key_routine, z)
+    if "video" in records:  # the video forecaster (UniFormer) on the same samples, anchored
+        video = records["video"]
+        methods["video"] = (np.where(np.isfinite(video), video, key_no_motion), z)
     table = displacement_table(forecaster.camera, truth_key, methods)
     y = records["occupied"][:, :w].astype(np.float64)
     p_track = np.stack([p.forecast.occupancy.probabilities for p in predictions])
@@ -253,7 +256,7 @@ def format_evaluation(result: dict) -> str:
                      f"{keys} |")  # fmt: skip
     if "track" in table:
         ours = table["track"]["MDisp"]
-        for name in ("no-motion", "constant-velocity", "routine"):
+        for name in ("no-motion", "constant-velocity", "routine", "video"):
             if name in table:
                 change = 100 * (ours / table[name]["MDisp"] - 1)
                 lines.append(f"\ntrack forecaster M.Disp vs {name}: {change:+.1f} %")

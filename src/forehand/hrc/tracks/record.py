@@ -51,9 +51,11 @@ class ShiftObserver:
     on demand (for the forecaster the planner asks)."""
 
     def __init__(self, history_seconds: float = 4.0, every: float | None = None,
-                 start: float = 1.0, routine: bool = False) -> None:  # fmt: skip
+                 start: float = 1.0, routine: bool = False, video: bool = False) -> None:  # fmt: skip
         self.history_seconds, self.every, self.start = history_seconds, every, start
         self.routine = routine  # also snapshot the routine model's forecast (a baseline)
+        self.video = video  # and the shipped video forecaster's, on the shift's frames
+        self.video_keys: list[np.ndarray] = []
         self.snapshots: list[tuple[TrackObservation, np.ndarray | None, int]] = []
         self._next = start
 
@@ -67,7 +69,31 @@ class ShiftObserver:
             from forehand.hrc.loop.shift_forecasts import RoutineForecast
 
             self._routine = RoutineForecast(workcell, worker, self.warm / worker.fps)
+        if self.video:
+            self._start_video()
         hands.listeners.append(self._heard)
+
+    def _start_video(self) -> None:
+        from forehand.hrc.loop.shift import VIDEO_FRAME, _video_forecaster
+        from forehand.hrc.loop.shift_frames import ShiftFrames, video_forecast
+        from forehand.hrc.loop.suite import with_image_size
+        from forehand.hrc.planning.tracks import anchor_to_observed, hand_points_m
+
+        cell = with_image_size(self.workcell, VIDEO_FRAME)
+        camera = cell.make_camera()
+        self.arm_path: list[np.ndarray] = []
+        frames = ShiftFrames(cell, self.worker, self.arm_path, self.warm)
+        forecast = video_forecast(cell, frames, _video_forecaster("video"),
+                                  self.warm / self.worker.fps)  # fmt: skip
+
+        def key_points(now: float, hands_now: np.ndarray) -> np.ndarray:
+            made = forecast(now)
+            if made is None:
+                return np.full((2, 5, 2), np.nan)
+            # as the loop uses it: each hand's forecast moved onto the hand seen now
+            return hand_points_m(anchor_to_observed(made, hands_now, camera), camera)
+
+        self._video_keys = key_points
 
     def work(self) -> WorkState:
         return work_state_from_worker(self.workcell, self.worker, self.orders)
@@ -77,10 +103,14 @@ class ShiftObserver:
 
     def _heard(self, now: float, report) -> None:
         self.builder.observe(report, tool_position(self.robot.q, self.base))
+        if self.video:
+            self.arm_path.append(self.robot.q.copy())
         if self.every is not None and now + 1e-9 >= self._next:
             self._next += self.every
             frame = self.warm + int(math.floor(now * self.worker.fps + 1e-9))
             routine = grid_points(*self._routine(now), now) if self.routine else None
+            if self.video:
+                self.video_keys.append(self._video_keys(now, report.positions_m))
             self.snapshots.append((self.observation(now), routine, frame))
 
 
@@ -154,12 +184,13 @@ def label_snapshots(workcell, history: np.ndarray, frames: Sequence[int], arriva
 
 def record_shift(workcell, seed: int, planner: str, shift=None, history_seconds: float = 4.0,
                  every: float = 0.5, routines=None, routine: bool = False,
-                 ) -> dict[str, np.ndarray]:  # fmt: skip
+                 video: bool = False) -> dict[str, np.ndarray]:  # fmt: skip
     """One shift's snapshots and labels as arrays (module docstring); ``routine``: also the
-    routine model's forecast at every snapshot (the evaluation's baseline)."""
+    routine model's forecast at every snapshot (the evaluation's baseline); ``video``: also the
+    shipped video forecaster's key points on the shift's rendered frames (slow: rendering)."""
     from forehand.hrc.loop.shift import run_shift
 
-    observer = ShiftObserver(history_seconds, every, routine=routine)
+    observer = ShiftObserver(history_seconds, every, routine=routine, video=video)
     run = run_shift(workcell, seed, planner, shift, routines=routines, observer=observer)
     worker = run.worker
     history = np.array(worker.history).reshape(-1, 2, 3)
@@ -168,6 +199,9 @@ def record_shift(workcell, seed: int, planner: str, shift=None, history_seconds:
     labels = label_snapshots(workcell, history, [f for _, _, f in snaps], arrivals, worker.fps)
     obs = [o for o, _, _ in snaps]
     extra = {"routine": np.stack([r for _, r, _ in snaps])} if routine else {}
+    if video:
+        keep = [i for i, (_, _, f) in enumerate(observer.snapshots) if f < len(history)]
+        extra["video"] = np.stack([observer.video_keys[i] for i in keep])
     return extra | {
         "seed": np.array(seed), "planner": np.array(planner),
         "t0": np.array([o.t0 for o in obs]),
@@ -185,12 +219,13 @@ def record_shift(workcell, seed: int, planner: str, shift=None, history_seconds:
 
 
 def _record_job(job) -> str:
-    out, seed, planner, shift, history_seconds, family, routine = job
+    out, seed, planner, shift, history_seconds, family, routine, video, every = job
     path = Path(out) / f"shift_{seed}.npz"
     if path.exists():
         return str(path)
     workcell = make_layout(seed, family)
-    arrays = record_shift(workcell, seed, planner, shift, history_seconds, routine=routine)
+    arrays = record_shift(workcell, seed, planner, shift, history_seconds, every,
+                          routine=routine, video=video)  # fmt: skip
     with atomic_path(path) as tmp:
         np.savez_compressed(tmp, **arrays)
     return str(path)
@@ -199,7 +234,8 @@ def _record_job(job) -> str:
 def record_dataset(out: str | os.PathLike, seeds: Sequence[int], shift=None,
                    history_seconds: float = 4.0, family: LayoutFamily | None = None,
                    planners: Sequence[str] = RECORDING_PLANNERS, workers: int = 1,
-                   progress: bool = True, routine: bool = False) -> list[Path]:  # fmt: skip
+                   progress: bool = True, routine: bool = False,
+                   video: bool = False, every: float = 0.5) -> list[Path]:  # fmt: skip
     """Record ``seeds`` into ``out`` (module docstring); the robot of seed s is
     ``planners[s % len(planners)]``; ``routine``: with the routine model's forecasts (for
     evaluation). Returns the shift files."""
@@ -209,7 +245,7 @@ def record_dataset(out: str | os.PathLike, seeds: Sequence[int], shift=None,
     out.mkdir(parents=True, exist_ok=True)
     family = family or LayoutFamily()
     jobs = [(str(out), int(s), planners[int(s) % len(planners)], shift, history_seconds, family,
-             routine) for s in seeds]  # fmt: skip
+             routine, video, every) for s in seeds]  # fmt: skip
     bar = tqdm(total=len(jobs), desc="recording shifts", unit="shift", disable=not progress)
     paths = []
     if workers <= 1:
