@@ -40,7 +40,7 @@ class ProbabilisticConfig(OracleConfig):
     """The proactive planner's settings plus ``risk`` (the occupancy probability that makes a
     bin busy) and ``min_future_weight`` (futures less likely than this are not rolled out)."""
 
-    risk: float = 0.5
+    risk: float = 0.7  # tuned on development shifts: benchmarks/results/track_planner_tuning.md
     min_future_weight: float = 0.15
 
     def __post_init__(self) -> None:
