@@ -66,6 +66,13 @@ def main() -> None:
     parser.add_argument("--checkpoint", default="track")
     parser.add_argument("--data", type=Path, default=Path("data/tracks_heldout"))
     parser.add_argument("--episodes", type=int, default=60)
+    parser.add_argument("--video-data", type=Path, default=Path("data/tracks_heldout_video"))
+    parser.add_argument(
+        "--video-episodes",
+        type=int,
+        default=10,
+        help="held-out shifts on which the video forecaster is scored too",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--lasa-epochs", type=int, default=20)
     args = parse_args(parser)
@@ -81,13 +88,17 @@ def main() -> None:
     record_dataset(args.data, split_seeds("heldout", args.episodes), workers=args.workers,
                    routine=True)  # fmt: skip
     result = evaluate_folder(checkpoint, args.data)
+    # the same first shifts again, with the video forecaster on their rendered frames
+    record_dataset(args.video_data, split_seeds("heldout", args.video_episodes),
+                   workers=args.workers, routine=True, video=True)  # fmt: skip
+    video = evaluate_folder(checkpoint, args.video_data)
     lasa = run_lasa(epochs=args.lasa_epochs, threads=args.workers, progress=False)
     seconds = forecast_seconds(checkpoint, args.data)
     replans = replan_seconds(checkpoint, split_seeds("heldout", 3))
     wall = time.perf_counter() - started
     reliability_plot(result, RESULTS / "tracks_reliability.png")
     document = {"provenance": meta, "checkpoint": str(checkpoint), "heldout": result,
-                "lasa": lasa, "forecast_seconds_median": seconds, "replan_seconds": replans}  # fmt: skip
+                "video_heldout": video, "lasa": lasa, "forecast_seconds_median": seconds, "replan_seconds": replans}  # fmt: skip
     (RESULTS / "tracks.json").write_text(json.dumps(document, indent=1))
     body = [
         f"Checkpoint `{Path(checkpoint).name}`; held-out shifts (seeds from 1 000 000: people, "
@@ -100,6 +111,14 @@ def main() -> None:
         format_evaluation(result),
         "",
         "![reliability](tracks_reliability.png)",
+        "",
+        f"## With the video forecaster, the first {args.video_episodes} held-out shifts",
+        "",
+        "The same samples scored for every forecast, the video forecaster (the shipped UniFormer "
+        "XXS on the shift's 160 x 120 frames rendered from what happened, each hand's forecast "
+        "moved onto the hand seen now, as the loop uses it) included:",
+        "",
+        format_evaluation(video),
         "",
         "## LASA handwriting (real pen motion)",
         "",
@@ -114,8 +133,7 @@ def main() -> None:
         f"{1000 * replans['median']:.1f} ms, p90 {1000 * replans['p90']:.1f} ms, max "
         f"{1000 * replans['max']:.1f} ms.",
     ]
-    write_report("tracks", "Track forecaster: held-out shifts and LASA", "\n".join(body),
-                 meta=meta)
+    write_report("tracks", "Track forecaster: held-out shifts and LASA", "\n".join(body), meta=meta)
 
 
 if __name__ == "__main__":
