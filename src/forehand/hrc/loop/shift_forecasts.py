@@ -30,6 +30,7 @@ import numpy as np
 
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.sim.worker import JobBoard, Person, Worker, sequences
+from forehand.hrc.tracks.work_state import estimated_order
 
 FORECASTS = ("routine", "knowable", "perfect", "constant-velocity")
 HORIZON = 8.0  # s
@@ -99,18 +100,10 @@ class RoutineForecast:
 
     def sequence(self) -> tuple[int, ...]:
         """The person's order through the workpieces that explains the most of the transitions
-        between the units they did (the rows order before there are any)."""
+        between the units they did (ties, and no units yet: the first by name, ``nearest``)."""
         started = [(u, w) for u, w, _, _ in self.worker.units_log]
         started += [(u.index, u.workpiece) for u in self.worker.units]
-        pieces = [w for _, w in sorted(started)]
-        best, score = self.orders["rows"], -1
-        for name in sorted(self.orders):
-            order = self.orders[name]
-            n = len(order)
-            hits = sum(order[(order.index(a) + 1) % n] == b for a, b in zip(pieces, pieces[1:]))
-            if hits > score:
-                best, score = order, hits
-        return best
+        return estimated_order(self.orders, [w for _, w in sorted(started)])
 
     def __call__(self, now: float):
         worker = self.worker
