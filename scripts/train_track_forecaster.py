@@ -67,8 +67,8 @@ def main() -> int:
         shutil.copyfile(run / "best.pt", SHIPPED)
     log = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     body = [
-        f"Recorded {args.train_shifts} development and {args.test_shifts} held-out shifts in "
-        f"{recorded / 60:.1f} min; trained {len(log)} epochs in {log[-1]['seconds'] / 60:.1f} min "
+        f"{args.train_shifts} development and {args.test_shifts} held-out shifts (recorded in "
+        f"{recorded / 60:.1f} min; 0 when they were there already and reused); trained {len(log)} epochs in {log[-1]['seconds'] / 60:.1f} min "
         f"({best['parameters']} parameters, best epoch {best['epoch']}); settings "
         "`configs/tracks.toml`.",
         "",
