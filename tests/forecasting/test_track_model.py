@@ -100,7 +100,7 @@ def test_a_few_steps_of_training_lower_the_loss():
         opt.zero_grad()
         loss.backward()
         opt.step()
-    assert float(loss) < first - 0.5
+    assert float(loss.detach()) < first - 0.5
 
 
 def test_settings_refuse_history_outside_two_to_thirty_seconds():
