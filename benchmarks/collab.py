@@ -25,10 +25,12 @@ from _results import RESULTS, parse_args, provenance, write_report
 from forehand.hrc.loop.collab import (
     BenchSettings,
     format_summary,
+    relative_difference,
     run_to_file,
     section_results,
     split_seeds,
     summary,
+    values,
     with_deviation,
 )
 from forehand.hrc.loop.shift import ShiftConfig
@@ -156,6 +158,21 @@ def targets(document: dict) -> str:
         -50,
         below=True,
     )
+    # the track forecaster's (issue 12): the same bars, and within 5 % of knowable
+    check("proactive:track >= +15 % throughput", "proactive:track",
+          "throughput_vs_reactive_pct", 15)  # fmt: skip
+    check("proactive:track <= -50 % stops per minute", "proactive:track",
+          "stops_vs_reactive_pct", -50, below=True)  # fmt: skip
+    results = section_results(document["sections"][name])
+    if {"proactive:track", "proactive:knowable"} <= set(planners):
+        mean, low, high = relative_difference(
+            values(results, "proactive:track", "throughput"),
+            values(results, "proactive:knowable", "throughput"),
+        )
+        lines.append(
+            f"| proactive:track throughput within 5 % of proactive:knowable | {mean:+.1f} % "
+            f"[{low:+.1f}, {high:+.1f}] | {'yes' if low >= -5 else 'no'} |"
+        )
     return "\n".join(lines)
 
 
