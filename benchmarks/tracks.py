@@ -61,6 +61,24 @@ def replan_seconds(checkpoint: str, seeds) -> dict[str, float]:
             "p90": float(np.percentile(s, 90)), "max": float(s.max())}  # fmt: skip
 
 
+def speed_only(args) -> None:
+    """The forecast and replan times alone, on an otherwise idle machine."""
+    from forehand.hrc.loop.collab import split_seeds
+    from forehand.hrc.loop.shift import track_checkpoint
+
+    meta = provenance()
+    checkpoint = track_checkpoint(args.checkpoint)
+    seconds = forecast_seconds(checkpoint, args.data)
+    replans = replan_seconds(checkpoint, split_seeds("heldout", 3))
+    body = (f"Checkpoint `{Path(checkpoint).name}`, nothing else running. One forecast: median "
+            f"{1000 * seconds:.2f} ms on one thread. A replan of the probabilistic planner on it, "
+            f"{replans['replans']} replans of 3 held-out shifts: median "
+            f"{1000 * replans['median']:.1f} ms, p90 {1000 * replans['p90']:.1f} ms, max "
+            f"{1000 * replans['max']:.1f} ms.")  # fmt: skip
+    print(body)
+    write_report("tracks_speed", "Track forecaster: forecast and replan time", body, meta=meta)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--checkpoint", default="track")
@@ -75,7 +93,14 @@ def main() -> None:
     )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--lasa-epochs", type=int, default=20)
+    parser.add_argument(
+        "--speed-only",
+        action="store_true",
+        help="only the forecast and replan times (results/tracks_speed.md)",
+    )
     args = parse_args(parser)
+    if args.speed_only:
+        return speed_only(args)
     from forehand.forecasting.lasa import format_lasa, run_lasa
     from forehand.hrc.loop.collab import split_seeds
     from forehand.hrc.loop.shift import track_checkpoint
