@@ -55,7 +55,7 @@ class TrackTrainConfig:
                 raise ValueError(f"train.{name} must be a positive integer, got {value!r}")
         for name in ("lr", "max_minutes"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"train.{name} must be a positive number, got {value!r}")
 
     @classmethod
@@ -246,7 +246,7 @@ def check_cell(state: dict, table_size: tuple[float, float], camera: dict, path)
 
 
 def _rounded(value):
-    if isinstance(value, (list, tuple)):
+    if isinstance(value, list | tuple):
         return [_rounded(v) for v in value]
     if isinstance(value, float):
         return round(value, 4)
