@@ -25,7 +25,7 @@ def forecast_seconds(checkpoint: str, data: Path, repeats: int = 200) -> float:
     """Median wall time (s) of one forecast (observation -> prediction), one thread."""
     from forehand.forecasting.track_data import load_records
     from forehand.hrc.cell.layouts import make_layout
-    from forehand.hrc.tracks.features import TrackObservation
+    from forehand.hrc.tracks.evaluate import observations_of
     from forehand.hrc.tracks.forecaster import TrackForecaster
     from forehand.hrc.tracks.train import shift_files
 
@@ -33,11 +33,8 @@ def forecast_seconds(checkpoint: str, data: Path, repeats: int = 200) -> float:
     cell = make_layout(seed)
     forecaster = TrackForecaster(checkpoint, cell, threads=1)
     r = load_records([path], forecaster.config)
-    w = len(cell.workpieces)
     times = []
-    for i in range(min(repeats, len(r["history"]))):
-        obs = TrackObservation(float(r["t0"][i]), r["history"][i], r["context"][i],
-                               r["workpieces"][i, :w], r["anchors"][i], r["seen_now"][i])  # fmt: skip
+    for obs in observations_of(r, len(cell.workpieces))[:repeats]:
         tic = time.perf_counter()
         forecaster.predict(obs)
         times.append(time.perf_counter() - tic)

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from forehand.atomic import write_atomic
+
 
 def add_parser(commands: argparse._SubParsersAction) -> None:
     p = commands.add_parser("tracks", help="the track forecaster: record, train, evaluate, lasa")
@@ -31,10 +33,18 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also record the routine model's forecasts (the evaluation's baseline)",
     )
-    r.add_argument("--video", action="store_true",
-                   help="also the shipped video forecaster on the shift's rendered frames (slow)")
-    r.add_argument("--every", type=float, default=0.5, metavar="S",
-                   help="seconds between snapshots (default 0.5)")
+    r.add_argument(
+        "--video",
+        action="store_true",
+        help="also the shipped video forecaster on the shift's rendered frames (slow)",
+    )
+    r.add_argument(
+        "--every",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="seconds between snapshots (default 0.5)",
+    )
     r.add_argument("--workers", type=int, default=2)
     r.set_defaults(run=run_record)
 
@@ -130,10 +140,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     result = evaluate_folder(_checkpoint(args.checkpoint), args.data, threshold=args.risk)
     print(format_evaluation(result))
     if args.json:
-        from forehand.atomic import atomic_path
-
-        with atomic_path(args.json) as tmp:
-            tmp.write_text(json.dumps(result, indent=1))
+        write_atomic(args.json, json.dumps(result, indent=1))
         print(f"written to {args.json}")
     if args.plot:
         reliability_plot(result, args.plot)
@@ -148,8 +155,5 @@ def run_lasa(args: argparse.Namespace) -> int:
     result = lasa(epochs=args.epochs, seed=args.seed)
     print(format_lasa(result))
     if args.json:
-        from forehand.atomic import atomic_path
-
-        with atomic_path(args.json) as tmp:
-            tmp.write_text(json.dumps(result, indent=1))
+        write_atomic(args.json, json.dumps(result, indent=1))
     return 0

@@ -72,7 +72,7 @@ def load_records(
     if not parts:
         raise TrackDataError("no shift files given")
     width = max(d["workpieces"].shape[1] for d in parts)
-    out: dict[str, list] = {k: [] for k in (*KEYS, "mask", "seed", "routine", "video", "t0", "seen_now")}
+    out: dict[str, list] = {k: [] for k in (*KEYS, "mask", "seed", "routine", "video", "t0")}
     for d in parts:
         s, w = d["workpieces"].shape[:2]
         pad = width - w

@@ -31,6 +31,30 @@ def _known_future() -> OccupancyConfig:
     return OccupancyConfig(uncertainty_growth=0.0)  # the future is known: no growth
 
 
+def dense_future(
+    points: np.ndarray, times: np.ndarray, state: PlanningState, what: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Dense hand tracks (points (K, 2, 3) at times (K,), NaN rows = hand absent) as the
+    planner plans on them: (2, K', 2) table points and (K',) times, the hands seen now
+    prepended when the tracks start later than now. ValueError naming ``what`` for tracks of
+    the wrong shape or with unordered times."""
+    points = np.asarray(points, dtype=np.float64)
+    times = np.asarray(times, dtype=np.float64)
+    if points.ndim != 3 or points.shape[1:] != (2, 3) or times.shape != points.shape[:1]:
+        raise ValueError(
+            f"{what} must give points (K, 2, 3) and times (K,), got {points.shape} and "
+            f"{times.shape}"
+        )
+    if not np.isfinite(times).all() or (np.diff(times) < 0).any():
+        raise ValueError(f"{what} times must be finite and non-decreasing")
+    points = points[..., :2]
+    if len(times) == 0 or times[0] > state.time:
+        now = np.asarray(state.hands_now_m, dtype=np.float64).reshape(1, 2, -1)[..., :2]
+        points = np.concatenate([now, points])
+        times = np.concatenate([[state.time], times])
+    return points.transpose(1, 0, 2), times
+
+
 @dataclass(frozen=True)
 class OracleConfig(ProactiveConfig):
     """The proactive planner's settings; by default without uncertainty growth."""
@@ -67,22 +91,7 @@ class OraclePlanner(ProactivePlanner):
     def _issue(self, state: PlanningState) -> str | None:
         if self.truth is None:
             return "no true future hands (OraclePlanner(truth=...) not given)"
-        future, times = self.truth(state.time)
-        future = np.asarray(future, dtype=np.float64)
-        times = np.asarray(times, dtype=np.float64)
-        if future.ndim != 3 or future.shape[1:] != (2, 3) or times.shape != future.shape[:1]:
-            raise ValueError(
-                f"truth(now) must give points (K, 2, 3) and times (K,), got "
-                f"{future.shape} and {times.shape}"
-            )
-        if not np.isfinite(times).all() or (np.diff(times) < 0).any():
-            raise ValueError("truth(now) times must be finite and non-decreasing")
-        future = future[..., :2]
-        if len(times) == 0 or times[0] > state.time:
-            now = np.asarray(state.hands_now_m, dtype=np.float64).reshape(1, 2, -1)[..., :2]
-            future = np.concatenate([now, future])
-            times = np.concatenate([[state.time], times])
-        self._future = (future.transpose(1, 0, 2), times)
+        self._future = dense_future(*self.truth(state.time), state, "truth(now)")
         return None
 
     def _prepared(self, state: PlanningState) -> PlanningState:
@@ -113,4 +122,4 @@ class OraclePlanner(ProactivePlanner):
         return self.config.horizon
 
 
-__all__ = ["OracleConfig", "OraclePlanner", "Truth"]
+__all__ = ["OracleConfig", "OraclePlanner", "Truth", "dense_future"]

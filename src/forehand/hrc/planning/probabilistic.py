@@ -28,7 +28,7 @@ import numpy as np
 from forehand.hrc.planning.common import OPEN, check_number
 from forehand.hrc.planning.contract import PlanningState
 from forehand.hrc.planning.intervals import free_windows, relative_intervals
-from forehand.hrc.planning.oracle import OracleConfig, OraclePlanner
+from forehand.hrc.planning.oracle import OracleConfig, OraclePlanner, dense_future
 from forehand.hrc.planning.tracks import Track
 from forehand.sequencing.dynamic import Cycle, DynamicInstance
 
@@ -53,21 +53,6 @@ class ProbabilisticConfig(OracleConfig):
             raise ValueError(
                 f"probabilistic.min_future_weight must be < 1, got {self.min_future_weight}"
             )
-
-
-def _dense(points: np.ndarray, times: np.ndarray, state: PlanningState):
-    points = np.asarray(points, dtype=np.float64)[..., :2]
-    times = np.asarray(times, dtype=np.float64)
-    if points.ndim != 3 or points.shape[1:] != (2, 2) or times.shape != points.shape[:1]:
-        raise ValueError(
-            f"a future must be points (K, 2, 3) and times (K,), got {points.shape} and "
-            f"{times.shape}"
-        )
-    if len(times) == 0 or times[0] > state.time:
-        now = np.asarray(state.hands_now_m, dtype=np.float64).reshape(1, 2, -1)[..., :2]
-        points = np.concatenate([now, points])
-        times = np.concatenate([[state.time], times])
-    return points.transpose(1, 0, 2), times
 
 
 class ProbabilisticPlanner(OraclePlanner):
@@ -97,7 +82,8 @@ class ProbabilisticPlanner(OraclePlanner):
         keep = weights >= min(self.settings.min_future_weight, weights.max())
         weights = weights[keep] / weights[keep].sum()
         kept = [f for f, k in zip(futures, keep) if k]
-        self._weighted = [(float(w), _dense(p, t, state)) for w, (_, p, t) in zip(weights, kept)]
+        self._weighted = [(float(w), dense_future(p, t, state, "a future"))
+                          for w, (_, p, t) in zip(weights, kept)]  # fmt: skip
         self._prediction = prediction
         self._future = self._weighted[int(np.argmax(weights))][1]  # the most likely
         return None

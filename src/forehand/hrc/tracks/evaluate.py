@@ -15,7 +15,8 @@ routine baseline):
   and the no-motion and routine tracks made into occupancy by the same rule as the labels; the
   reliability table (and plot).
 - **Busy-interval overlap** at the planner's horizon: intersection over union of the busy bins
-  (probability >= the risk threshold) with the true ones, pooled over samples and workpieces.
+  (probability >= the risk threshold) with the true ones, pooled over a shift's samples and
+  workpieces, then averaged over shifts.
 """
 
 from __future__ import annotations
@@ -126,23 +127,28 @@ def reliability(p: np.ndarray, y: np.ndarray, bins: int = 10) -> list[dict]:
     return rows
 
 
+def observations_of(records: dict, workpieces: int) -> list[TrackObservation]:
+    """The forecaster's observations of stacked shift records (one layout's, ``workpieces``
+    real rows; the padding dropped)."""
+    return [
+        TrackObservation(
+            float(records["t0"][i]),
+            records["history"][i],
+            records["context"][i],
+            records["workpieces"][i, :workpieces],
+            records["anchors"][i],
+        )  # fmt: skip
+        for i in range(len(records["history"]))
+    ]
+
+
 def evaluate_records(forecaster, records: dict, workcell, threshold: float = 0.5) -> dict:
     """Every metric of the module docstring on ``records`` (one layout's stacked samples;
     see :func:`evaluate_folder` for many)."""
     n = len(records["history"])
     w = len(workcell.workpieces)
     mask = records["mask"][:, :w]
-    observations = [
-        TrackObservation(
-            float(records["t0"][i]),
-            records["history"][i],
-            records["context"][i],
-            records["workpieces"][i, :w],
-            records["anchors"][i],
-            np.ones(2, bool),
-        )  # fmt: skip
-        for i in range(n)
-    ]
+    observations = observations_of(records, w)
     predictions = []
     for i in range(0, n, 512):
         predictions += forecaster.predict_batch(observations[i : i + 512])
@@ -188,14 +194,19 @@ def evaluate_records(forecaster, records: dict, workcell, threshold: float = 0.5
         "overlap": {
             k: overlap(v, y, mask, threshold) for k, v in occupancy.items() if k != "base rate"
         },
-        "_occupancy": (p_track, y, mask),
+        # the real workpieces' bins, flat, for the pooled reliability table
+        "_occupancy": (
+            p_track[np.broadcast_to(mask[..., None], y.shape)],
+            y[np.broadcast_to(mask[..., None], y.shape)],
+        ),  # fmt: skip
     }
 
 
 def evaluate_folder(checkpoint, folder, family: LayoutFamily | None = None,
                     threshold: float = 0.5, progress: bool = True) -> dict:  # fmt: skip
     """:func:`evaluate_records` over every shift file of ``folder`` (each on its own layout),
-    pooled: displacements weighted by their points, Brier and overlap over all bins."""
+    pooled: displacements and Brier scores averaged over shifts weighted by their samples, the
+    busy-bin overlap the mean of the shifts', the reliability table over every bin."""
     from tqdm import tqdm
 
     from forehand.forecasting.track_data import load_records
@@ -204,28 +215,24 @@ def evaluate_folder(checkpoint, folder, family: LayoutFamily | None = None,
 
     family = family or LayoutFamily()
     files = shift_files(folder)
-    pooled: dict = {"shifts": len(files), "samples": 0}
-    parts: dict[str, list] = {}
+    loaded = None  # the network, loaded once and checked against each shift's workcell
+    results = []
     for seed, path in tqdm(sorted(files.items()), desc="evaluating", disable=not progress):
         workcell = make_layout(seed, family)
-        forecaster = TrackForecaster(checkpoint, workcell)
-        records = load_records([path], forecaster.config)
-        result = evaluate_records(forecaster, records, workcell, threshold)
-        parts.setdefault("results", []).append(result)
-    results = parts["results"]
-    pooled["samples"] = sum(r["samples"] for r in results)
+        loaded = (TrackForecaster(checkpoint, workcell) if loaded is None
+                  else loaded.for_workcell(workcell))  # fmt: skip
+        records = load_records([path], loaded.config)
+        results.append(evaluate_records(loaded, records, workcell, threshold))
+    pooled: dict = {"shifts": len(files), "samples": sum(r["samples"] for r in results)}
     pooled["displacement_px"] = _pool_displacement(results)
-    p = np.concatenate([r["_occupancy"][0].reshape(-1) for r in results])
-    y = np.concatenate([r["_occupancy"][1].reshape(-1) for r in results])
-    m = np.concatenate([np.broadcast_to(r["_occupancy"][2][..., None],
-                                        r["_occupancy"][0].shape).reshape(-1)
-                        for r in results])  # fmt: skip
+    p = np.concatenate([r["_occupancy"][0] for r in results])
+    y = np.concatenate([r["_occupancy"][1] for r in results])
     pooled["brier"] = {k: float(np.average([r["brier"][k] for r in results],
                                            weights=[r["samples"] for r in results]))
                        for k in results[0]["brier"]}  # fmt: skip
     pooled["overlap"] = {k: float(np.nanmean([r["overlap"][k] for r in results]))
                          for k in results[0]["overlap"]}  # fmt: skip
-    pooled["reliability"] = reliability(p[m], y[m])
+    pooled["reliability"] = reliability(p, y)
     return pooled
 
 

@@ -49,7 +49,6 @@ class TrackObservation:
     context: np.ndarray  # (CONTEXT_FEATURES,)
     workpieces: np.ndarray  # (W, WORKPIECE_FEATURES)
     anchors: np.ndarray  # (2, 3)
-    seen_now: np.ndarray  # (2,) bool: the hand is seen in the newest report
 
 
 class ObservationBuilder:
@@ -71,11 +70,9 @@ class ObservationBuilder:
         self.seen_positions: list[deque] = [deque(maxlen=8), deque(maxlen=8)]
         self.last_near = np.full(len(self.centres), -math.inf)
         self.next_sample = -math.inf
-        self.newest: HandReport | None = None
 
     def observe(self, report: HandReport, tool: np.ndarray) -> None:
         """Take the newest report and the tool's position (3,); keeps a row every 0.1 s."""
-        self.newest = report
         t = float(report.time)
         for h in range(2):
             if report.visible[h]:
@@ -125,11 +122,9 @@ class ObservationBuilder:
             history[: self.steps - len(rows), [6, 13]] = 1.0  # before the start: never seen
         else:
             history[:, [6, 13]] = 1.0
-        seen_now = (np.zeros(2, bool) if self.newest is None
-                    else np.asarray(self.newest.visible, bool).copy())  # fmt: skip
         return TrackObservation(
             float(now), history, self._context(work), self._workpieces(now, work),
-            self.anchors.copy(), seen_now,
+            self.anchors.copy(),
         )  # fmt: skip
 
     def _context(self, work: WorkState) -> np.ndarray:

@@ -55,8 +55,10 @@ class ShiftObserver:
         self.history_seconds, self.every, self.start = history_seconds, every, start
         self.routine = routine  # also snapshot the routine model's forecast (a baseline)
         self.video = video  # and the shipped video forecaster's, on the shift's frames
-        self.video_keys: list[np.ndarray] = []
-        self.snapshots: list[tuple[TrackObservation, np.ndarray | None, int]] = []
+        # (observation, routine grid points or None, video key points or None, shift frame)
+        self.snapshots: list[
+            tuple[TrackObservation, np.ndarray | None, np.ndarray | None, int]
+        ] = []
         self._next = start
 
     def __call__(self, workcell, worker, board, hands, robot) -> None:
@@ -109,9 +111,8 @@ class ShiftObserver:
             self._next += self.every
             frame = self.warm + int(math.floor(now * self.worker.fps + 1e-9))
             routine = grid_points(*self._routine(now), now) if self.routine else None
-            if self.video:
-                self.video_keys.append(self._video_keys(now, report.positions_m))
-            self.snapshots.append((self.observation(now), routine, frame))
+            video = self._video_keys(now, report.positions_m) if self.video else None
+            self.snapshots.append((self.observation(now), routine, video, frame))
 
 
 def grid_points(points: np.ndarray, times: np.ndarray, t0: float) -> np.ndarray:
@@ -195,13 +196,13 @@ def record_shift(workcell, seed: int, planner: str, shift=None, history_seconds:
     worker = run.worker
     history = np.array(worker.history).reshape(-1, 2, 3)
     arrivals = np.array(sorted(r.arrive for r in worker.steps if r.arrive >= 0), dtype=int)
-    snaps = [(o, r, f) for o, r, f in observer.snapshots if f < len(history)]
-    labels = label_snapshots(workcell, history, [f for _, _, f in snaps], arrivals, worker.fps)
-    obs = [o for o, _, _ in snaps]
-    extra = {"routine": np.stack([r for _, r, _ in snaps])} if routine else {}
+    snaps = [s for s in observer.snapshots if s[-1] < len(history)]
+    frames = [f for *_, f in snaps]
+    labels = label_snapshots(workcell, history, frames, arrivals, worker.fps)
+    obs = [o for o, *_ in snaps]
+    extra = {"routine": np.stack([s[1] for s in snaps])} if routine else {}
     if video:
-        keep = [i for i, (_, _, f) in enumerate(observer.snapshots) if f < len(history)]
-        extra["video"] = np.stack([observer.video_keys[i] for i in keep])
+        extra["video"] = np.stack([s[2] for s in snaps])
     return extra | {
         "seed": np.array(seed), "planner": np.array(planner),
         "t0": np.array([o.t0 for o in obs]),
@@ -209,12 +210,11 @@ def record_shift(workcell, seed: int, planner: str, shift=None, history_seconds:
         "context": np.stack([o.context for o in obs]).astype(np.float32),
         "workpieces": np.stack([o.workpieces for o in obs]).astype(np.float32),
         "anchors": np.stack([o.anchors for o in obs]),
-        "seen_now": np.stack([o.seen_now for o in obs]),
         "truth": labels.truth, "contact": labels.contact, "contact_truth": labels.contact_truth,
         "occupied": labels.occupied,
         # the shift's truth, so labels can be made again by another rule
         "shift_truth": history.astype(np.float32), "arrivals": arrivals,
-        "snapshot_frames": np.array([f for _, _, f in snaps], dtype=int),
+        "snapshot_frames": np.array(frames, dtype=int),
     }  # fmt: skip
 
 
