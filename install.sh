@@ -24,6 +24,6 @@ else
     echo "note: not a Debian system; install EGL + Mesa for offscreen rendering ($egl_packages)" >&2
 fi
 
-extras="forecast,sim"
+extras="forecast,sim,cell,robot"
 [ "${1:-}" = "--test" ] && extras="test"
 python -m pip install -e ".[$extras]"

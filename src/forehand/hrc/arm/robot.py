@@ -36,7 +36,12 @@ import numpy as np
 
 from forehand.hrc.arm.motion import JointTrajectory, movej
 from forehand.hrc.arm.stopping import stopping_time_and_angle
-from forehand.hrc.arm.ur10e import base_transform, forward_kinematics, within_limits
+from forehand.hrc.arm.ur10e import (
+    base_transform,
+    forward_kinematics,
+    rotation_matrix,
+    within_limits,
+)
 from forehand.hrc.cell.workcell import RobotConfig, Workcell
 
 __all__ = [
@@ -518,15 +523,8 @@ def pose_from_axis_angle(pose: np.ndarray) -> np.ndarray:
     pose = np.asarray(pose, dtype=np.float64)
     if pose.shape != (6,) or not np.all(np.isfinite(pose)):
         raise ValueError(f"a UR pose is 6 finite numbers [x, y, z, rx, ry, rz], got {pose!r}")
-    r = pose[3:]
-    theta = float(np.linalg.norm(r))
-    K = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-    if theta < 1e-8:  # Rodrigues' coefficients by their series, exact to double precision
-        a, b = 1.0 - theta * theta / 6.0, 0.5 - theta * theta / 24.0
-    else:
-        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / (theta * theta)
     T = np.eye(4)
-    T[:3, :3] = np.eye(3) + a * K + b * (K @ K)
+    T[:3, :3] = rotation_matrix(pose[3:])
     T[:3, 3] = pose[:3]
     return T
 

@@ -63,12 +63,28 @@ def forward_kinematics(q: np.ndarray, base: np.ndarray | None = None) -> np.ndar
 
 
 def base_transform(robot: RobotConfig) -> np.ndarray:
-    """World <- base: translation ``robot.base_position``, rotation ``robot.base_yaw`` about z."""
-    c, s = math.cos(robot.base_yaw), math.sin(robot.base_yaw)
+    """World <- base: translation ``robot.base_position``, rotation ``robot.base_rotation`` (a
+    rotation vector) when calibrated, else ``robot.base_yaw`` about z."""
     T = np.eye(4)
-    T[:2, :2] = [[c, -s], [s, c]]
+    if robot.base_rotation is not None:
+        T[:3, :3] = rotation_matrix(np.asarray(robot.base_rotation, dtype=np.float64))
+    else:
+        c, s = math.cos(robot.base_yaw), math.sin(robot.base_yaw)
+        T[:2, :2] = [[c, -s], [s, c]]
     T[:3, 3] = robot.base_position
     return T
+
+
+def rotation_matrix(rotation_vector: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation of a rotation vector (axis times angle, rad), by Rodrigues' formula."""
+    r = np.asarray(rotation_vector, dtype=np.float64)
+    theta = float(np.linalg.norm(r))
+    K = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    if theta < 1e-8:  # the coefficients by their series, exact to double precision
+        a, b = 1.0 - theta * theta / 6.0, 0.5 - theta * theta / 24.0
+    else:
+        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / (theta * theta)
+    return np.eye(3) + a * K + b * (K @ K)
 
 
 def within_limits(q: np.ndarray, tol: float = 1e-9) -> np.ndarray:

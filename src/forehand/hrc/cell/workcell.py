@@ -85,6 +85,9 @@ class RobotConfig:
     # rad about z. +pi/2 turns the base's -x axis (where the arm reaches at pan 0) towards the
     # table, so inspections need short pan moves.
     base_yaw: float = math.pi / 2
+    # A calibrated mounting (``forehand calibrate robot``): the world <- base rotation as a
+    # rotation vector (rad), for a base that is not level; None: ``base_yaw`` about z.
+    base_rotation: tuple[float, float, float] | None = None
     # Home: the arm folded back over its base behind the far table edge, out of the way of
     # the overhead camera's view of the workpieces and of the person's hands.
     home_joints: tuple[float, ...] = (0.0, -2.6, 2.6, -math.pi / 2, -math.pi / 2, 0.0)
@@ -96,6 +99,14 @@ class RobotConfig:
     def __post_init__(self) -> None:
         if len(self.base_position) != 3:
             raise ValueError(f"robot.base_position must have 3 numbers, got {self.base_position}")
+        if self.base_rotation is not None:
+            rotation = tuple(float(v) for v in self.base_rotation)
+            if len(rotation) != 3 or not all(math.isfinite(v) for v in rotation):
+                raise ValueError(
+                    f"robot.base_rotation must be 3 finite numbers (a rotation vector), got "
+                    f"{self.base_rotation!r}"
+                )
+            object.__setattr__(self, "base_rotation", rotation)
         if len(self.home_joints) != 6:
             raise ValueError(f"robot.home_joints must have 6 angles, got {self.home_joints}")
         if not self.speed > 0 or not self.acceleration > 0:

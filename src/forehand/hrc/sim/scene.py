@@ -241,6 +241,24 @@ def _workpieces_xml(workcell: Workcell, colours) -> str:
     return "".join(out)
 
 
+def _fovy(camera) -> float:
+    """The vertical field of view to render with: a calibrated camera's from its fy (MuJoCo's
+    camera has no principal-point offset or distortion: a rendering of it is approximate)."""
+    if camera.intrinsics is None:
+        return camera.fovy_degrees
+    return math.degrees(2.0 * math.atan(0.5 * camera.height / camera.intrinsics[1]))
+
+
+def _base_orientation(robot) -> str:
+    """The base body's MJCF orientation: the calibrated rotation vector, else the yaw."""
+    if robot.base_rotation is None:
+        return f'euler="0 0 {robot.base_yaw:.17g}"'
+    r = np.asarray(robot.base_rotation, dtype=np.float64)
+    angle = float(np.linalg.norm(r))
+    axis = r / angle if angle > 0 else np.array([0.0, 0.0, 1.0])
+    return f'axisangle="{_f(axis)} {angle:.17g}"'
+
+
 def _link_geoms(i: int) -> str:
     """Geoms of link i in its own joint frame: the joint housing and the tube to joint i+1."""
     r = _LINK_RADIUS[i]
@@ -288,7 +306,7 @@ def _robot_xml(workcell: Workcell) -> str:
             f'range="-6.283185307 6.283185307"/>{_link_geoms(i)}{frame}</body>'
         )
     return (
-        f'<body name="robot_base" pos="{_f(base)}" euler="0 0 {robot.base_yaw:.17g}">'
+        f'<body name="robot_base" pos="{_f(base)}" {_base_orientation(robot)}>'
         f'<geom name="pedestal" type="cylinder" size="0.09 {pedestal / 2:.9g}" '
         f'pos="0 0 {-pedestal / 2 - 0.005:.9g}" rgba="0.25 0.25 0.28 1"/>'
         f'<geom name="base_flange" type="cylinder" size="0.095 0.01" pos="0 0 -0.005" '
@@ -371,7 +389,7 @@ def scene_xml(
     {_robot_xml(workcell)}
     {"".join(_hand_xml(hand, look.skin_rgb) for hand in HANDS)}
     {_markers_xml(markers)}
-    {_camera_xml("overhead", cam.position, cam.look_at, cam.up, cam.fovy_degrees)}
+    {_camera_xml("overhead", cam.position, cam.look_at, cam.up, _fovy(cam))}
     {_camera_xml("side", *side_camera(workcell), 50.0)}
   </worldbody>
 </mujoco>
