@@ -113,6 +113,7 @@ class EpisodeLog:
     makespan: float = math.nan  # back home after the last visit; NaN when not finished
     finished: bool = False
     home_q: np.ndarray | None = None
+    skipped_steps: int = 0  # wall clock only: steps dropped because the loop fell behind
 
 
 def observed_hands(episode: HandEpisode, frame: int) -> np.ndarray:
@@ -189,6 +190,7 @@ class _Loop:
         self.solve_seconds: list[float] = []
         self.makespan = math.nan
         self.paused = False
+        self.replan_now: Callable[[], bool] | None = None
 
     def plan(self, now: float, report: HandReport, obs: RobotObservation) -> None:
         state = PlanningState(
@@ -308,6 +310,8 @@ class _Loop:
         obs = self.robot.observe()
         self.collect_events(obs)
         self.sync_jobs(now)
+        if self.replan_now is not None and self.replan_now():
+            self.next_plan = min(self.next_plan, now)  # a new forecast: plan on it at once
         if (
             self.phase != "done"
             and self.remaining
@@ -334,6 +338,8 @@ def run_loop(
     max_seconds: float = 120.0,
     jobs: Jobs | None = None,
     on_step: Callable[[float], None] | None = None,
+    replan_now: Callable[[], bool] | None = None,
+    keep_going: Callable[[], bool] | None = None,
 ) -> EpisodeLog:
     """Run the loop until the robot is home after its last visit or ``max_seconds``.
 
@@ -341,7 +347,9 @@ def run_loop(
     workpieces it releases, each once per release, parks at home while none waits, and finishes
     when the stream is finished. Without it every workpiece is inspected once.
     ``on_step(t)`` is called at the start of every step (``t`` in seconds since the start),
-    before the hands are read: a simulated world advances there.
+    before the hands are read: a simulated world advances there. ``replan_now()`` is asked at
+    every instant; true (a new forecast arrived) makes the loop plan at that instant.
+    ``keep_going()`` is asked after every step; false ends the run (a camera stream that ended).
 
     Every ``period`` seconds (the camera's frame period): read the hands, observe the robot,
     plan when due (every ``planning_period`` s and whenever a visit ends), dispatch, supervise.
@@ -357,10 +365,11 @@ def run_loop(
     supervisor = supervisor or SafetySupervisor(workcell)
     start = clock.now()
     loop = _Loop(workcell, robot, planner, planning_period, supervisor, forecast_fn, start, jobs)
+    loop.replan_now = replan_now
     columns: dict[str, list] = {k: [] for k in (
         "times", "q", "qd", "paused", "stopping", "target", "hands", "distance",
         "target_distance", "required")}  # fmt: skip
-    step = 0
+    step = skipped = 0
     try:
         while True:
             now = start + step * period
@@ -378,12 +387,18 @@ def run_loop(
                 columns[key].append(value)
             if loop.phase == "done" or now - start >= max_seconds:
                 break
+            if keep_going is not None and not keep_going():
+                break
             end = start + (step + 1) * period
             woke = clock.wait_until(end)
             while woke < end - 1e-12:  # the robot went idle inside the step: decide now
                 loop.instant(woke, report)
                 woke = clock.wait_until(end)
             step += 1
+            behind = int((woke - start) / period + 1e-9) - step
+            if behind > 0:  # a slow step on a wall clock: go on from now, never replay the past
+                step += behind
+                skipped += behind
     except BaseException:
         robot.send(Stop())  # whatever went wrong, the arm stops first
         raise
@@ -409,6 +424,7 @@ def run_loop(
         makespan=loop.makespan,
         finished=loop.phase == "done",
         home_q=loop.poses[0].copy(),
+        skipped_steps=skipped,
     )
 
 

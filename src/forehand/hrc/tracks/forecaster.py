@@ -31,8 +31,13 @@ GRID_SECONDS = np.asarray(GRID)
 
 
 def camera_record(workcell: Workcell) -> dict:
-    """The camera settings a checkpoint is checked against."""
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(workcell.camera).items()}
+    """The camera settings a checkpoint is checked against (a calibration's intrinsics and
+    distortion only when set, so checkpoints written before cameras had them still match)."""
+    record = asdict(workcell.camera)
+    for key, unset in (("intrinsics", None), ("distortion", ())):
+        if record.get(key) == unset:
+            record.pop(key)
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in record.items()}
 
 
 def table_size(workcell: Workcell) -> tuple[float, float]:
