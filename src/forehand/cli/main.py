@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, demo, fhp, models, sim, solve, tracks
+from . import bench, calibrate, demo, fhp, models, run, sim, solve, tracks
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,6 +21,8 @@ def build_parser() -> argparse.ArgumentParser:
     fhp.add_parser(commands)
     sim.add_parser(commands)
     tracks.add_parser(commands)
+    run.add_parser(commands)
+    calibrate.add_parser(commands)
     models.add_parser(commands)
     return parser
 

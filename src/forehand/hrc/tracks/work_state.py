@@ -104,3 +104,56 @@ def work_state_from_worker(workcell: Workcell, worker, orders: dict) -> WorkStat
         bool(worker.person.right_handed), int(board.units), int(board.units_done), units,
         tuple(int(w) for w in board.pending()), (hands[0], hands[1]), order,
     )  # fmt: skip
+
+
+class TrackedWork:
+    """The work as a cell with no job system knows it, for live runs: the robot's pending
+    inspections (``pending``) and each hand's step guessed from the tracked palms alone.
+
+    A palm within a workpiece's footprint (grown by ``margin`` m) is on a "workpiece" step
+    there, arrived once it has dwelt ``dwell`` s; anywhere else its place is "none". The units,
+    gates and the person's order are unknown: one unit, none done, the workpieces in their
+    file order. The track forecaster was trained with the simulated cell's full work state, so
+    its forecasts from this poorer one are worse until it is fine-tuned on the cell's own
+    recordings (``forehand fhp from-recording``).
+    """
+
+    def __init__(self, workcell: Workcell, dwell: float = 0.3, margin: float = 0.03,
+                 median: float = 2.0, right_handed: bool = True) -> None:  # fmt: skip
+        if not (dwell >= 0 and margin >= 0 and median > 0):
+            raise ValueError(f"TrackedWork: dwell, margin >= 0 and median > 0, got {dwell}, "
+                             f"{margin}, {median}")  # fmt: skip
+        self.workcell = workcell
+        self.dwell, self.margin, self.median = float(dwell), float(margin), float(median)
+        self.right_handed = bool(right_handed)
+        self._place = [-1, -1]  # workpiece under each palm, -1 none
+        self._since = [0.0, 0.0]
+
+    def _under(self, x: float, y: float) -> int:
+        for i, piece in enumerate(self.workcell.workpieces):
+            x0, y0, x1, y1 = piece.footprint()
+            m = self.margin
+            if x0 - m <= x <= x1 + m and y0 - m <= y <= y1 + m:
+                return i
+        return -1
+
+    def observe(self, report) -> None:
+        """Take one hand report (a :class:`~forehand.hrc.perception.hands.HandReport`)."""
+        for h in range(2):
+            where = -1
+            if report.visible[h]:
+                where = self._under(*report.positions_m[h, :2])
+            if where != self._place[h]:
+                self._place[h], self._since[h] = where, float(report.time)
+
+    def state(self, now: float, pending: Sequence[int] = ()) -> WorkState:
+        steps = []
+        for h in range(2):
+            where = self._place[h]
+            if where < 0:
+                steps.append(HandStep())
+                continue
+            elapsed = max(0.0, now - self._since[h])
+            steps.append(HandStep("workpiece", where, elapsed, self.median, elapsed >= self.dwell))
+        return WorkState(self.right_handed, 1, 0, (), tuple(int(w) for w in pending),
+                         (steps[0], steps[1]), tuple(range(len(self.workcell.workpieces))))  # fmt: skip

@@ -1,0 +1,115 @@
+"""Forecasts in their own worker: the track forecaster on the reports seen so far, >= 1 Hz.
+
+Perception hands every report to :meth:`ForecastWorker.observe` (with the robot's tool
+position), which keeps the forecaster's 10 Hz history. Every ``period`` seconds the worker
+forecasts from that history and the work as the cell knows it
+(:class:`~forehand.hrc.tracks.work_state.TrackedWork`), keeps the newest forecast, and raises a
+flag the loop takes to replan at once (:meth:`take_new`). In real time it runs in a thread, so
+a slow forecast never holds up the supervisor; in a replay as fast as possible
+(:meth:`step`) it forecasts in the loop's own thread at the same instants, so a run is
+reproducible.
+"""
+
+from __future__ import annotations
+
+import threading
+import time as _time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.perception.hands import HandReport
+from forehand.hrc.tracks.features import ObservationBuilder
+from forehand.hrc.tracks.work_state import TrackedWork
+
+__all__ = ["ForecastWorker"]
+
+
+class ForecastWorker:
+    """The newest :class:`~forehand.hrc.tracks.forecaster.PlannerForecast`, made every
+    ``period`` s from the reports observed (module docstring)."""
+
+    def __init__(self, forecaster, workcell: Workcell, clock: Callable[[], float],
+                 period: float = 1.0, pending: Callable[[], Sequence[int]] = tuple,
+                 on_forecast: Callable[[float, object], None] | None = None,
+                 latency=None) -> None:  # fmt: skip
+        if not 0 < period <= 1.0:
+            raise ValueError(f"forecast period must be in (0, 1] s (at least 1 Hz), got {period}")
+        self.forecaster, self.workcell, self.clock = forecaster, workcell, clock
+        self.period, self.pending = float(period), pending
+        self.on_forecast, self.latency = on_forecast, latency
+        self.builder = ObservationBuilder(workcell, forecaster.history_seconds)
+        self.work = TrackedWork(workcell)
+        self._lock = threading.Lock()
+        self._latest = None
+        self._new = False
+        self._newest_report = -np.inf
+        self._next = -np.inf
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+        self.count = 0
+
+    def observe(self, report: HandReport, tool: np.ndarray) -> None:
+        with self._lock:
+            self.builder.observe(report, tool)
+            self.work.observe(report)
+            self._newest_report = max(self._newest_report, float(report.time))
+
+    def forecast_now(self, now: float):
+        from forehand.hrc.tracks.forecaster import PlannerForecast
+
+        with self._lock:
+            observation = self.builder.observation(now, self.work.state(now, self.pending()))
+            newest = self._newest_report
+        tic = _time.perf_counter()
+        made = PlannerForecast.of(self.forecaster.predict(observation))
+        if self.latency is not None:
+            self.latency.add("forecast", _time.perf_counter() - tic)
+            if np.isfinite(newest):
+                self.latency.add("forecast_age", self.clock() - newest)
+        with self._lock:
+            self._latest, self._new = made, True
+            self.count += 1
+        if self.on_forecast is not None:
+            self.on_forecast(now, made)
+        return made
+
+    def step(self, now: float) -> None:
+        """Forecast in the caller's thread when one is due (replays as fast as possible)."""
+        if now + 1e-9 >= self._next:
+            self._next = now + self.period
+            self.forecast_now(now)
+
+    def latest(self, now: float | None = None):
+        """The newest forecast (the planner's ``predict``); None before the first."""
+        with self._lock:
+            return self._latest
+
+    def take_new(self) -> bool:
+        """Whether a forecast came since the last call (the loop replans on it)."""
+        with self._lock:
+            new, self._new = self._new, False
+            return new
+
+    # -- threaded ------------------------------------------------------------------------------
+
+    def start(self) -> ForecastWorker:
+        self._thread = threading.Thread(target=self._run, name="forehand-forecast", daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                begun = self.clock()
+                self.forecast_now(begun)
+                self._stop.wait(max(0.0, begun + self.period - self.clock()))
+        except BaseException as error:  # the loop re-raises it
+            self.error = error
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None and self._thread.is_alive():
+            self._thread.join(timeout)

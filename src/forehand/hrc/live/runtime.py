@@ -1,0 +1,359 @@
+"""The live cell: the simulation's loop over a camera, a hand detector and a robot, on a clock.
+
+:func:`run_live` wires the real interfaces around the same
+:func:`~forehand.hrc.loop.run.run_loop` the simulation runs:
+
+* a capture thread (:class:`~forehand.hrc.live.capture.Capture`) stamps frames on the session
+  clock into a ring buffer;
+* perception, in its own thread at camera rate, turns the newest frame into a
+  :class:`~forehand.hrc.perception.hands.HandReport` (``hands.process(image, t)``; the loop
+  reads the newest with ``hands.read(now)``), skipping frames when it is slower than the camera;
+* forecasts in their own worker at >= 1 Hz (:class:`~forehand.hrc.live.forecast_worker.ForecastWorker`),
+  each one making the loop replan at once;
+* the loop itself steps at the camera's frame period: observe the robot, plan when due,
+  dispatch, and the safety supervisor every step.
+
+Every stage's latency is measured (:class:`~forehand.hrc.live.latency.LatencyLog`) and, with a
+recorder, every frame, report, forecast, plan, robot state, command, supervisor event and
+latency is recorded. Ctrl-C or an error anywhere stops the arm first (the loop sends ``Stop``,
+then the robot is disconnected, which for a real UR waits for the arm to stand still), and only
+then is the recording closed, intact.
+
+``realtime=False`` runs a file or recording as fast as it decodes, on the frames' own times,
+with a simulated robot on simulation time and perception and forecasts in the loop's thread:
+the same run every time, which is how a recorded session's plans are reproduced.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from forehand.hrc.arm.robot import Command, Pause, Resume, Robot, RobotObservation
+from forehand.hrc.arm.ur10e import base_transform
+from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.live.capture import Capture
+from forehand.hrc.live.frames import Frame, FrameSource
+from forehand.hrc.live.latency import LatencyLog
+from forehand.hrc.loop.run import EpisodeLog, run_loop
+from forehand.hrc.perception.hands import HandReport
+from forehand.hrc.planning.contract import PlanDecision, PlanningState
+from forehand.hrc.safety.supervisor import SafetySupervisor
+from forehand.hrc.tracks.record import tool_position
+
+__all__ = ["LiveConfig", "LiveRun", "run_live", "live_planner", "LIVE_PLANNERS"]
+
+LIVE_PLANNERS = "static, reactive, proactive:track or proactive:TRACK_CHECKPOINT.pt"
+
+
+@dataclass(frozen=True)
+class LiveConfig:
+    """How a live run goes: its length, real time or as fast as possible, the planning and
+    forecasting periods (s) and the capture ring's size (frames)."""
+
+    seconds: float = 120.0
+    realtime: bool = True
+    planning_period: float = 1.0
+    forecast_period: float = 1.0
+    ring: int = 32
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.seconds) and self.seconds > 0):
+            raise ValueError(f"run.seconds must be positive, got {self.seconds}")
+        if not self.planning_period > 0:
+            raise ValueError(f"run.planning_period must be positive, got {self.planning_period}")
+        if not 0 < self.forecast_period <= 1.0:
+            raise ValueError(f"run.forecast_period must be in (0, 1] s, got {self.forecast_period}")
+        if self.ring < 2:
+            raise ValueError(f"run.ring must be at least 2 frames, got {self.ring}")
+
+
+@dataclass
+class LiveRun:
+    """What a live run did. ``log`` is None when it was interrupted or failed."""
+
+    log: EpisodeLog | None
+    latency: LatencyLog
+    frames: int = 0
+    frames_skipped: int = 0
+    forecasts: int = 0
+    plans: int = 0
+    interrupted: bool = False
+    error: str = ""
+    visits: list = field(default_factory=list)
+
+
+class SessionClock:
+    """Seconds since the session began, on the monotonic clock (a live run's clock)."""
+
+    def __init__(self) -> None:
+        self.t0 = _time.monotonic()
+
+    def now(self) -> float:
+        return _time.monotonic() - self.t0
+
+    def __call__(self) -> float:
+        return self.now()
+
+    def wait_until(self, t: float) -> float:
+        left = t - self.now()
+        if left > 0:
+            _time.sleep(left)
+        return self.now()
+
+
+class _RecordingRobot:
+    """The robot, with every command and observation handed to the recorder (and the newest
+    observation kept for perception's tool position)."""
+
+    def __init__(self, robot: Robot, recorder, clock: Callable[[], float]) -> None:
+        self.robot, self.recorder, self.clock = robot, recorder, clock
+        self.last: RobotObservation | None = None
+
+    def connect(self) -> None:
+        self.robot.connect()
+
+    def observe(self) -> RobotObservation:
+        obs = self.robot.observe()
+        self.last = obs
+        if self.recorder is not None:
+            self.recorder.robot(obs)
+        return obs
+
+    def send(self, command: Command) -> None:
+        if self.recorder is not None:
+            t = self.clock()
+            self.recorder.command(t, command)
+            if isinstance(command, Pause):
+                self.recorder.event(t, "hold", "the supervisor holds the arm")
+            elif isinstance(command, Resume):
+                self.recorder.event(t, "resume", "the supervisor releases the arm")
+        self.robot.send(command)
+
+    def disconnect(self) -> None:
+        self.robot.disconnect()
+
+
+class _RecordingPlanner:
+    """The planner, with every (state, decision) recorded and its latency measured."""
+
+    def __init__(self, planner, recorder, latency: LatencyLog, start: Callable[[], float]) -> None:
+        self.planner, self.recorder, self.latency, self.start = planner, recorder, latency, start
+        self.name = str(getattr(planner, "name", type(planner).__name__))
+        self.remaining: tuple[int, ...] = ()
+        self.count = 0
+
+    def plan(self, state: PlanningState) -> PlanDecision:
+        tic = _time.perf_counter()
+        decision = self.planner.plan(state)
+        self.latency.add("plan", _time.perf_counter() - tic)
+        self.remaining = tuple(state.remaining)
+        self.count += 1
+        if self.recorder is not None:
+            self.recorder.plan(state.time + self.start(), state, decision)
+        return decision
+
+
+def live_planner(spec: str, workcell: Workcell, predict=None):
+    """The planner of ``spec`` for a live run (``LIVE_PLANNERS``); ``predict``: the forecast
+    worker's newest forecast, for ``proactive:track``."""
+    from forehand.hrc.loop.shift import is_track_forecaster, parse_planner
+    from forehand.hrc.planning.registry import make_planner
+
+    name, arg = parse_planner(spec)
+    if name in ("static", "reactive"):
+        return make_planner(name, workcell)
+    if name == "proactive" and is_track_forecaster(arg):
+        from forehand.hrc.planning.probabilistic import ProbabilisticPlanner
+
+        return ProbabilisticPlanner(workcell, predict=predict)
+    raise ValueError(f"planner {spec!r} cannot run live (it needs the simulated person's truth "
+                     f"or the video forecaster's frame clips); live planners: {LIVE_PLANNERS}")  # fmt: skip
+
+
+def needs_forecaster(spec: str) -> bool:
+    from forehand.hrc.loop.shift import parse_planner
+
+    return parse_planner(spec)[0] == "proactive"
+
+
+def run_live(
+    workcell: Workcell,
+    frames: FrameSource,
+    hands,
+    robot: Robot,
+    planner: str = "proactive:track",
+    config: LiveConfig | None = None,
+    *,
+    recorder=None,
+    clock=None,
+    say: Callable[[str], None] = lambda text: None,
+) -> LiveRun:
+    """Run the loop live (module docstring) until every workpiece is inspected and the robot is
+    home, ``config.seconds`` pass or the camera ends. ``hands``: ``process(image, t) ->
+    HandReport`` and ``read(now) -> HandReport``; ``robot`` not yet connected; ``clock``: the
+    session clock (``now()``, ``wait_until(t)``; default :class:`SessionClock`; a replay as
+    fast as possible passes the simulated robot's clock)."""
+    config = config or LiveConfig()
+    clock = clock or SessionClock()
+    latency = LatencyLog(
+        None if recorder is None else lambda stage, s: recorder.latency(clock.now(), stage, s)
+    )
+    run = LiveRun(None, latency)
+    proxy = _RecordingRobot(robot, recorder, clock.now)
+    base = base_transform(workcell.robot)
+    home = np.asarray(workcell.robot.home_joints, dtype=np.float64)
+    start_holder = [0.0]
+    recording_planner: _RecordingPlanner | None = None
+
+    worker = None
+    if needs_forecaster(planner):
+        from forehand.hrc.loop.shift import _track_forecaster, parse_planner, track_checkpoint
+
+        forecaster = _track_forecaster(track_checkpoint(parse_planner(planner)[1]), workcell)
+
+        def on_forecast(t: float, made) -> None:
+            if recorder is not None:
+                recorder.forecast(t, made.prediction.forecast)
+
+        from forehand.hrc.live.forecast_worker import ForecastWorker
+
+        worker = ForecastWorker(
+            forecaster, workcell, clock.now, config.forecast_period,
+            pending=lambda: recording_planner.remaining if recording_planner else (),
+            on_forecast=on_forecast, latency=latency,
+        )  # fmt: skip
+    recording_planner = _RecordingPlanner(
+        live_planner(planner, workcell, None if worker is None else worker.latest),
+        recorder, latency, lambda: start_holder[0],
+    )  # fmt: skip
+
+    def perceive(frame: Frame) -> HandReport:
+        tic = _time.perf_counter()
+        report = hands.process(frame.image, frame.time)
+        latency.add("perception", _time.perf_counter() - tic)
+        latency.add("capture_to_report", clock.now() - frame.time)
+        if recorder is not None:
+            recorder.frame(frame.time, frame.image)
+            recorder.hands(report)
+        if worker is not None:
+            q = proxy.last.q if proxy.last is not None else home
+            worker.observe(report, tool_position(q, base))
+        run.frames += 1
+        return report
+
+    threads: list[threading.Thread] = []
+    capture: Capture | None = None
+    stop = threading.Event()
+    failures: list[BaseException] = []
+    ended = threading.Event()
+
+    if config.realtime:
+        capture = Capture(frames, clock.now, config.ring, realtime=True)
+
+        def perception_loop() -> None:
+            index = -1
+            try:
+                while not stop.is_set():
+                    frame = capture.next_after(index, timeout=0.25)
+                    if frame is None:
+                        if capture.ended:
+                            break
+                        continue
+                    index = frame.index
+                    perceive(frame)
+            except BaseException as error:
+                failures.append(error)
+            finally:
+                ended.set()
+
+        threads.append(threading.Thread(target=perception_loop, name="forehand-perception",
+                                        daemon=True))  # fmt: skip
+
+        def on_step(t: float) -> None:
+            if failures:
+                raise failures[0]
+            if worker is not None and worker.error is not None:
+                raise worker.error
+
+        def keep_going() -> bool:
+            return not ended.is_set()
+
+        period = 1.0 / frames.fps
+    else:
+
+        def on_step(t: float) -> None:
+            frame = frames.read()
+            if frame is None:
+                ended.set()
+                return
+            perceive(Frame(frame.index, clock.now(), frame.image))
+            if worker is not None:
+                worker.step(clock.now())
+
+        def keep_going() -> bool:
+            return not ended.is_set()
+
+        period = 1.0 / frames.fps
+
+    step_tic = [None]
+
+    def timed_step(t: float) -> None:
+        now = _time.perf_counter()
+        if step_tic[0] is not None:
+            latency.add("step", now - step_tic[0])
+        step_tic[0] = now
+        on_step(t)
+
+    try:
+        proxy.connect()
+        if recorder is not None:
+            recorder.event(clock.now(), "start", f"planner {planner}, camera {frames.name}")
+        if capture is not None:
+            capture.start()
+            for thread in threads:
+                thread.start()
+        if worker is not None and config.realtime:
+            worker.start()
+        start_holder[0] = clock.now()
+        log = run_loop(
+            workcell, proxy, hands, clock, recording_planner, period=period,
+            planning_period=config.planning_period, supervisor=SafetySupervisor(workcell),
+            max_seconds=config.seconds, on_step=timed_step,
+            replan_now=None if worker is None else worker.take_new, keep_going=keep_going,
+        )  # fmt: skip
+        run.log = log
+        run.visits = list(log.visits)
+    except KeyboardInterrupt:
+        run.interrupted = True  # run_loop has stopped the arm already
+        say("interrupted: the arm was stopped")
+    except BaseException as error:
+        run.error = f"{type(error).__name__}: {error}"
+        if recorder is not None:
+            recorder.event(clock.now(), "error", run.error)
+        raise
+    finally:
+        stop.set()
+        if worker is not None:
+            worker.stop()
+        if capture is not None:
+            capture.stop()
+            run.frames_skipped = capture.frames_skipped
+        for thread in threads:
+            thread.join(2.0)
+        try:
+            robot.disconnect()  # a real UR: stopJ, waits for rest, then the script stops
+        finally:
+            run.forecasts = 0 if worker is None else worker.count
+            run.plans = recording_planner.count
+            if recorder is not None:
+                recorder.event(clock.now(), "end",
+                               "interrupted" if run.interrupted else (run.error or "finished"))  # fmt: skip
+                recorder.close()
+            frames.close()
+    return run
