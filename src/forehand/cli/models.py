@@ -35,13 +35,14 @@ def _folder_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def run_install(args: argparse.Namespace) -> int:
-    from forehand.hrc.perception.hand_models import install_models
+    from forehand.hrc.perception.hand_models import MEDIAPIPE_VERSION, install_models
 
     result = install_models(args.dir, wheel=args.wheel, overwrite=args.overwrite)
     if not result.written:
         print(f"hand models already installed and verified in {result.folder}")
     else:
-        print(f"installed {', '.join(result.written)} into {result.folder} (from {result.wheel})")
+        source = f"mediapipe {MEDIAPIPE_VERSION}, downloaded" if result.downloaded else result.wheel
+        print(f"installed {', '.join(result.written)} into {result.folder} (from {source})")
     return 0
 
 

@@ -121,6 +121,7 @@ class InstallResult:
     folder: Path
     written: tuple[str, ...]  # names written by this call (empty: all were already installed)
     wheel: Path | None  # the wheel they came from (None when nothing was needed)
+    downloaded: bool = False  # pip downloaded that wheel (into a folder since removed)
 
 
 def install_models(
@@ -152,7 +153,7 @@ def install_models(
     with tempfile.TemporaryDirectory(prefix="forehand-mediapipe-") as scratch:
         downloaded = download_wheel(Path(scratch))
         _extract(downloaded, needed, folder)
-    return InstallResult(folder, tuple(f.name for f in needed), downloaded)
+    return InstallResult(folder, tuple(f.name for f in needed), downloaded, downloaded=True)
 
 
 def download_wheel(into: Path) -> Path:
