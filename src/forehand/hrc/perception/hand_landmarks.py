@@ -159,11 +159,18 @@ class Landmarks:
 class HandLandmarker:
     """``run(frame, roi)`` -> :class:`Landmarks` (MediaPipe's hand landmark graph)."""
 
-    def __init__(self, model: str | Path | None = None, num_threads: int = 2) -> None:
-        from forehand.hrc.perception.hand_models import HAND_LANDMARK, model_path
+    def __init__(
+        self, model: str | Path | None = None, num_threads: int = 2, interpreter=None
+    ) -> None:
+        """``interpreter``: an already loaded LiteRT interpreter (or a fake one in tests)."""
+        if interpreter is None:
+            from forehand.hrc.perception.hand_models import HAND_LANDMARK, model_path
 
-        path = Path(model) if model is not None else model_path(HAND_LANDMARK)
-        self.interpreter = load_interpreter(path, num_threads)
+            path = Path(model) if model is not None else model_path(HAND_LANDMARK)
+            interpreter = load_interpreter(path, num_threads)
+        else:
+            path = Path("<interpreter>")
+        self.interpreter = interpreter
         inputs = self.interpreter.get_input_details()
         if tuple(inputs[0]["shape"]) != (1, CROP_SIZE, CROP_SIZE, 3):
             raise ValueError(f"{path}: expected a 1x224x224x3 input, got {inputs[0]['shape']}")

@@ -82,16 +82,25 @@ class MediaPipeHands:
     its lock.
     """
 
-    def __init__(self, config: MediaPipeHandsConfig | None = None) -> None:
+    def __init__(
+        self,
+        config: MediaPipeHandsConfig | None = None,
+        palms: PalmDetector | None = None,
+        landmarker: HandLandmarker | None = None,
+    ) -> None:
+        """``palms`` / ``landmarker``: stages to use instead of loading the installed models."""
         from forehand.hrc.perception.hand_models import HAND_LANDMARK, PALM_DETECTION, model_path
 
         self.config = config or MediaPipeHandsConfig()
         c = self.config
-        self.palms = PalmDetector(
-            model_path(PALM_DETECTION, c.models), c.min_detection_confidence,
-            num_threads=c.num_threads,
-        )  # fmt: skip
-        self.landmarker = HandLandmarker(model_path(HAND_LANDMARK, c.models), c.num_threads)
+        if palms is None:
+            palms = PalmDetector(
+                model_path(PALM_DETECTION, c.models), c.min_detection_confidence,
+                num_threads=c.num_threads,
+            )  # fmt: skip
+        if landmarker is None:
+            landmarker = HandLandmarker(model_path(HAND_LANDMARK, c.models), c.num_threads)
+        self.palms, self.landmarker = palms, landmarker
         self.tracked: list[HandRoi] = []
         self.times = StageTimes()
         self.last_palms: list[PalmDetection] = []  # for drawing and debugging

@@ -194,11 +194,17 @@ class PalmDetector:
         min_score: float = 0.5,
         nms_threshold: float = 0.3,
         num_threads: int = 2,
+        interpreter=None,
     ) -> None:
-        from forehand.hrc.perception.hand_models import PALM_DETECTION, model_path
+        """``interpreter``: an already loaded LiteRT interpreter (or a fake one in tests)."""
+        if interpreter is None:
+            from forehand.hrc.perception.hand_models import PALM_DETECTION, model_path
 
-        path = Path(model) if model is not None else model_path(PALM_DETECTION)
-        self.interpreter = load_interpreter(path, num_threads)
+            path = Path(model) if model is not None else model_path(PALM_DETECTION)
+            interpreter = load_interpreter(path, num_threads)
+        else:
+            path = Path("<interpreter>")
+        self.interpreter = interpreter
         inputs = self.interpreter.get_input_details()
         outputs = self.interpreter.get_output_details()
         if tuple(inputs[0]["shape"]) != (1, INPUT_SIZE, INPUT_SIZE, 3):
