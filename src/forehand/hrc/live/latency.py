@@ -16,7 +16,7 @@ STAGES = (
     "forecast",  # one forecast
     "forecast_age",  # newest report used -> forecast ready
     "plan",  # one planner call (windows, DynamicVNS, rollouts)
-    "step",  # one loop step (observe, plan when due, dispatch, supervise)
+    "loop_interval",  # start to start of loop steps: the frame period, plus any jitter
 )
 
 

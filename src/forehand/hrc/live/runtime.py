@@ -306,7 +306,7 @@ def run_live(
     def timed_step(t: float) -> None:
         now = _time.perf_counter()
         if step_tic[0] is not None:
-            latency.add("step", now - step_tic[0])
+            latency.add("loop_interval", now - step_tic[0])
         step_tic[0] = now
         on_step(t)
 
