@@ -27,3 +27,10 @@ fi
 extras="forecast,sim,cell,robot"
 [ "${1:-}" = "--test" ] && extras="test"
 python -m pip install -e ".[$extras]"
+
+# MediaPipe's hand models (Apache-2.0) are taken out of the mediapipe 0.10.21 wheel from PyPI
+# (mediapipe itself is not installed: it pins numpy < 2); nothing downloads at run time.
+if ! forehand models install; then
+    echo "warning: the hand models could not be installed; forehand run needs them:" \
+         "run forehand models install when PyPI is reachable" >&2
+fi
