@@ -88,9 +88,7 @@ def calibrate_intrinsics(
         distortion=np.asarray(dist, dtype=np.float64).ravel()[:5],
         image_size=size,
         rms=float(rms),
-        images=tuple(
-            ImageFit(d.name, d.count, float(e)) for d, e in zip(used, np.ravel(per_view))
-        ),
+        images=tuple(ImageFit(d.name, d.count, float(e)) for d, e in zip(used, np.ravel(per_view))),
         skipped=tuple(skipped),
         std=np.asarray(std, dtype=np.float64).ravel()[:9],
     )

@@ -93,10 +93,12 @@ def connect_receive(host: str, rtde_receive: Any = None) -> Any:
 def touch_points_over_rtde(
     receive: Any,
     corners: list[int],
-    wait: Callable[[str], object] = input,
+    wait: Callable[[str], object] | None = None,
     say: Callable[[str], object] = print,
 ) -> list[TouchedPoint]:
-    """For each corner: ask the user to touch it (``wait`` returns on Enter), read the TCP."""
+    """For each corner: ask the user to touch it (``wait``, default ``input``, returns on
+    Enter), then read the TCP."""
+    wait = input if wait is None else wait  # looked up per call, so tests can replace it
     points = []
     for corner in corners:
         wait(f"move the tool tip onto ChArUco corner {corner}, then press Enter ")
