@@ -17,8 +17,8 @@ assignments under a cost of three parts:
   camera is an ordinary (unmirrored) camera, so a hand MediaPipe calls "Left" is the person's
   right hand: ``image_mirrored = False`` (the default) swaps the labels; set it for a camera
   whose driver flips the image.
-* continuity: the distance to where each hand was last seen, moved on at its last velocity
-  (for at most ``predict_horizon`` seconds); a hand unseen for up to ``memory`` seconds keeps
+* continuity: the distance to the path from where each hand was last seen to where its last
+  velocity takes it (for at most ``predict_horizon`` seconds); a hand unseen for up to ``memory`` seconds keeps
   that anchor, so it keeps its identity when it reappears near where it left.
 * the side of the body: the person stands at -y facing +y, so their left hand is at -x, left of
   ``body_x`` (the person's centre line, world x).
@@ -138,8 +138,15 @@ class _Track:
     time: float
     velocity: np.ndarray  # (3,) m/s, zero until seen in two frames close together
 
-    def predict(self, time: float, horizon: float) -> np.ndarray:
-        return self.position + self.velocity * min(max(time - self.time, 0.0), horizon)
+    def gap(self, point: np.ndarray, time: float, horizon: float) -> float:
+        """Table-plane distance from ``point`` to the path from the last position to where the
+        last velocity leads by ``time`` (at most ``horizon`` on): a hand that moved on and one
+        that stopped while unseen are both near it."""
+        start = self.position[:2]
+        step = self.velocity[:2] * min(max(time - self.time, 0.0), horizon)
+        length2 = float(step @ step)
+        along = 0.0 if length2 == 0 else float(np.clip((point[:2] - start) @ step / length2, 0, 1))
+        return float(np.linalg.norm(point[:2] - start - along * step))
 
 
 class CameraHandSource:
@@ -238,7 +245,7 @@ class CameraHandSource:
         if track is None:
             motion = 1.0  # neutral: as if a motion_scale away
         else:
-            gap = np.linalg.norm(position[:2] - track.predict(time, c.predict_horizon)[:2])
+            gap = track.gap(position, time, c.predict_horizon)
             motion = min(gap / c.motion_scale, c.motion_cap)
         side = float(np.clip((position[0] - c.body_x) / c.side_scale, -1.0, 1.0))
         wrong_side = (1.0 + side) / 2 if hand == LEFT else (1.0 - side) / 2
