@@ -75,6 +75,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--split", default="val", help="split to score (test: its groundtruth file)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=run_baselines)
+    _add_from_recording(sub)
 
 
 def run_prepare(args: argparse.Namespace) -> int:
@@ -162,4 +163,56 @@ def run_baselines(args: argparse.Namespace) -> int:
         return 0
     for name, metrics in results.items():
         print(f"{name}\n{metrics.format_table()}\n")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# from-recording
+
+
+def _add_from_recording(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "from-recording",
+        help="an FHP dataset (and track data) from a session recording (.mcap)",
+        description="Contacts are a tracked palm's dwells in a workpiece's footprint; the session "
+        "is put on a 30 fps grid and written in the layout of forehand sim export-fhp (contact "
+        "samples under DIR, loop samples under DIR/loop), with the track forecaster's data in "
+        "DIR/tracks/shift_CLIP.npz.",
+    )
+    p.add_argument("recording", type=Path, help="session recording (forehand run writes them)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="dataset folder")
+    p.add_argument("--split", choices=("train", "val", "test"), default="train",
+                   help="the split the whole session goes to (default train)")  # fmt: skip
+    p.add_argument("--clip-id", type=int, default=0, metavar="N",
+                   help="the session's clip id (distinct per session to merge datasets)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="draws the contact samples' leads")
+    p.add_argument("--dwell-seconds", type=float, default=None, metavar="S",
+                   help="shortest dwell that counts as a contact (default 0.3)")  # fmt: skip
+    p.add_argument("--margin", type=float, default=None, metavar="M",
+                   help="metres the footprints are grown by (default 0.02)")  # fmt: skip
+    p.add_argument("--no-tracks", action="store_true", help="skip the track forecaster's data")
+    p.add_argument("--overwrite", action="store_true", help="replace a dataset already there")
+    p.set_defaults(run=run_from_recording)
+
+
+def run_from_recording(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from forehand.hrc.recording.dwell import DwellConfig
+    from forehand.hrc.recording.fhp_from_recording import FromRecordingConfig, fhp_from_recording
+
+    dwell = DwellConfig()
+    if args.dwell_seconds is not None:
+        dwell = dataclasses.replace(dwell, min_seconds=args.dwell_seconds)
+    if args.margin is not None:
+        dwell = dataclasses.replace(dwell, margin=args.margin)
+    config = FromRecordingConfig(dwell=dwell, split=args.split, clip_id=args.clip_id,
+                                 seed=args.seed, tracks=not args.no_tracks)  # fmt: skip
+    report = fhp_from_recording(args.recording, args.out, config, overwrite=args.overwrite)
+    samples = ", ".join(f"{k} {v}" for k, v in report.samples.items())
+    loop = ", ".join(f"{k} {v}" for k, v in report.loop_samples.items())
+    print(f"wrote {report.out_dir}: {len(report.contacts)} contacts in "
+          f"{report.grid_frames / 30:.1f} s; contact samples: {samples}; loop samples: {loop}")  # fmt: skip
+    if report.track_file is not None:
+        print(f"track data: {report.track_file}")
     return 0

@@ -25,10 +25,18 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace a file already there")
     p.set_defaults(run=run_snapshot)
 
-    p = sub.add_parser("replay", help="render a recorded episode file (.npz) to an mp4")
-    p.add_argument("episode", type=Path, help="episode file (forehand sim export-fhp writes them)")
+    p = sub.add_parser(
+        "replay",
+        help="render a recorded episode (.npz) or a session recording (.mcap) to an mp4",
+        description="An episode file (.npz, forehand sim export-fhp writes them) is rendered by "
+        "the simulator; a session recording (.mcap, forehand run writes them) shows its camera "
+        "frames with the tracked palms, the forecast paths, the robot's target and planned "
+        "order, and the supervisor's holds drawn on them.",
+    )
+    p.add_argument("episode", type=Path, help="episode file (.npz) or session recording (.mcap)")
     p.add_argument("--out", type=Path, default=Path("episode.mp4"), help="video to write")
-    p.add_argument("--workcell", type=Path, metavar="TOML", help="workcell file (default: paper's)")
+    p.add_argument("--workcell", type=Path, metavar="TOML",
+                   help="workcell file (default: the paper's; for a .mcap, the recording's own)")  # fmt: skip
     p.add_argument("--size", type=_size, default=None, metavar="WxH", help="frame size")
     p.add_argument("--overwrite", action="store_true", help="replace a file already there")
     p.set_defaults(run=run_replay)
@@ -57,10 +65,23 @@ def run_snapshot(args: argparse.Namespace) -> int:
 
 
 def run_replay(args: argparse.Namespace) -> int:
+    if args.episode.suffix.lower() == ".mcap":
+        return _replay_recording(args)
     from forehand.hrc.sim.replay import replay_episode
 
     path = replay_episode(
         args.episode, args.out, _workcell(args.workcell), args.size, overwrite=args.overwrite
+    )
+    print(f"wrote {path}")
+    return 0
+
+
+def _replay_recording(args: argparse.Namespace) -> int:
+    from forehand.hrc.recording.render import render_session
+
+    workcell = _workcell(args.workcell) if args.workcell else None
+    path = render_session(
+        args.episode, args.out, workcell=workcell, size=args.size, overwrite=args.overwrite
     )
     print(f"wrote {path}")
     return 0
