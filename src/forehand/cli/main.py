@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, calibrate, demo, fhp, models, run, sim, solve, tracks
+from . import bench, calibrate, demo, fhp, models, robot, run, sim, solve, tracks
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_parser(commands)
     calibrate.add_parser(commands)
     models.add_parser(commands)
+    robot.add_parser(commands)
     return parser
 
 

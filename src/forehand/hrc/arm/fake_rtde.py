@@ -38,14 +38,13 @@ from typing import Any
 import numpy as np
 
 from forehand.hrc.arm import rtde_protocol as rtde
-from forehand.hrc.arm.rtde_protocol import PackageType
+from forehand.hrc.arm.rtde_protocol import RTDE_PORT, PackageType
 from forehand.hrc.arm.ur10e import forward_kinematics
 from forehand.hrc.arm.ur_pose import axis_angle_pose
 from forehand.hrc.cell.workcell import RobotConfig
 
 __all__ = ["RTDE_PORT", "FakeRTDEServer", "FakeURState", "output_values", "serve"]
 
-RTDE_PORT = 30004
 MAX_FREQUENCY = 500.0  # Hz, the e-Series controller's real-time loop
 
 # Safety status bits (ur_rtde's SafetyStatus; UR's RTDE guide) set by each safety mode.
@@ -177,7 +176,10 @@ class _Session:
         self.inputs: dict[int, rtde.Recipe] = {}
         self.period = 1.0 / 125.0
         self.streaming = False
-        self.recipes_made = 0
+        # Output and input recipes are numbered apart, each from 1 (ur_rtde's control
+        # interface sets up its outputs, then assumes its input recipes are 1, 2, ...).
+        self.outputs_made = 0
+        self.inputs_made = 0
 
     def run(self) -> None:
         buffer = b""
@@ -250,8 +252,8 @@ class _Session:
         self.period = 1.0 / min(max(float(frequency or 0.0), 1e-3), MAX_FREQUENCY)
         recipe_id = 0
         if "NOT_FOUND" not in types:
-            self.recipes_made += 1
-            recipe_id = self.recipes_made
+            self.outputs_made += 1
+            recipe_id = self.outputs_made
             self.output = rtde.Recipe(recipe_id, tuple(names), tuple(types))
         return rtde.encode_setup_reply(PackageType.CONTROL_PACKAGE_SETUP_OUTPUTS, recipe_id, types)
 
@@ -272,8 +274,8 @@ class _Session:
             if all(t in rtde.TYPE_FORMATS for t in types):
                 for name in names:
                     owners[name] = self.number
-                self.recipes_made += 1
-                recipe_id = self.recipes_made
+                self.inputs_made += 1
+                recipe_id = self.inputs_made
                 self.inputs[recipe_id] = rtde.Recipe(recipe_id, tuple(names), tuple(types))
         return rtde.encode_setup_reply(PackageType.CONTROL_PACKAGE_SETUP_INPUTS, recipe_id, types)
 

@@ -35,6 +35,13 @@ from typing import Any, Protocol
 import numpy as np
 
 from forehand.hrc.arm.motion import JointTrajectory, movej
+from forehand.hrc.arm.rtde_calls import (
+    RTDECall,
+    move_joints,
+    set_speed_slider,
+    stop_joints,
+    stop_script,
+)
 from forehand.hrc.arm.stopping import stopping_time_and_angle
 from forehand.hrc.arm.ur10e import (
     base_transform,
@@ -545,7 +552,9 @@ class URRTDERobot:
     ``SetSpeed`` -> the speed slider, ``RTDEIOInterface.setSpeedSlider(fraction)``.
 
     ``modules`` injects ``(rtde_control, rtde_receive[, rtde_io])`` (tests use a fake); by
-    default they are imported on :meth:`connect`.
+    default they are imported on :meth:`connect`. Every call on the control and IO interfaces
+    is an :class:`~forehand.hrc.arm.rtde_calls.RTDECall` (the one command -> call mapping, shared
+    with the dry run), passed to ``on_call`` (if given) just before it is made.
     """
 
     def __init__(
@@ -558,6 +567,7 @@ class URRTDERobot:
         tolerance: float = 1e-3,
         clock: Callable[[], float] = _time.monotonic,
         modules: tuple[Any, Any] | None = None,
+        on_call: Callable[[RTDECall], None] | None = None,
     ) -> None:
         if not isinstance(host, str) or not host.strip():
             raise ValueError(f"URRTDERobot.host must name the robot (an IP address), got {host!r}")
@@ -574,6 +584,7 @@ class URRTDERobot:
         self.deceleration, self.tolerance = float(deceleration), float(tolerance)
         self._clock = clock
         self._modules = modules
+        self._on_call = on_call
         self._base = base_transform(RobotConfig() if workcell is None else workcell.robot)
         self._control: Any = None
         self._receive: Any = None
@@ -624,8 +635,8 @@ class URRTDERobot:
         """Stop the arm (blocking until at rest), stop the control script and disconnect."""
         self._check("disconnect")
         try:
-            self._control.stopJ(self.deceleration, False)
-            self._control.stopScript()
+            self._call(stop_joints(self.deceleration, asynchronous=False))
+            self._call(stop_script())
         finally:
             self._control.disconnect()
             self._receive.disconnect()
@@ -689,7 +700,7 @@ class URRTDERobot:
                     f"URRTDERobot({self.host}): SetSpeed needs the rtde_io interface (the speed "
                     "slider); it was not given"
                 )
-            self._io.setSpeedSlider(command.fraction)
+            self._call(set_speed_slider(command.fraction))
             self._speed_fraction = command.fraction
         elif isinstance(command, Stop):
             self._queue.clear()
@@ -744,11 +755,16 @@ class URRTDERobot:
     def _move(self, command: MoveJ) -> None:
         speed = self.speed if command.speed is None else command.speed
         acceleration = self.acceleration if command.acceleration is None else command.acceleration
-        self._control.moveJ([float(v) for v in command.q], float(speed), float(acceleration), True)
+        self._call(move_joints(command.q, speed, acceleration))
 
     def _stop_arm(self) -> None:
-        self._control.stopJ(self.deceleration, True)
+        self._call(stop_joints(self.deceleration))
         self._stopping = True
+
+    def _call(self, call: RTDECall) -> Any:
+        if self._on_call is not None:
+            self._on_call(call)
+        return call.apply(self._control, self._io)
 
     def _check(self, what: str) -> None:
         if self._control is None:

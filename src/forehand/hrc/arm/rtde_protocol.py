@@ -25,6 +25,7 @@ __all__ = [
     "INPUT_TYPES",
     "OUTPUT_TYPES",
     "PROTOCOL_VERSION",
+    "RTDE_PORT",
     "PackageType",
     "ProtocolError",
     "Recipe",
@@ -49,6 +50,7 @@ __all__ = [
 ]
 
 PROTOCOL_VERSION = 2
+RTDE_PORT = 30004  # the controller's RTDE server (ur_rtde cannot use another)
 HEADER = struct.Struct(">HB")  # size (header included), type
 MAX_PACKAGE_SIZE = 0xFFFF
 
