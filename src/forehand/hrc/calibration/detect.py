@@ -59,10 +59,14 @@ def detect_corners(
     size = (int(gray.shape[1]), int(gray.shape[0]))
     if ids is None or len(ids) == 0:
         return CornerDetection(name, np.zeros(0, np.int64), np.zeros((0, 2)), size)
-    ids = ids.ravel().astype(np.int64)
-    pixels = _refine(gray, corners.reshape(-1, 2), ids, spec)
-    order = np.argsort(ids)
-    return CornerDetection(name, ids[order], pixels[order], size)
+    ids, raw = ids.ravel().astype(np.int64), corners.reshape(-1, 2).astype(np.float64)
+    half = _search_half_window(raw, ids, spec)
+    pixels = _refine(gray, raw, half)
+    # A corner that slid to the edge of its window found no chessboard corner there (blur, a
+    # shadow, a fold): dropped rather than trusted.
+    kept = np.linalg.norm(pixels - raw, axis=-1) < half
+    order = np.argsort(ids[kept])
+    return CornerDetection(name, ids[kept][order], pixels[kept][order], size)
 
 
 def _gray(image: np.ndarray) -> np.ndarray:
@@ -76,14 +80,10 @@ def _gray(image: np.ndarray) -> np.ndarray:
     return image
 
 
-def _refine(
-    gray: np.ndarray, pixels: np.ndarray, ids: np.ndarray, spec: CharucoBoardSpec
-) -> np.ndarray:
-    """(n, 2) corners after ``cornerSubPix``, with a window that stays inside the squares
-    around each corner."""
+def _refine(gray: np.ndarray, pixels: np.ndarray, half: int) -> np.ndarray:
+    """(n, 2) corners after ``cornerSubPix`` in a (2 half + 1)-pixel square window."""
     import cv2
 
-    half = _search_half_window(pixels, ids, spec)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-3)
     corners = np.ascontiguousarray(pixels, dtype=np.float32).reshape(-1, 1, 2)
     refined = cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), criteria)

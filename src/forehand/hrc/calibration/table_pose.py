@@ -10,7 +10,7 @@ directly, which :func:`~forehand.hrc.cell.camera.pose_as_look_at` turns into the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -33,8 +33,6 @@ class TablePose:
 
     def apply(self, camera: CameraConfig) -> CameraConfig:
         """``camera`` with this pose (exact, as position / look_at / up)."""
-        from dataclasses import replace
-
         position, look_at, up = pose_as_look_at(self.R, self.position)
         return replace(camera, position=position, look_at=look_at, up=up)
 
