@@ -260,3 +260,52 @@ def test_tool_quaternion_matches_scipy():
         reference = rotation.as_quat()  # x, y, z, w
         reference = reference if reference[3] >= 0 else -reference
         np.testing.assert_allclose([x, y, z, w], reference, atol=1e-12)
+
+
+def test_close_ends_the_frame_iterators(session):
+    """close() ends every frame iterator still open (their file is released)."""
+    path, _ = session
+    with SessionReader(path) as reader:
+        frames = reader.frames()
+        next(frames)
+    assert list(frames) == []
+
+
+KILLED_WRITER = """
+import sys, time
+import numpy as np
+from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.perception.hands import HandReport
+from forehand.hrc.recording.writer import SessionRecorder
+recorder = SessionRecorder(sys.argv[1], Workcell(), flush_seconds=0.01)
+image = np.zeros((120, 160, 3), np.uint8)
+for k in range(100000):
+    recorder.frame(k / 30, image)
+    recorder.hands(HandReport.unseen(k / 30))
+    if k == 60:
+        print(recorder.temporary, flush=True)
+    time.sleep(0.001)
+"""
+
+
+def test_a_killed_recorder_leaves_only_a_readable_temporary_file(tmp_path):
+    """A recorder process killed mid-session (SIGKILL) leaves no file under its path and a
+    temporary file that reads back in order up to its last flushed chunk."""
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    path = tmp_path / "killed.mcap"
+    child = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(path)],
+                             stdout=subprocess.PIPE, text=True)  # fmt: skip
+    temporary = Path(child.stdout.readline().strip())
+    time.sleep(0.2)
+    child.kill()
+    child.wait(timeout=30)
+    assert not path.exists() and temporary.exists()
+    reader = SessionReader(temporary)
+    reports = reader.hands()
+    assert len(reports) >= 60 and reader.frame_count >= 60
+    assert [r.time for r in reports] == [k / 30 for k in range(len(reports))]
+    assert len(list(reader.frames())) == reader.frame_count

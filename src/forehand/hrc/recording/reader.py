@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import tomllib
+import weakref
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -78,6 +79,7 @@ class SessionReader:
         self._attachments: dict[str, bytes] = {}
         self.metadata: dict[str, str] = {}
         self._info: dict[str, list] = {}
+        self._iterators: weakref.WeakSet = weakref.WeakSet()
         self.truncated = self._scan()
         self._workcell: Workcell | None = None
 
@@ -132,7 +134,25 @@ class SessionReader:
 
     def frames(self, start: float | None = None, end: float | None = None
                ) -> Iterator[tuple[float, np.ndarray]]:  # fmt: skip
-        """(t, (H, W, 3) uint8 RGB) of the frames with ``start <= t < end``, decoded lazily."""
+        """(t, (H, W, 3) uint8 RGB) of the frames with ``start <= t < end``, decoded lazily
+        (each iterator holds the file open until it ends or :meth:`close`)."""
+        iterator = self._frames(start, end)
+        self._iterators.add(iterator)
+        return iterator
+
+    def close(self) -> None:
+        """Close the files the frame iterators still hold open (idempotent)."""
+        for iterator in list(self._iterators):
+            iterator.close()
+
+    def __enter__(self) -> SessionReader:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def _frames(self, start: float | None, end: float | None
+                ) -> Iterator[tuple[float, np.ndarray]]:  # fmt: skip
         from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 
         from .foxglove import seconds_of
