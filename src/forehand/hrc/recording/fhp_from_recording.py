@@ -150,7 +150,8 @@ def fhp_from_recording(
             f"{reader.path}: the frames span {grid / FPS:.2f} s; one FHP sample needs "
             f"{shortest / FPS:.2f} s"
         )
-    first = next(reader.frames())[1]
+    with reader:  # ends the iterator that reads the first frame
+        first = next(reader.frames())[1]
     camera = camera_for_size(reader.workcell.camera, first.shape[:2])
     reports = reader.hands()
     pixels, visible = grid_hands(reports, camera, origin, grid, config.hands_max_age)
