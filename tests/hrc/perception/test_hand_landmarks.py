@@ -21,6 +21,8 @@ from forehand.hrc.perception.mediapipe_hands import (
     MediaPipeHands,
     MediaPipeHandsConfig,
     associate,
+    distinct_palms,
+    palm_tiles,
 )
 from forehand.hrc.perception.palm_detector import PalmDetection
 
@@ -179,6 +181,45 @@ def test_palm_region_offsets_detections_into_the_frame():
     np.testing.assert_allclose(landmarker.rois[0].center, [120.0, 80.0 - 15.0], atol=1e-9)
 
 
+def test_tiles_cover_the_region_with_the_overlap():
+    """3 x 2 tiles of the region: equal sides, neighbours sharing a quarter, the corners exact."""
+    config = MediaPipeHandsConfig(palm_region=(20, 70, 620, 420), palm_tiles=(3, 2))
+    tiles = np.array(palm_tiles((480, 640), config))
+    assert tiles.shape == (6, 4)
+    assert tiles[:, 0].min() == 20 and tiles[:, 1].min() == 70
+    assert tiles[:, 2].max() == 620 and tiles[:, 3].max() == 420
+    widths, heights = tiles[:, 2] - tiles[:, 0], tiles[:, 3] - tiles[:, 1]
+    assert np.ptp(widths) <= 1 and np.ptp(heights) <= 1
+    assert tiles[0, 2] - tiles[1, 0] == pytest.approx(0.25 * widths[0], abs=1)
+    assert palm_tiles((480, 640), MediaPipeHandsConfig()) == [(0, 0, 640, 480)]
+
+
+def test_tiles_are_searched_in_turn():
+    """With 4 tiles and 3 per frame, frames search tiles 0-2, then 3, 0, 1, and so on."""
+    seen = []
+
+    class Recorder:
+        def detect(self, tile):
+            seen.append(tile.shape[:2])
+            return []
+
+    config = MediaPipeHandsConfig(palm_tiles=(2, 2), tile_overlap=0.0, tiles_per_frame=3)
+    hands = MediaPipeHands(config, palms=Recorder(), landmarker=ScriptedLandmarker())
+    frame = np.zeros((200, 300, 3), np.uint8)
+    frame_tiles = palm_tiles(frame.shape[:2], config)
+    hands.detect(frame)
+    hands.detect(frame)
+    assert len(seen) == 6 and hands._next_tile == 2
+    assert len(frame_tiles) == 4 and all(shape == (100, 150) for shape in seen)
+
+
+def test_a_palm_seen_in_two_tiles_counts_once():
+    """Overlapping palms from neighbouring tiles merge into the best; distinct ones stay."""
+    a, b, c = palm_at(100, 100), palm_at(104, 101), palm_at(200, 100)
+    b = PalmDetection(0.95, b.box, b.keypoints)
+    assert [p.score for p in distinct_palms([a, b, c])] == [0.95, 0.9]
+
+
 def test_association_prefers_tracked_crops():
     """A palm crop overlapping a tracked crop is replaced by it; a separate one stays."""
     tracked = HandRoi((100.0, 100.0), 60.0, 0.1)
@@ -195,3 +236,7 @@ def test_hands_config_is_validated():
         MediaPipeHandsConfig(min_tracking_confidence=1.5)
     with pytest.raises(ValueError, match="hands.palm_region"):
         MediaPipeHandsConfig(palm_region=(10, 10, 5, 20))
+    with pytest.raises(ValueError, match="hands.palm_tiles"):
+        MediaPipeHandsConfig(palm_tiles=(0, 2))
+    with pytest.raises(ValueError, match="lies outside the 320x240 frame"):
+        palm_tiles((240, 320), MediaPipeHandsConfig(palm_region=(400, 0, 500, 100)))

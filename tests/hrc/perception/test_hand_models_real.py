@@ -75,6 +75,62 @@ def test_the_source_over_the_real_models_reports_nobody_on_a_blank_frame():
     assert not report.visible.any() and source.read(1.0) is report
 
 
+@pytest.fixture(scope="module")
+def rendered_cell():
+    """The simulated cell at 640x480 with both hands on the table (palm down), and the truth."""
+    pytest.importorskip("mujoco")
+    from forehand.hrc.cell.camera import CameraConfig
+    from forehand.hrc.cell.workcell import Workcell
+    from forehand.hrc.sim.scene import HandPose, SimScene
+
+    workcell = Workcell(camera=CameraConfig(width=640, height=480))
+    truth = np.array([[-0.25, -0.15, 0.03], [0.2, -0.1, 0.03]])  # left, right palm centres
+    with SimScene(workcell) as scene:
+        scene.set_hands(HandPose(tuple(truth[0])), HandPose(tuple(truth[1])))
+        frame = scene.render()
+    return workcell, frame, truth
+
+
+@needs_models
+def test_both_rendered_hands_are_found_and_told_apart(rendered_cell):
+    """On a render of the simulated cell (not a photograph: stylised hands), the tiled palm
+    search finds both hands within one sweep of the tiles, each lands within 4 cm of its true
+    palm centre on the table, and the person's left hand is row 0."""
+    from forehand.hrc.perception.camera_hands import mediapipe_hand_source
+
+    workcell, frame, truth = rendered_cell
+    source = mediapipe_hand_source(workcell)
+    for i in range(3):  # 6 tiles, 2 per frame: one sweep
+        report = source.process(frame, i / 30)
+    assert report.visible.tolist() == [True, True]
+    report = source.process(frame, 3 / 30)  # tracked from the landmarks now
+    assert report.visible.tolist() == [True, True]
+    assert (report.confidence > 0.8).all()
+    np.testing.assert_allclose(report.positions_m[:, 2], 0.03)
+    error = np.linalg.norm(report.positions_m[:, :2] - truth[:, :2], axis=1)
+    assert (error < 0.04).all(), error
+    assert source.detector.times.palm_ms == 0.0  # both tracked: no palm search any more
+
+
+@needs_models
+def test_mediapipe_calls_the_unmirrored_left_hand_right(rendered_cell):
+    """MediaPipe's handedness assumes a mirrored image: on the overhead (unmirrored) view the
+    person's left hand is labelled "Right" and the right one "Left" (hence image_mirrored=False
+    swaps them)."""
+    from forehand.hrc.perception.camera_hands import table_region, tiles_for
+    from forehand.hrc.perception.mediapipe_hands import MediaPipeHands, MediaPipeHandsConfig
+
+    workcell, frame, truth = rendered_cell
+    region = table_region(workcell)
+    hands = MediaPipeHands(MediaPipeHandsConfig(palm_region=region,
+                                                palm_tiles=tiles_for(workcell, region)))  # fmt: skip
+    found = hands.detect(frame)
+    assert len(found) == 2
+    image_left, image_right = sorted(found, key=lambda d: d.palm_centre[0])
+    assert (image_left.handedness, image_right.handedness) == ("Right", "Left")
+    assert min(image_left.handedness_score, image_right.handedness_score) > 0.7
+
+
 @pytest.mark.skip(reason=NO_PHOTO)
 def test_hands_in_a_real_photograph():
     """Two hands in a real photograph are found with landmarks on them (no photo here)."""

@@ -221,3 +221,13 @@ def test_table_region_covers_the_table_inside_the_image():
     x0, y0, x1, y1 = table_region(workcell)
     u, v = workcell.make_camera().project(np.zeros(3))
     assert 0 <= x0 < u < x1 <= 640 and 0 <= y0 < v < y1 <= 480
+
+
+@pytest.mark.parametrize("size", [(320, 240), (640, 480), (1280, 960)])
+def test_palm_tiles_follow_the_hand_size_not_the_resolution(size):
+    """The default cell's table splits into 3 x 2 tiles at any resolution (tiles about four
+    hand lengths on a side)."""
+    from forehand.hrc.perception.camera_hands import tiles_for
+
+    workcell = Workcell(camera=CameraConfig(width=size[0], height=size[1]))
+    assert tiles_for(workcell, table_region(workcell)) == (3, 2)

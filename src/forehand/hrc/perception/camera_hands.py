@@ -286,5 +286,30 @@ def mediapipe_hand_source(
     from forehand.hrc.perception.mediapipe_hands import MediaPipeHands, MediaPipeHandsConfig
 
     if hands is None:
-        hands = MediaPipeHandsConfig(palm_region=table_region(workcell))
+        region = table_region(workcell)
+        hands = MediaPipeHandsConfig(
+            palm_region=region, palm_tiles=tiles_for(workcell, region), tiles_per_frame=2
+        )
     return CameraHandSource(MediaPipeHands(hands), workcell.make_camera(), config)
+
+
+HAND_LENGTH = 0.2  # m, wrist to fingertips of an adult hand (for sizing the palm tiles)
+TILE_HANDS = 4.0  # a palm tile about this many hand lengths on a side (the detector's sweet spot)
+
+
+def tiles_for(
+    workcell: Workcell, region: tuple[int, int, int, int], overlap: float = 0.25
+) -> tuple[int, int]:
+    """(columns, rows) of palm tiles over ``region`` so that each tile is at most about
+    ``TILE_HANDS`` hand lengths (in pixels at the table's centre) on a side."""
+    camera = workcell.make_camera()
+    ends = camera.project(np.array([[0.0, 0.0, 0.03], [HAND_LENGTH, 0.0, 0.03]]))
+    hand_pixels = float(np.linalg.norm(ends[1] - ends[0]))
+    if not math.isfinite(hand_pixels) or hand_pixels <= 0:
+        return 1, 1
+    side = TILE_HANDS * hand_pixels
+
+    def count(span: int) -> int:  # tiles of side <= `side` covering span with this overlap
+        return max(1, math.ceil((span / side - 1) / (1 - overlap) + 1 - 1e-9))
+
+    return count(region[2] - region[0]), count(region[3] - region[1])

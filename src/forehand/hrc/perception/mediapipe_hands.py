@@ -8,10 +8,15 @@ dropped in favour of the tracked one. A hand whose presence score falls below
 ``min_tracking_confidence`` is not reported and stops being tracked, so the next frame looks
 for palms again.
 
-An overhead camera sees small hands; ``palm_region`` (frame pixels x0, y0, x1, y1, e.g. the
-table from :func:`forehand.hrc.perception.camera_hands.table_region`) gives the palm detector
-only that part of the frame, so the 192 x 192 input spends its pixels on the table. The landmark
-crops are always taken from the full-resolution frame.
+An overhead camera sees small hands, and the palm detector, which sees its input at 192 x 192,
+misses a hand under about a tenth of that input. ``palm_region`` (frame pixels x0, y0, x1, y1,
+e.g. the table from :func:`forehand.hrc.perception.camera_hands.table_region`) gives it only that
+part of the frame, cut into ``palm_tiles`` (columns, rows) overlapping tiles, each its own
+input; ``tiles_per_frame`` spreads the tiles over frames in turn, so a search for a new hand
+costs a few tiles per frame and covers the table within a few frames. (A 640 x 480 render of
+the simulated cell: a hand is about 60 pixels long; the whole table as one input finds no palm,
+3 x 2 tiles find both at scores above 0.9.) Palms found twice in overlapping tiles are merged.
+The landmark crops are always taken from the full-resolution frame.
 """
 
 from __future__ import annotations
@@ -29,7 +34,12 @@ from forehand.hrc.perception.hand_landmarks import (
     roi_from_landmarks,
     roi_from_palm,
 )
-from forehand.hrc.perception.palm_detector import PalmDetection, PalmDetector
+from forehand.hrc.perception.palm_detector import (
+    NMS_THRESHOLD,
+    PalmDetection,
+    PalmDetector,
+    iou,
+)
 
 ASSOCIATION_IOU = 0.5  # AssociationNormRectCalculator's min_similarity_threshold
 
@@ -42,6 +52,9 @@ class MediaPipeHandsConfig:
     min_detection_confidence: float = 0.5  # palm score to start a hand
     min_tracking_confidence: float = 0.5  # presence score to report and keep tracking a hand
     palm_region: tuple[int, int, int, int] | None = None  # x0, y0, x1, y1 frame pixels
+    palm_tiles: tuple[int, int] = (1, 1)  # the region cut into columns x rows tiles
+    tile_overlap: float = 0.25  # of a tile's side, shared with its neighbour
+    tiles_per_frame: int = 0  # tiles searched per frame, in turn (0: all of them)
     models: str | None = None  # models folder (default: forehand models install's)
     num_threads: int = 2
 
@@ -55,6 +68,18 @@ class MediaPipeHandsConfig:
         if not isinstance(self.num_threads, int) or self.num_threads < 1:
             raise ValueError(
                 f"hands.num_threads must be a positive integer, got {self.num_threads!r}"
+            )
+        tiles = tuple(self.palm_tiles)
+        if len(tiles) != 2 or not all(isinstance(n, int) and n >= 1 for n in tiles):
+            raise ValueError(
+                f"hands.palm_tiles must be two positive integers (columns, rows), got {tiles!r}"
+            )
+        object.__setattr__(self, "palm_tiles", tiles)
+        if not 0.0 <= self.tile_overlap < 1.0:
+            raise ValueError(f"hands.tile_overlap must be in [0, 1), got {self.tile_overlap!r}")
+        if not isinstance(self.tiles_per_frame, int) or self.tiles_per_frame < 0:
+            raise ValueError(
+                f"hands.tiles_per_frame must be an integer >= 0, got {self.tiles_per_frame!r}"
             )
         if self.palm_region is not None:
             region = tuple(int(v) for v in self.palm_region)
@@ -102,6 +127,7 @@ class MediaPipeHands:
             landmarker = HandLandmarker(model_path(HAND_LANDMARK, c.models), c.num_threads)
         self.palms, self.landmarker = palms, landmarker
         self.tracked: list[HandRoi] = []
+        self._next_tile = 0
         self.times = StageTimes()
         self.last_palms: list[PalmDetection] = []  # for drawing and debugging
 
@@ -129,21 +155,56 @@ class MediaPipeHands:
         return [as_detection(f) for f in found]
 
     def _detect_palms(self, frame: np.ndarray) -> list[PalmDetection]:
-        region = self.config.palm_region
-        if region is None:
-            return self.palms.detect(frame)
-        x0, y0 = region[0], region[1]
-        x1, y1 = min(region[2], frame.shape[1]), min(region[3], frame.shape[0])
-        if x1 <= x0 or y1 <= y0:
-            raise ValueError(
-                f"hands.palm_region {region} lies outside the {frame.shape[1]}x"
-                f"{frame.shape[0]} frame"
-            )
-        shift = np.array([x0, y0], dtype=np.float64)
-        return [
-            PalmDetection(p.score, p.box + np.tile(shift, 2), p.keypoints + shift)
-            for p in self.palms.detect(frame[y0:y1, x0:x1])
-        ]
+        """Palms in this frame's turn of tiles, best first, in frame pixels."""
+        tiles = palm_tiles(frame.shape[:2], self.config)
+        count = self.config.tiles_per_frame or len(tiles)
+        turn = [tiles[(self._next_tile + k) % len(tiles)] for k in range(min(count, len(tiles)))]
+        self._next_tile = (self._next_tile + len(turn)) % len(tiles)
+        palms = []
+        for x0, y0, x1, y1 in turn:
+            shift = np.array([x0, y0], dtype=np.float64)
+            palms += [
+                PalmDetection(p.score, p.box + np.tile(shift, 2), p.keypoints + shift)
+                for p in self.palms.detect(frame[y0:y1, x0:x1])
+            ]
+        return distinct_palms(palms)
+
+
+def palm_tiles(shape: tuple[int, int], config: MediaPipeHandsConfig) -> list[tuple[int, ...]]:
+    """(x0, y0, x1, y1) pixel tiles covering the palm region of an (H, W) frame, neighbours
+    overlapping by ``tile_overlap`` of a tile (so a hand on a seam is whole in one of them)."""
+    height, width = shape
+    x0, y0, x1, y1 = config.palm_region or (0, 0, width, height)
+    x1, y1 = min(x1, width), min(y1, height)
+    if x1 <= x0 or y1 <= y0:
+        raise ValueError(
+            f"hands.palm_region {config.palm_region} lies outside the {width}x{height} frame"
+        )
+    columns, rows = config.palm_tiles
+    xs = _splits(x0, x1, columns, config.tile_overlap)
+    ys = _splits(y0, y1, rows, config.tile_overlap)
+    return [(a, b, c, d) for b, d in ys for a, c in xs]
+
+
+def _splits(start: int, end: int, count: int, overlap: float) -> list[tuple[int, int]]:
+    # count tiles of side t with steps t (1 - overlap): t (1 + (count - 1)(1 - overlap)) = span
+    side = (end - start) / (1 + (count - 1) * (1 - overlap))
+    step = side * (1 - overlap)
+    return [
+        (start + round(k * step), min(end, start + round(k * step + side))) for k in range(count)
+    ]
+
+
+def distinct_palms(
+    palms: list[PalmDetection], threshold: float = NMS_THRESHOLD
+) -> list[PalmDetection]:
+    """Best first, without the weaker of two palms overlapping by IoU above ``threshold`` (the
+    same hand seen in two overlapping tiles)."""
+    kept: list[PalmDetection] = []
+    for palm in sorted(palms, key=lambda p: -p.score):
+        if all(iou(palm.box, other.box[None])[0] <= threshold for other in kept):
+            kept.append(palm)
+    return kept
 
 
 def associate(from_palms: list[HandRoi], tracked: list[HandRoi]) -> list[HandRoi]:

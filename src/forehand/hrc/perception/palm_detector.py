@@ -32,6 +32,7 @@ import numpy as np
 INPUT_SIZE = 192
 NUM_KEYPOINTS = 7
 WRIST, MIDDLE_MCP = 0, 2  # keypoints the hand crop is rotated by
+NMS_THRESHOLD = 0.3  # NonMaxSuppressionCalculator's min_suppression_threshold (IoU)
 
 
 @dataclass(frozen=True)
@@ -192,7 +193,7 @@ class PalmDetector:
         self,
         model: str | Path | None = None,
         min_score: float = 0.5,
-        nms_threshold: float = 0.3,
+        nms_threshold: float = NMS_THRESHOLD,
         num_threads: int = 2,
         interpreter=None,
     ) -> None:
