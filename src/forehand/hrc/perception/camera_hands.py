@@ -13,13 +13,17 @@ the table, through the workcell's camera (intrinsics and distortion included), a
 given to the person's left (row 0) or right (row 1) hand by the cheaper of the (at most two)
 assignments under a cost of three parts:
 
-* the label: MediaPipe's handedness assumes a mirrored selfie image. This cell's overhead
-  camera is an ordinary (unmirrored) camera, so a hand MediaPipe calls "Left" is the person's
-  right hand: ``image_mirrored = False`` (the default) swaps the labels; set it for a camera
-  whose driver flips the image.
+* the label: MediaPipe's handedness assumes a mirrored (selfie) image, and mirroring turns a
+  left hand into a right one whatever the viewpoint. This cell's overhead camera is an ordinary
+  camera (its image is a true projection, as :class:`~forehand.hrc.cell.camera.Camera` models
+  it), so a hand MediaPipe calls "Left" is the person's right hand: ``image_mirrored = False``
+  (the default) swaps the labels; set it only for a camera whose driver flips the image. (On a
+  render of the simulated cell, palms down seen from above, MediaPipe calls the person's left
+  hand "Right" with a score of 0.99.)
 * continuity: the distance to the path from where each hand was last seen to where its last
-  velocity takes it (for at most ``predict_horizon`` seconds); a hand unseen for up to ``memory`` seconds keeps
-  that anchor, so it keeps its identity when it reappears near where it left.
+  velocity takes it (for at most ``predict_horizon`` seconds); a hand unseen for up to
+  ``memory`` seconds keeps that anchor, so it keeps its identity when it reappears near where
+  it left.
 * the side of the body: the person stands at -y facing +y, so their left hand is at -x, left of
   ``body_x`` (the person's centre line, world x).
 """
