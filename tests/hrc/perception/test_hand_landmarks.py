@@ -170,6 +170,15 @@ def test_tracked_hands_skip_palm_detection():
     assert palms.calls == 2
 
 
+def test_two_tracks_on_one_hand_count_once():
+    """Two tracked crops that converged on the same hand merge, and palm search resumes."""
+    palms = ScriptedPalms([])
+    hands = MediaPipeHands(MediaPipeHandsConfig(), palms=palms, landmarker=ScriptedLandmarker())
+    hands.tracked = [HandRoi((100.0, 100.0), 80.0, 0.0), HandRoi((102.0, 100.0), 80.0, 0.0)]
+    assert len(hands.detect(np.zeros((240, 320, 3), np.uint8))) == 1
+    assert palms.calls == 1 and len(hands.tracked) == 1
+
+
 def test_palm_region_offsets_detections_into_the_frame():
     """Palms found in the region crop come back in full-frame pixels."""
     palms = ScriptedPalms([palm_at(20, 30)])

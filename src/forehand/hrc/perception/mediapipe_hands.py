@@ -137,7 +137,8 @@ class MediaPipeHands:
 
     def detect(self, frame: np.ndarray) -> list[HandDetection]:
         frame = _rgb_uint8(frame)
-        rois = list(self.tracked)
+        # Tracked crops that converged on one hand count once (and free a place for a search).
+        rois = associate([], self.tracked)
         start = time.perf_counter()
         self.last_palms = []
         ran_palms = len(rois) < self.config.max_hands

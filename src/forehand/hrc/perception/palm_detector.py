@@ -103,7 +103,10 @@ def letterbox(frame: np.ndarray, size: int = INPUT_SIZE) -> tuple[np.ndarray, Le
     scale = size / max(height, width)
     new_w = max(1, round(width * scale))
     new_h = max(1, round(height * scale))
-    resized = cv2.resize(frame, (new_w, new_h), interpolation=cv2.INTER_AREA)
+    # Area averaging when shrinking (no aliasing of fine texture), bilinear when enlarging a
+    # small tile (where INTER_AREA degenerates to nearest neighbour).
+    interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+    resized = cv2.resize(frame, (new_w, new_h), interpolation=interpolation)
     pad_x, pad_y = (size - new_w) // 2, (size - new_h) // 2
     tensor = np.zeros((size, size, 3), dtype=np.float32)
     tensor[pad_y : pad_y + new_h, pad_x : pad_x + new_w] = resized.astype(np.float32) / 255.0
