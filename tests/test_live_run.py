@@ -18,7 +18,6 @@ from forehand.hrc.live.runtime import LiveConfig, run_live
 from forehand.hrc.live.wall_robot import WallClockSimulatedRobot
 from forehand.hrc.loop.clock import SimulatedClock
 from forehand.hrc.perception.hands import HandReport
-from forehand.hrc.tracks.work_state import TrackedWork
 
 pytest.importorskip("mcap")
 
@@ -298,24 +297,6 @@ def test_latency_summary_has_a_row_per_stage():
     (row,) = log.summary()
     assert row["stage"] == "plan" and row["count"] == 4
     assert row["median_ms"] == pytest.approx(2.5) and row["max_ms"] == pytest.approx(10.0)
-
-
-def test_tracked_work_knows_a_dwell_only_after_it():
-    """A palm over a workpiece is on a step there, arrived after the dwell time."""
-    workcell = Workcell()
-    work = TrackedWork(workcell, dwell=0.3)
-    x, y = workcell.workpieces[2].position
-    for t in (0.0, 0.1, 0.2, 0.4):
-        work.observe(HandReport(t, np.array([[np.nan] * 3, [x, y, 0.03]]), np.array([False, True]),
-                                np.array([0.0, 1.0])))  # fmt: skip
-        state = work.state(t, pending=(1, 3))
-    assert state.hands[1].place == "workpiece" and state.hands[1].workpiece == 2
-    assert state.hands[1].arrived and state.hands[1].elapsed == pytest.approx(0.4)
-    assert state.hands[0].place == "none" and state.pending == (1, 3)
-    early = TrackedWork(workcell, dwell=0.3)
-    early.observe(HandReport(0.0, np.array([[x, y, 0.03], [np.nan] * 3]), np.array([True, False]),
-                             np.array([1.0, 0.0])))  # fmt: skip
-    assert not early.state(0.1).hands[0].arrived
 
 
 def test_live_config_refuses_a_forecast_slower_than_one_hertz():

@@ -93,7 +93,7 @@ def _run(args: argparse.Namespace) -> int:
             args.record, workcell, overwrite=args.overwrite,
             metadata={"camera": camera, "robot": args.robot, "planner": args.planner,
                       "hands": hands_kind, "fast": str(bool(args.fast)),
-                      "dry_run": str(bool(args.dry_run))},
+                      "dry_run": str(bool(args.dry_run)), "fps": repr(float(frames.fps))},
         )  # fmt: skip
     print(f"forehand run: {args.planner} on {camera} ({frames.fps:.1f} fps), robot "
           f"{args.robot}{' (dry run)' if args.dry_run else ''}; Ctrl-C stops the arm",

@@ -3,7 +3,8 @@
 Perception hands every report to :meth:`ForecastWorker.observe` (with the robot's tool
 position), which keeps the forecaster's 10 Hz history. Every ``period`` seconds the worker
 forecasts from that history and the work as the cell knows it
-(:class:`~forehand.hrc.tracks.work_state.TrackedWork`), keeps the newest forecast, and raises a
+(:class:`~forehand.hrc.tracks.estimated_work.WorkEstimator`, fed the reports, the plans and the
+robot's states: the rule the track data of a recording is made with), keeps the newest forecast, and raises a
 flag the loop takes to replan at once (:meth:`take_new`). In real time it runs in a thread, so
 a slow forecast never holds up the supervisor; in a replay as fast as possible
 (:meth:`step`) it forecasts in the loop's own thread at the same instants, so a run is
@@ -14,14 +15,14 @@ from __future__ import annotations
 
 import threading
 import time as _time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.perception.hands import HandReport
+from forehand.hrc.tracks.estimated_work import WorkEstimator
 from forehand.hrc.tracks.features import ObservationBuilder
-from forehand.hrc.tracks.work_state import TrackedWork
 
 __all__ = ["ForecastWorker"]
 
@@ -31,20 +32,21 @@ class ForecastWorker:
     ``period`` s from the reports observed (module docstring)."""
 
     def __init__(self, forecaster, workcell: Workcell, clock: Callable[[], float],
-                 period: float = 1.0, pending: Callable[[], Sequence[int]] = tuple,
+                 period: float = 1.0, metadata: dict[str, str] | None = None,
                  on_forecast: Callable[[float, object], None] | None = None,
                  latency=None) -> None:  # fmt: skip
         if not 0 < period <= 1.0:
             raise ValueError(f"forecast period must be in (0, 1] s (at least 1 Hz), got {period}")
         self.forecaster, self.workcell, self.clock = forecaster, workcell, clock
-        self.period, self.pending = float(period), pending
+        self.period = float(period)
         self.on_forecast, self.latency = on_forecast, latency
         self.builder = ObservationBuilder(workcell, forecaster.history_seconds)
-        self.work = TrackedWork(workcell)
+        self.work = WorkEstimator(workcell, metadata)
         self._lock = threading.Lock()
         self._latest = None
         self._new = False
         self._newest_report = -np.inf
+        self._report: HandReport | None = None
         self._next = -np.inf
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -54,14 +56,26 @@ class ForecastWorker:
     def observe(self, report: HandReport, tool: np.ndarray) -> None:
         with self._lock:
             self.builder.observe(report, tool)
-            self.work.observe(report)
+            self.work.observe_report(report)
             self._newest_report = max(self._newest_report, float(report.time))
+            self._report = report
+
+    def observe_plan(self, state) -> None:
+        """A planning state the loop made (its remaining inspections)."""
+        with self._lock:
+            self.work.observe_plan(state)
+
+    def observe_robot(self, obs) -> None:
+        """A robot observation (its finished inspections)."""
+        with self._lock:
+            self.work.observe_robot(obs)
 
     def forecast_now(self, now: float):
         from forehand.hrc.tracks.forecaster import PlannerForecast
 
         with self._lock:
-            observation = self.builder.observation(now, self.work.state(now, self.pending()))
+            report = self._report if self._report is not None else HandReport.unseen(now)
+            observation = self.builder.observation(now, self.work.at(report, now))
             newest = self._newest_report
         tic = _time.perf_counter()
         made = PlannerForecast.of(self.forecaster.predict(observation))

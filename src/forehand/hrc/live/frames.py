@@ -162,8 +162,14 @@ class RecordedFrames:
         self.reader = SessionReader(path)
         self.reader.require("/camera/image")
         self._frames = iter(self.reader.frames())
-        times = self.reader.frame_times() if hasattr(self.reader, "frame_times") else None
-        self.fps = _rate(times) if times is not None else 30.0
+        # the rate the session ran at (its loop period, exactly), else the frames' median rate
+        nominal = self.reader.metadata.get("fps", "")
+        try:
+            self.fps = float(nominal)
+        except ValueError:
+            self.fps = _rate(self.reader.frame_times())
+        if not (math.isfinite(self.fps) and self.fps > 0):
+            raise CameraOpenError(f"{path}: recorded fps {nominal!r} is not a positive number")
         self._index = 0
         self._t0: float | None = None
 

@@ -111,8 +111,10 @@ class _RecordingRobot:
     """The robot, with every command and observation handed to the recorder (and the newest
     observation kept for perception's tool position)."""
 
-    def __init__(self, robot: Robot, recorder, clock: Callable[[], float]) -> None:
+    def __init__(self, robot: Robot, recorder, clock: Callable[[], float],
+                 listeners: tuple = ()) -> None:  # fmt: skip
         self.robot, self.recorder, self.clock = robot, recorder, clock
+        self.listeners = list(listeners)  # called with every observation
         self.last: RobotObservation | None = None
 
     def connect(self) -> None:
@@ -123,6 +125,8 @@ class _RecordingRobot:
         self.last = obs
         if self.recorder is not None:
             self.recorder.robot(obs)
+        for listener in self.listeners:
+            listener(obs)
         return obs
 
     def send(self, command: Command) -> None:
@@ -142,8 +146,10 @@ class _RecordingRobot:
 class _RecordingPlanner:
     """The planner, with every (state, decision) recorded and its latency measured."""
 
-    def __init__(self, planner, recorder, latency: LatencyLog, start: Callable[[], float]) -> None:
+    def __init__(self, planner, recorder, latency: LatencyLog, start: Callable[[], float],
+                 listeners: tuple = ()) -> None:  # fmt: skip
         self.planner, self.recorder, self.latency, self.start = planner, recorder, latency, start
+        self.listeners = list(listeners)  # called with every planning state
         self.name = str(getattr(planner, "name", type(planner).__name__))
         self.remaining: tuple[int, ...] = ()
         self.count = 0
@@ -154,6 +160,8 @@ class _RecordingPlanner:
         self.latency.add("plan", _time.perf_counter() - tic)
         self.remaining = tuple(state.remaining)
         self.count += 1
+        for listener in self.listeners:
+            listener(state)
         if self.recorder is not None:
             self.recorder.plan(state.time + self.start(), state, decision)
         return decision
@@ -205,11 +213,9 @@ def run_live(
         None if recorder is None else lambda stage, s: recorder.latency(clock.now(), stage, s)
     )
     run = LiveRun(None, latency)
-    proxy = _RecordingRobot(robot, recorder, clock.now)
     base = base_transform(workcell.robot)
     home = np.asarray(workcell.robot.home_joints, dtype=np.float64)
     start_holder = [0.0]
-    recording_planner: _RecordingPlanner | None = None
 
     worker = None
     if needs_forecaster(planner):
@@ -224,13 +230,15 @@ def run_live(
         from forehand.hrc.live.forecast_worker import ForecastWorker
 
         worker = ForecastWorker(
-            forecaster, workcell, clock.now, config.forecast_period,
-            pending=lambda: recording_planner.remaining if recording_planner else (),
-            on_forecast=on_forecast, latency=latency,
+            forecaster, workcell, clock.now, config.forecast_period, on_forecast=on_forecast,
+            latency=latency,
         )  # fmt: skip
+    proxy = _RecordingRobot(robot, recorder, clock.now,
+                            () if worker is None else (worker.observe_robot,))  # fmt: skip
     recording_planner = _RecordingPlanner(
         live_planner(planner, workcell, None if worker is None else worker.latest),
         recorder, latency, lambda: start_holder[0],
+        () if worker is None else (worker.observe_plan,),
     )  # fmt: skip
 
     def perceive(frame: Frame) -> HandReport:

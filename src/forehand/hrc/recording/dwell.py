@@ -82,25 +82,69 @@ def find_dwells(
     reports: Sequence[HandReport], workcell: Workcell, config: DwellConfig | None = None
 ) -> list[Dwell]:
     """Every dwell of either hand in ``reports`` (time-sorted), sorted by start."""
-    config = config or DwellConfig()
-    places = Places(workcell, config)
-    dwells = [d for hand in (0, 1) for d in _hand_dwells(reports, hand, places, config)]
-    return sorted(dwells, key=lambda d: (d.start, d.hand))
-
-
-def _hand_dwells(reports: Sequence[HandReport], hand: int, places: Places,
-                 config: DwellConfig) -> list[Dwell]:  # fmt: skip
-    dwells: list[Dwell] = []
-    run = None  # (place, start, last time inside)
+    tracker = DwellTracker(workcell, config)
     for report in reports:
+        tracker.observe(report)
+    return tracker.dwells(final=True)
+
+
+class DwellTracker:
+    """The dwells of both hands as the reports come in, known no earlier than a cell knows them.
+
+    :meth:`dwells` at a time gives the dwells that have ended by then (a report elsewhere, or
+    ``max_gap`` s without one inside) and the one under way when it has lasted ``min_seconds``
+    (its end the newest report inside): what a live run can know, so that the training data
+    made from a recording and the live forecaster's inputs come from the same rule.
+    """
+
+    def __init__(self, workcell: Workcell, config: DwellConfig | None = None) -> None:
+        self.config = config or DwellConfig()
+        self.places = Places(workcell, self.config)
+        self._ended: list[Dwell] = []
+        self._runs: list[tuple | None] = [None, None]  # per hand: (place, start, last inside)
+        self._now = -math.inf
+
+    def observe(self, report: HandReport) -> None:
         t = float(report.time)
-        here = places.where(report.positions_m[hand, :2]) if report.visible[hand] else None
-        if run is not None and (here is not None and here != run[0] or t - run[2] > config.max_gap):
-            dwells += _dwell(hand, run, config)
-            run = None
-        if here is not None:
-            run = (here, t, t) if run is None else (run[0], run[1], t)
-    return dwells + (_dwell(hand, run, config) if run is not None else [])
+        self._now = max(self._now, t)
+        for hand in (0, 1):
+            self._close_stale(hand, t)
+            run = self._runs[hand]
+            here = (self.places.where(report.positions_m[hand, :2])
+                    if report.visible[hand] else None)  # fmt: skip
+            if run is not None and here is not None and here != run[0]:
+                self._ended += _dwell(hand, run, self.config)
+                run = None
+            if here is not None:
+                run = (here, t, t) if run is None else (run[0], run[1], t)
+            self._runs[hand] = run
+
+    def _close_stale(self, hand: int, t: float) -> None:
+        run = self._runs[hand]
+        if run is not None and t - run[2] > self.config.max_gap:
+            self._ended += _dwell(hand, run, self.config)
+            self._runs[hand] = None
+
+    def dwells(self, now: float | None = None, final: bool = False) -> list[Dwell]:
+        """The dwells known at ``now`` (default: the newest report's time), sorted by start;
+        ``final``: the reports have ended, so every run under way has ended too."""
+        now = self._now if now is None else float(now)
+        for hand in (0, 1):
+            self._close_stale(hand, now)
+        known = list(self._ended)
+        for hand, run in enumerate(self._runs):
+            if run is not None:
+                known += _dwell(hand, run, self.config)
+        if final:
+            self._ended, self._runs = known, [None, None]
+        return sorted(known, key=lambda d: (d.start, d.hand))
+
+    def ended(self, now: float | None = None) -> list[Dwell]:
+        """The dwells known at ``now`` to be over."""
+        now = self._now if now is None else float(now)
+        for hand in (0, 1):
+            self._close_stale(hand, now)
+        return sorted(self._ended, key=lambda d: (d.start, d.hand))
 
 
 def _dwell(hand: int, run: tuple, config: DwellConfig) -> list[Dwell]:

@@ -13,8 +13,10 @@ are the starts of the hands' dwells at workpieces, bins and the tray
 (:mod:`~forehand.hrc.recording.dwell`), occupancy follows from the truth as in simulation.
 
 The work state. A simulated shift reads it off the simulated person; a real cell would know it
-from its work instructions and events (the MES), which a recording does not hold. What is
-estimated here, at each snapshot from the recording up to then only (:func:`work_state_at`):
+from its work instructions and events (the MES), which a recording does not hold. It is
+estimated at each snapshot from the recording up to then only, by the same
+:class:`~forehand.hrc.tracks.estimated_work.WorkEstimator` a live run feeds its forecaster with
+(so the data a cell is fine-tuned on and what its forecaster sees live come from one rule):
 
 - ``right_handed``: the session's ``right_handed`` metadata ("true" / "false") when the runtime
   wrote it, else whether the right hand has spent at least as long at workpieces so far;
@@ -41,18 +43,13 @@ import numpy as np
 
 from forehand.atomic import atomic_path, file_exists_error
 from forehand.forecasting.fhp_format import FPS
-from forehand.hrc.arm.robot import Dwell as DwellCommand
-from forehand.hrc.arm.robot import RobotObservation
-from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.perception.hands import HandReport
-from forehand.hrc.planning.contract import PlanDecision, PlanningState
-from forehand.hrc.tracks.work_state import HandStep, OpenUnit, WorkState, estimated_order
+from forehand.hrc.tracks.estimated_work import WorkEstimator
 
 from . import channels as ch
-from .dwell import Dwell, DwellConfig, Places, find_dwells
+from .dwell import DwellConfig, find_dwells
 from .reader import SessionReader
 
-OPEN_SECONDS = 10.0
 TRUTH_MAX_AGE = 0.1  # s: an older report at a grid frame leaves the hand unknown there
 PLANNER = "recorded"
 
@@ -99,16 +96,25 @@ def track_arrays(reader: SessionReader, dwell: DwellConfig, every: float,
     truth = grid_truth(reports, origin, frames)
     dwells = find_dwells(reports, workcell, dwell)
     arrivals = np.array(sorted({int(round((d.start - origin) * FPS)) for d in dwells}), dtype=int)
-    work = WorkEstimator(workcell, dwells, reader.plans(), reader.robot_states(),
-                         reader.metadata, dwell)  # fmt: skip
+    work = WorkEstimator(workcell, reader.metadata, dwell)
     robot = reader.robot_states()
     robot_times = [o.time for o in robot]
+    plans = reader.plans()
+    fed_plans = fed_robot = 0
     home = forward_kinematics(np.asarray(workcell.robot.home_joints, dtype=np.float64),
                               base_transform(workcell.robot))  # fmt: skip
     builder = ObservationBuilder(workcell, history_seconds)
     snapshots, snapshot_frames = [], []
     next_snapshot = origin + 1.0
     for report in reports:
+        # what the cell knew at this report: the plans and robot states up to it, in time order
+        while fed_plans < len(plans) and plans[fed_plans][0] <= report.time + 1e-9:
+            work.observe_plan(plans[fed_plans][1])
+            fed_plans += 1
+        while fed_robot < len(robot) and robot_times[fed_robot] <= report.time + 1e-9:
+            work.observe_robot(robot[fed_robot])
+            fed_robot += 1
+        work.observe_report(report)
         k = bisect.bisect_right(robot_times, report.time + 1e-9) - 1
         pose = robot[k].tcp_pose if k >= 0 else home
         builder.observe(report, pose[:3, 3] + TOOL_LENGTH * pose[:3, 2])
@@ -148,84 +154,3 @@ def grid_truth(reports: Sequence[HandReport], origin: float, frames: int) -> np.
         if i >= 0 and t - times[i] <= TRUTH_MAX_AGE + 1e-9:
             truth[k] = reports[i].positions_m  # NaN rows where not visible
     return truth
-
-
-class WorkEstimator:
-    """The work state a cell can tell from its recording up to a time (module docstring)."""
-
-    def __init__(self, workcell: Workcell, dwells: Sequence[Dwell],
-                 plans: Sequence[tuple[float, PlanningState, PlanDecision]],
-                 robot: Sequence[RobotObservation], metadata: dict[str, str],
-                 dwell: DwellConfig) -> None:  # fmt: skip
-        from forehand.hrc.sim.worker import sequences
-
-        self.workcell, self.dwells = workcell, list(dwells)
-        self.places = Places(workcell, dwell)
-        self.orders = sequences(workcell)
-        self.plan_times = [p[0] for p in plans]
-        self.remaining = [tuple(p[1].remaining) for p in plans]
-        self.inspections = sorted(e.time for o in robot for e in o.events
-                                  if e.kind == "finish" and isinstance(e.command, DwellCommand))  # fmt: skip
-        handed = metadata.get("right_handed", "").strip().lower()
-        self.right_handed = {"true": True, "false": False}.get(handed)
-        units = metadata.get("units_total", "")
-        self.units_total = int(units) if units.isdigit() else len(workcell.workpieces)
-
-    def at(self, report: HandReport, t: float) -> WorkState:
-        done = [d for d in self.dwells if d.end <= t]
-        started = [d for d in self.dwells if d.start <= t]
-        right = self._right_handed(done)
-        k = bisect.bisect_right(self.plan_times, t + 1e-9) - 1
-        pending = self.remaining[k] if k >= 0 else ()
-        units_done = min(bisect.bisect_right(self.inspections, t + 1e-9), self.units_total)
-        hands = tuple(self._step(report, h, t, done, right) for h in (0, 1))
-        pieces = [d.workpiece for d in started if d.place == "workpiece"]
-        pieces = [w for i, w in enumerate(pieces) if i == 0 or pieces[i - 1] != w]
-        order = estimated_order(self.orders, pieces)
-        return WorkState(right, self.units_total, units_done, self._open(started, t),
-                         tuple(int(w) for w in pending), hands, order)  # fmt: skip
-
-    def _right_handed(self, done: Sequence[Dwell]) -> bool:
-        if self.right_handed is not None:
-            return self.right_handed
-        seconds = [sum(d.seconds for d in done if d.hand == h and d.place == "workpiece")
-                   for h in (0, 1)]  # fmt: skip
-        return seconds[1] >= seconds[0]
-
-    def _open(self, started: Sequence[Dwell], t: float) -> tuple[OpenUnit, ...]:
-        units: list[OpenUnit] = []
-        for h in (0, 1):
-            mine = [d for d in started if d.hand == h and d.place == "workpiece"]
-            if not mine or t - min(mine[-1].end, t) > OPEN_SECONDS:
-                continue
-            w = mine[-1].workpiece
-            if any(u.workpiece == w for u in units):
-                continue
-            steps = sum(1 for d in started if d.place == "workpiece" and d.workpiece == w
-                        and t - d.start <= OPEN_SECONDS * 3)  # fmt: skip
-            units.append(OpenUnit(w, steps, steps + 1, False))
-        return tuple(units)
-
-    def _step(self, report: HandReport, h: int, t: float, done: Sequence[Dwell],
-              right: bool) -> HandStep:  # fmt: skip
-        mine = [d for d in done if d.hand == h]
-        left_at = mine[-1].end if mine else -math.inf
-        elapsed = t - left_at if math.isfinite(left_at) else 0.0
-        here = self.places.where(report.positions_m[h, :2]) if report.visible[h] else None
-        if here is None:
-            return HandStep("none", -1, max(elapsed, 0.0), 1.0, False)
-        place, workpiece = here
-        place = _routine_place(place, right)
-        steps = [b.end - a.end for a, b in zip(mine, mine[1:])
-                 if _routine_place(b.place, right) == place]  # fmt: skip
-        median = float(np.median(steps)) if steps else 1.0
-        return HandStep(place, workpiece, max(elapsed, 0.0), max(median, 0.1), True)
-
-
-def _routine_place(place: str, right_handed: bool) -> str:
-    """A dwell's place in the routine's words: the bin on the dominant hand's side is
-    ``bin_dominant`` (whichever hand reaches into it)."""
-    if place in ("workpiece", "tray"):
-        return place
-    dominant_bin = "bin_right" if right_handed else "bin_left"
-    return "bin_dominant" if place == dominant_bin else "bin_support"
