@@ -127,6 +127,13 @@ RULES = [
      SAFE_AT_IMPORT, ("ur_analytic_ik",), False, ()),
     ("nothing outside hrc.sim imports mujoco at module level",
      ("forehand",), ("mujoco",), False, (f"{HRC}.sim",)),
+    ("the real cell's optional packages (OpenCV, LiteRT, MCAP, Foxglove, ur_rtde) only lazily",
+     ("forehand",), ("cv2", "ai_edge_litert", "mcap", "mcap_protobuf",
+                     "foxglove_schemas_protobuf", "rtde_receive", "rtde_control", "rtde_io"),
+     False, (f"{HRC}.recording.foxglove",)),  # Foxglove's messages: imported only lazily
+    ("calibration, perception and recording never import the loop or the live runtime",
+     (f"{HRC}.calibration", f"{HRC}.perception", f"{HRC}.recording"),
+     (f"{HRC}.loop", f"{HRC}.live"), True, ()),
     ("the shared helpers import nothing from the forehand subpackages",
      ("forehand.settings", "forehand.atomic"), tuple(SUBPACKAGES), True, ()),
 ]  # fmt: skip
