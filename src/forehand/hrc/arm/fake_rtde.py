@@ -308,7 +308,10 @@ def serve(
         listener.bind((host, port))
         listener.listen(8)
     except OSError as error:
-        controller.report("error", f"cannot listen on {host}:{port}: {error}")
+        message = f"cannot listen on {host}:{port}: {error}"
+        if events is None:  # run by hand: nobody reads the events
+            raise OSError(message) from None
+        controller.report("error", message)
         return
     controller.report("ready", listener.getsockname()[1])
     if updates is not None:
@@ -450,3 +453,29 @@ class FakeRTDEServer:
     def _require(self, what: str) -> None:
         if self._process is None:
             raise RuntimeError(f"FakeRTDEServer: cannot {what}: not started")
+
+
+def _main(argv: list[str] | None = None) -> None:
+    """``python -m forehand.hrc.arm.fake_rtde``: a fake controller to try clients against."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m forehand.hrc.arm.fake_rtde")
+    parser.add_argument("--host", default="127.0.0.1")
+    parser.add_argument("--port", type=int, default=RTDE_PORT)
+    parser.add_argument("--q", type=float, nargs=6, default=None, metavar="RAD", help="joints")
+    parser.add_argument("--robot-mode", type=int, default=7)
+    parser.add_argument("--safety-mode", type=int, default=1)
+    args = parser.parse_args(argv)
+    q = FakeURState().q if args.q is None else tuple(args.q)
+    state = FakeURState(q=q, robot_mode=args.robot_mode, safety_mode=args.safety_mode)
+    print(f"fake UR controller (RTDE) on {args.host}:{args.port}; Ctrl-C ends it", flush=True)
+    try:
+        serve(args.host, args.port, state)
+    except KeyboardInterrupt:
+        pass
+    except OSError as error:
+        parser.exit(2, f"error: {error}\n")
+
+
+if __name__ == "__main__":
+    _main()
