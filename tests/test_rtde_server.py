@@ -16,8 +16,6 @@ from forehand.hrc.arm.rtde_client import RobotNotAnswering, RTDEClient, read_out
 from forehand.hrc.arm.ur10e import base_transform, forward_kinematics
 from forehand.hrc.cell.workcell import RobotConfig, Workcell
 
-rtde_receive = pytest.importorskip("rtde_receive", reason="needs ur_rtde (pip install ur-rtde)")
-
 Q = (0.3, -1.9, 1.7, -1.2, -1.4, 0.6)
 
 
@@ -30,6 +28,7 @@ def independent_pose(q):
 @pytest.fixture(scope="module")
 def server():
     """A fake controller on 127.0.0.1:30004 (where ur_rtde connects)."""
+    pytest.importorskip("rtde_receive", reason="needs ur_rtde (pip install ur-rtde)")
     fake = FakeRTDEServer(FakeURState(q=Q))
     try:
         fake.start()
@@ -41,6 +40,8 @@ def server():
 
 @pytest.fixture
 def receive(server):
+    import rtde_receive
+
     server.update(q=Q, qd=(0.0,) * 6, robot_mode=7, safety_mode=1)
     interface = rtde_receive.RTDEReceiveInterface("127.0.0.1")
     yield interface
@@ -79,6 +80,8 @@ def test_state_changes_reach_ur_rtde(server, receive):
 
 def test_unknown_output_is_not_found_by_ur_rtde(server):
     """A name the controller does not have is answered NOT_FOUND: ur_rtde refuses, naming it."""
+    import rtde_receive
+
     with pytest.raises(RuntimeError, match=r"not found by the controller: \[no_such_output\]"):
         rtde_receive.RTDEReceiveInterface("127.0.0.1", -1.0, ["actual_q", "no_such_output"])
 
@@ -136,6 +139,8 @@ class ControlModule:
 def test_urrtde_robot_observes_the_fake_in_the_world_frame(server):
     """URRTDERobot over the real rtde_receive reports the fake's joints, and its TCP as the
     workcell's base pose times the fake's base-frame pose."""
+    import rtde_receive
+
     server.update(q=Q, qd=(0.0,) * 6, robot_mode=7, safety_mode=1)
     workcell = Workcell(robot=RobotConfig(base_position=(0.05, 0.6, 0.02), base_yaw=1.4))
     control = ControlModule()
