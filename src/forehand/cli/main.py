@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         return int(args.run(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError, ImportError) as error:
+    except (ValueError, FileNotFoundError, FileExistsError, ImportError, ConnectionError) as error:
         print(f"forehand {args.command}: error: {error}", file=sys.stderr)
         if isinstance(error, ModuleNotFoundError) and error.name in ("torch", "av"):
             print("the hand forecaster needs: pip install -e '.[forecast]'", file=sys.stderr)

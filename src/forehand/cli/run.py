@@ -133,9 +133,7 @@ def _robot(args, workcell, clock):
                                   log=lambda text: print(f"dry run: {text}", file=sys.stderr))  # fmt: skip
     from forehand.hrc.arm.robot import make_robot
 
-    robot = make_robot(args.robot, workcell)
-    robot._clock = clock.now  # commands and observations on the session clock
-    return robot
+    return make_robot(args.robot, workcell, clock=clock.now)  # stamps on the session clock
 
 
 def _summary(run, args) -> dict:

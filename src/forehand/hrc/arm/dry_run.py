@@ -266,7 +266,9 @@ def make_dry_run_robot(
     workcell: Workcell,
     log: Callable[[str], None] = print,
     timeout: float = 3.0,
+    clock: Callable[[], float] = _time.monotonic,
 ) -> DryRunRobot:
     """The robot for ``forehand run --robot ur://HOST --dry-run`` (``host`` as in ur://HOST),
-    or with ``host`` None a dry run with no robot at all (the shadow from the home pose)."""
-    return DryRunRobot(host, workcell, log=log, timeout=timeout)
+    or with ``host`` None a dry run with no robot at all (the shadow from the home pose);
+    ``clock``: the loop's clock, which its observations and events are stamped on."""
+    return DryRunRobot(host, workcell, log=log, timeout=timeout, clock=clock)

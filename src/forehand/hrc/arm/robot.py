@@ -568,6 +568,7 @@ class URRTDERobot:
         clock: Callable[[], float] = _time.monotonic,
         modules: tuple[Any, Any] | None = None,
         on_call: Callable[[RTDECall], None] | None = None,
+        connect_timeout: float = 3.0,
     ) -> None:
         if not isinstance(host, str) or not host.strip():
             raise ValueError(f"URRTDERobot.host must name the robot (an IP address), got {host!r}")
@@ -580,6 +581,7 @@ class URRTDERobot:
             if not value > 0 or not math.isfinite(value):
                 raise ValueError(f"URRTDERobot.{name} must be positive and finite, got {value}")
         self.host = host.strip()
+        self.connect_timeout = float(connect_timeout)  # s, for the robot's RTDE port to answer
         self.speed, self.acceleration = float(speed), float(acceleration)
         self.deceleration, self.tolerance = float(deceleration), float(tolerance)
         self._clock = clock
@@ -623,7 +625,14 @@ class URRTDERobot:
         """Open the control and receive interfaces (idempotent)."""
         if self._control is not None:
             return
-        modules = self._modules or _import_rtde()
+        modules = self._modules
+        if modules is None:
+            modules = _import_rtde()
+            # ur_rtde's constructors wait for ever (holding the interpreter lock) on a robot
+            # that does not answer: ask its RTDE port first, under a timeout
+            from forehand.hrc.arm.rtde_client import read_outputs
+
+            read_outputs(self.host, ["robot_mode", "safety_mode"], timeout=self.connect_timeout)
         rtde_control, rtde_receive = modules[:2]
         control = rtde_control.RTDEControlInterface(self.host)
         self._receive = rtde_receive.RTDEReceiveInterface(self.host)
@@ -776,10 +785,11 @@ class URRTDERobot:
 _KINDS = "'sim', 'rtde' (or 'ur') with a host, or 'ur://HOST'"
 
 
-def make_robot(kind: str, workcell: Workcell | None = None, host: str = "") -> Robot:
+def make_robot(kind: str, workcell: Workcell | None = None, host: str = "",
+               clock: Callable[[], float] = _time.monotonic) -> Robot:  # fmt: skip
     """``"sim"`` -> :class:`SimulatedUR10e` (needs ``workcell``); ``"rtde"`` or ``"ur"`` with
     ``host``, or ``"ur://HOST"`` -> :class:`URRTDERobot`, with the speed, acceleration and
-    stop deceleration of ``workcell``'s robot when given."""
+    stop deceleration of ``workcell``'s robot when given, stamping on ``clock``."""
     if not isinstance(kind, str):
         raise TypeError(f"robot kind must be a string ({_KINDS}), got {kind!r}")
     if kind.startswith("ur://"):
@@ -797,7 +807,7 @@ def make_robot(kind: str, workcell: Workcell | None = None, host: str = "") -> R
         if not host:
             raise ValueError(f"make_robot({kind!r}) needs the robot's host (IP address)")
         if workcell is None:
-            return URRTDERobot(host)
+            return URRTDERobot(host, clock=clock)
         config = workcell.robot
         return URRTDERobot(
             host,
@@ -805,5 +815,6 @@ def make_robot(kind: str, workcell: Workcell | None = None, host: str = "") -> R
             speed=config.speed,
             acceleration=config.acceleration,
             deceleration=config.stop_deceleration,
+            clock=clock,
         )
     raise ValueError(f"unknown robot kind {kind!r}: expected {_KINDS}")

@@ -50,7 +50,7 @@ class Capture:
         self._stop.set()
         with self._ready:
             self._ready.notify_all()
-        if self._thread.is_alive():
+        if self._thread.is_alive():  # (never started: nothing to wait for)
             self._thread.join(timeout)
 
     def _run(self) -> None:

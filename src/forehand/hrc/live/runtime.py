@@ -318,8 +318,10 @@ def run_live(
         step_tic[0] = now
         on_step(t)
 
+    connected = False
     try:
         proxy.connect()
+        connected = True
         if recorder is not None:
             recorder.event(clock.now(), "start", f"planner {planner}, camera {frames.name}")
         if capture is not None:
@@ -353,9 +355,11 @@ def run_live(
             capture.stop()
             run.frames_skipped = capture.frames_skipped
         for thread in threads:
-            thread.join(2.0)
+            if thread.is_alive():
+                thread.join(2.0)
         try:
-            robot.disconnect()  # a real UR: stopJ, waits for rest, then the script stops
+            if connected:
+                robot.disconnect()  # a real UR: stopJ, waits for rest, then the script stops
         finally:
             run.forecasts = 0 if worker is None else worker.count
             run.plans = recording_planner.count

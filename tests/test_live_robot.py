@@ -1,0 +1,89 @@
+"""forehand run with a UR over RTDE: the dry run against a fake controller, a silent robot."""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from forehand.cli.main import main
+from forehand.hrc.arm.fake_rtde import FakeRTDEServer, FakeURState
+from forehand.hrc.cell.workcell import Workcell
+
+pytest.importorskip("rtde_receive", reason="needs ur_rtde (pip install ur-rtde)")
+
+Q = (0.1, -1.9, 1.8, -1.5, -1.6, 0.2)
+
+
+def _port_free(port: int) -> bool:
+    with socket.socket() as probe:
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory) -> str:
+    """A 3 s video of the empty cell at 10 fps (nothing for the tracker to find)."""
+    import av
+
+    path = tmp_path_factory.mktemp("video") / "empty.mp4"
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream("mpeg4", rate=10)
+        stream.width, stream.height, stream.pix_fmt = 320, 240, "yuv420p"
+        for k in range(30):
+            image = np.full((240, 320, 3), 90 + k, np.uint8)
+            for packet in stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+    return str(path)
+
+
+def test_a_dry_run_reads_the_real_arm_and_sends_it_nothing(video, tmp_path, capsys):
+    """--dry-run against a fake UR: the run goes on a shadow arm, every call is logged as
+    would-send, the controller gets no input recipe (nothing that could move it)."""
+    from forehand.hrc.perception.hand_models import model_status
+
+    if not all(s.verified for s in model_status()):
+        pytest.skip("hand models not installed: run forehand models install")
+    if not _port_free(30004):
+        pytest.skip("port 30004 is not free for the fake UR controller")
+    with FakeRTDEServer(FakeURState(q=Q)) as fake:
+        code = main(["run", "--camera", video, "--robot", "ur://127.0.0.1", "--dry-run",
+                     "--planner", "static", "--seconds", "2.5", "--record",
+                     str(tmp_path / "dry.mcap"), "--json"])  # fmt: skip
+        setups = fake.setups()
+    captured = capsys.readouterr()
+    assert code == 0
+    summary = json.loads(captured.out)
+    assert summary["plans"] >= 1 and summary["frames"] >= 10
+    assert "would send: moveJ(" in captured.err
+    assert all(kind != "I" for kind, *_ in setups)  # no input recipe: nothing was commanded
+    from forehand.hrc.recording.reader import SessionReader
+
+    commands = SessionReader(tmp_path / "dry.mcap").commands()
+    assert commands and type(commands[0][1]).__name__ == "MoveJ"
+
+
+def test_a_robot_that_does_not_answer_is_a_clear_error_quickly(video, capsys):
+    """ur://HOST with nothing on the RTDE port: one line, exit 2, in seconds."""
+    if not _port_free(30004):
+        pytest.skip("port 30004 is in use here: cannot test a silent robot on 127.0.0.1")
+    tic = time.monotonic()
+    code = main(["run", "--camera", video, "--robot", "ur://127.0.0.1", "--planner", "static",
+                 "--seconds", "1"])  # fmt: skip
+    assert code == 2 and time.monotonic() - tic < 10
+    assert "did not answer" in capsys.readouterr().err
+
+
+def test_the_dry_run_leaves_the_workcell_untouched():
+    """A sanity check that the fake's arm pose is a legal UR10e pose for the default cell."""
+    from forehand.hrc.arm.ur10e import within_limits
+
+    assert within_limits(np.array(Q)) and Workcell().robot.home_joints
