@@ -261,11 +261,28 @@ def test_imports_ur_rtde_by_default(monkeypatch, workcell, targets):
     monkeypatch.setitem(sys.modules, "rtde_control", control)
     monkeypatch.setitem(sys.modules, "rtde_receive", receive)
     monkeypatch.setitem(sys.modules, "rtde_io", io)
-    robot = URRTDERobot(HOST, clock=arm.clock)
+    robot = URRTDERobot(HOST, clock=arm.clock, probe=None)
     robot.connect()
     robot.send(MoveJ(targets[0]))
     assert arm.hosts == [("control", HOST), ("receive", HOST), ("io", HOST)]
     assert len(moves(arm)) == 1
+
+
+def test_a_robot_that_does_not_answer_is_refused_before_ur_rtde_connects(monkeypatch, workcell):
+    """The probe runs first: when the robot does not answer, no ur_rtde interface is built."""
+    from forehand.hrc.arm.rtde_client import RobotNotAnswering
+
+    arm = FakeArm(workcell.robot.home_joints)
+    for name, module in zip(("rtde_control", "rtde_receive", "rtde_io"), fake_modules(arm)):
+        monkeypatch.setitem(sys.modules, name, module)
+
+    def silent(host, timeout):
+        raise RobotNotAnswering(f"robot at {host}:30004 (RTDE) did not answer within {timeout} s")
+
+    robot = URRTDERobot(HOST, clock=arm.clock, probe=silent, connect_timeout=0.5)
+    with pytest.raises(RobotNotAnswering, match="did not answer within 0.5 s"):
+        robot.connect()
+    assert arm.hosts == [] and not robot.is_connected
 
 
 def test_set_speed_is_the_speed_slider(workcell, arm, targets):

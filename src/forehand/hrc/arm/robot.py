@@ -525,6 +525,14 @@ def _import_rtde() -> tuple[Any, Any, Any]:
     return rtde_control, rtde_receive, rtde_io
 
 
+def _probe_rtde(host: str, timeout: float) -> None:
+    """Raise :class:`~forehand.hrc.arm.rtde_client.RobotNotAnswering` unless the robot's RTDE
+    port answers a handshake and one data package within ``timeout`` s."""
+    from forehand.hrc.arm.rtde_client import read_outputs
+
+    read_outputs(host, ["robot_mode", "safety_mode"], timeout=timeout)
+
+
 def pose_from_axis_angle(pose: np.ndarray) -> np.ndarray:
     """(4, 4) transform of a UR pose ``[x, y, z, rx, ry, rz]`` (metres, axis-angle rad)."""
     pose = np.asarray(pose, dtype=np.float64)
@@ -569,6 +577,7 @@ class URRTDERobot:
         modules: tuple[Any, Any] | None = None,
         on_call: Callable[[RTDECall], None] | None = None,
         connect_timeout: float = 3.0,
+        probe: Callable[[str, float], None] | None | str = "default",
     ) -> None:
         if not isinstance(host, str) or not host.strip():
             raise ValueError(f"URRTDERobot.host must name the robot (an IP address), got {host!r}")
@@ -582,6 +591,11 @@ class URRTDERobot:
                 raise ValueError(f"URRTDERobot.{name} must be positive and finite, got {value}")
         self.host = host.strip()
         self.connect_timeout = float(connect_timeout)  # s, for the robot's RTDE port to answer
+        # before connecting: a check that the robot answers (default: its RTDE port, unless
+        # ``modules`` are injected); None: none
+        if probe == "default":
+            probe = _probe_rtde if modules is None else None
+        self._probe = probe
         self.speed, self.acceleration = float(speed), float(acceleration)
         self.deceleration, self.tolerance = float(deceleration), float(tolerance)
         self._clock = clock
@@ -625,14 +639,11 @@ class URRTDERobot:
         """Open the control and receive interfaces (idempotent)."""
         if self._control is not None:
             return
-        modules = self._modules
-        if modules is None:
-            modules = _import_rtde()
+        modules = self._modules or _import_rtde()
+        if self._probe is not None:
             # ur_rtde's constructors wait for ever (holding the interpreter lock) on a robot
             # that does not answer: ask its RTDE port first, under a timeout
-            from forehand.hrc.arm.rtde_client import read_outputs
-
-            read_outputs(self.host, ["robot_mode", "safety_mode"], timeout=self.connect_timeout)
+            self._probe(self.host, self.connect_timeout)
         rtde_control, rtde_receive = modules[:2]
         control = rtde_control.RTDEControlInterface(self.host)
         self._receive = rtde_receive.RTDEReceiveInterface(self.host)
