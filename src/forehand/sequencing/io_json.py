@@ -192,7 +192,7 @@ def _dumps(document: dict[str, Any]) -> str:
 
     lines = []
     for key, value in document.items():
-        if isinstance(value, list) and value and isinstance(value[0], (list, dict)):
+        if isinstance(value, list) and value and isinstance(value[0], list | dict):
             rows = ",\n".join(f"  {compact(item)}" for item in value)
             text = f"[\n{rows}\n ]"
         else:
@@ -344,7 +344,7 @@ class _Fields:
         return value
 
     def number(self, value: Any, where: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        if isinstance(value, bool) or not isinstance(value, int | float | str):
             raise self.error(where, f"expected a number, got {value!r}")
         if isinstance(value, str):
             if value not in ("inf", "-inf"):

@@ -170,7 +170,7 @@ def _checked_windows(node: int, windows: Sequence[Window], where: str) -> tuple[
         raise ValueError(f"{where}node {node} has no time window")
     checked: list[Window] = []
     for window in windows:
-        if not isinstance(window, (tuple, list, np.ndarray)) or len(window) != 2:
+        if not isinstance(window, tuple | list | np.ndarray) or len(window) != 2:
             raise ValueError(
                 f"{where}node {node}: each window must be a (ready, due) pair, got {window!r} "
                 "(one window is written ((a, b),))"

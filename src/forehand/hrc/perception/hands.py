@@ -92,7 +92,7 @@ class HandSourceConfig:
                         f"HandSourceConfig.occlusion must be true or false, got {value!r}"
                     )
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"HandSourceConfig.{f.name} must be a number, got {value!r}")
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"HandSourceConfig.{f.name} must be finite and >= 0, got {value}")

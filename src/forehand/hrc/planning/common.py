@@ -47,7 +47,7 @@ def with_overrides(settings: S, overrides: dict[str, Any], owner: str) -> S:
 
 def check_number(owner: str, name: str, value: float, *, positive: bool = False) -> None:
     """ValueError naming ``owner.name`` unless ``value`` is a finite number >= 0 (> 0)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"{owner}.{name} must be a number, got {value!r}")
     if not math.isfinite(value) or value < 0 or (positive and value == 0):
         kind = "positive" if positive else "non-negative"

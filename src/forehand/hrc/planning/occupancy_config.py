@@ -35,7 +35,7 @@ class OccupancyConfig:
         positive = ("sample_spacing", "sample_interval", "horizon", "max_move_seconds")
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"occupancy.{f.name} must be a number, got {value!r}")
             if not math.isfinite(value):
                 raise ValueError(f"occupancy.{f.name} must be finite, got {value}")

@@ -66,7 +66,7 @@ class SafetyConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"SafetyConfig.{f.name} must be a number, got {value!r}")
             finite = math.isfinite(value) or (f.name == "approach_distance" and value > 0)
             if not (finite and value >= 0):

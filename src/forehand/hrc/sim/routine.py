@@ -55,7 +55,7 @@ class Step:
             raise ValueError(f"place must be a non-empty string, got {self.place!r}")
         for field in ("seconds", "spread"):
             value = getattr(self, field)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"{field} must be a number, got {value!r}")
             if not math.isfinite(value) or value < 0 or (field == "seconds" and value == 0):
                 raise ValueError(
