@@ -327,3 +327,49 @@ def test_threads_are_daemons_so_a_hung_camera_cannot_hold_the_process():
     """The capture thread never keeps the interpreter alive."""
     capture = Capture(_Frames(1), time.monotonic)
     assert capture._thread.daemon and isinstance(capture._thread, threading.Thread)
+
+
+@needs_models
+def test_a_cell_fine_tunes_the_track_forecaster_on_its_own_sessions(fast_session, episode_video,
+                                                                    tmp_path):  # fmt: skip
+    """Two recorded sessions -> FHP clips and track data in one folder -> the shipped track
+    forecaster fine-tuned on them -> a checkpoint for this cell that the live loop loads."""
+    import torch
+
+    from forehand.hrc.tracks.forecaster import TrackForecaster
+
+    second = tmp_path / "second.mcap"
+    assert main(["run", "--camera", episode_video, "--fast", "--planner", "reactive",
+                 "--record", str(second)]) == 0  # fmt: skip
+    tracks = tmp_path / "tracks"
+    for session, clip in ((fast_session, 1), (second, 9)):  # 9: the validation session
+        assert main(["fhp", "from-recording", str(session), "--out", str(tmp_path / f"fhp{clip}"),
+                     "--clip-id", str(clip), "--tracks-dir", str(tracks)]) == 0  # fmt: skip
+    assert sorted(p.name for p in tracks.iterdir()) == ["shift_1.npz", "shift_9.npz"]
+    # the same session again into the shared folder is refused, nothing half-written
+    assert main(["fhp", "from-recording", str(second), "--out", str(tmp_path / "again"),
+                 "--clip-id", "9", "--tracks-dir", str(tracks)]) == 2  # fmt: skip
+    assert not (tmp_path / "again").exists()
+    cell = tmp_path / "cell.toml"
+    cell.write_text(Workcell().to_toml())
+    config = tmp_path / "train.toml"
+    config.write_text("epochs = 1\nbatch_size = 16\nthreads = 1\n")
+    run = tmp_path / "run"
+    assert main(["tracks", "train", "--data", str(tracks), "--out", str(run), "--config",
+                 str(config), "--workcell", str(cell), "--init", "track"]) == 0  # fmt: skip
+    from forehand.hrc.tracks.forecaster import DEFAULT_TRACK_CHECKPOINT
+
+    tuned = TrackForecaster(run / "best.pt", Workcell())
+    shipped = TrackForecaster(DEFAULT_TRACK_CHECKPOINT, Workcell())
+    from forehand.forecasting.track_model import TrackForecasterNet
+
+    torch.manual_seed(0)
+    fresh = TrackForecasterNet(shipped.model.config)
+
+    def distance(a, b) -> float:
+        return sum(float((x - y).abs().sum()) for x, y in
+                   zip(a.state_dict().values(), b.state_dict().values()))  # fmt: skip
+
+    # one epoch from the shipped weights: moved, but far nearer them than a fresh network is
+    assert 0 < distance(tuned.model, shipped.model) < 0.2 * distance(fresh, shipped.model)
+    assert tuned.model.config == shipped.model.config

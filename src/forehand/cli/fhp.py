@@ -190,6 +190,10 @@ def _add_from_recording(sub: argparse._SubParsersAction) -> None:
                    help="shortest dwell that counts as a contact (default 0.3)")  # fmt: skip
     p.add_argument("--margin", type=float, default=None, metavar="M",
                    help="metres the footprints are grown by (default 0.02)")  # fmt: skip
+    p.add_argument("--tracks-dir", type=Path, default=None, metavar="DIR",
+                   help="where the track data goes (default OUT/tracks); one folder can collect "
+                        "the sessions to train on (distinct --clip-id each; ids ending in 9 "
+                        "validate)")  # fmt: skip
     p.add_argument("--no-tracks", action="store_true", help="skip the track forecaster's data")
     p.add_argument("--overwrite", action="store_true", help="replace a dataset already there")
     p.set_defaults(run=run_from_recording)
@@ -208,7 +212,8 @@ def run_from_recording(args: argparse.Namespace) -> int:
         dwell = dataclasses.replace(dwell, margin=args.margin)
     config = FromRecordingConfig(dwell=dwell, split=args.split, clip_id=args.clip_id,
                                  seed=args.seed, tracks=not args.no_tracks)  # fmt: skip
-    report = fhp_from_recording(args.recording, args.out, config, overwrite=args.overwrite)
+    report = fhp_from_recording(args.recording, args.out, config, overwrite=args.overwrite,
+                                tracks_dir=args.tracks_dir)  # fmt: skip
     samples = ", ".join(f"{k} {v}" for k, v in report.samples.items())
     loop = ", ".join(f"{k} {v}" for k, v in report.loop_samples.items())
     print(f"wrote {report.out_dir}: {len(report.contacts)} contacts in "

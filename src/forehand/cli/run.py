@@ -125,7 +125,7 @@ def _robot(args, workcell, clock):
         return WallClockSimulatedRobot(workcell, clock.now)
     if not args.robot.startswith("ur://"):
         raise ValueError(f"--robot {args.robot!r}: expected sim or ur://HOST")
-    host = args.robot[len("ur://"):].rstrip("/")
+    host = args.robot[len("ur://") :].rstrip("/")
     if args.dry_run:
         from forehand.hrc.arm.dry_run import make_dry_run_robot
 

@@ -61,6 +61,11 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
         help="training settings (default: configs/tracks.toml's values)",
     )
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
+    t.add_argument("--workcell", type=Path, default=None, metavar="TOML",
+                   help="the cell the shifts come from (recorded sessions: your cell.toml); "
+                        "default: the simulated layouts")  # fmt: skip
+    t.add_argument("--init", default=None, metavar="CKPT",
+                   help="fine-tune from this track checkpoint ('track': the shipped one)")  # fmt: skip
     t.set_defaults(run=run_train)
 
     e = kinds.add_parser("evaluate", help="FHP pixels, occupancy Brier and overlap vs baselines")
@@ -117,7 +122,13 @@ def run_train(args: argparse.Namespace) -> int:
     from forehand.hrc.tracks.train import train_from_folder
 
     config = TrackTrainConfig.from_toml(args.config) if args.config else TrackTrainConfig()
-    best = train_from_folder(args.data, args.out, config, resume=args.resume)
+    workcell = None
+    if args.workcell is not None:
+        from forehand.hrc.cell.workcell import Workcell
+
+        workcell = Workcell.from_toml(args.workcell)
+    best = train_from_folder(args.data, args.out, config, resume=args.resume,
+                             workcell=workcell, init=args.init)  # fmt: skip
     print(
         f"best epoch {best.get('epoch')}: validation loss {best.get('val_total'):.4f}, "
         f"{best.get('parameters')} parameters; checkpoint {args.out / 'best.pt'}"

@@ -141,9 +141,12 @@ def train_tracks(
     cell: dict,
     resume: bool = False,
     progress: bool = True,
+    init: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train (module docstring); returns the best epoch's record. ``cell``: the table size and
-    camera the features were made for (kept in the checkpoint, checked when it is loaded)."""
+    camera the features were made for (kept in the checkpoint, checked when it is loaded).
+    ``init``: a track checkpoint's state to start from (fine-tuning; its model settings must be
+    ``config.model``'s), unless the run resumes."""
     from tqdm import tqdm
 
     run_dir = Path(run_dir)
@@ -160,6 +163,13 @@ def train_tracks(
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
     model = TrackForecasterNet(config.model)
+    if init is not None:
+        if init.get("model_config") != config.model.to_dict():
+            raise ValueError(
+                f"the checkpoint to start from has model settings {init.get('model_config')}, "
+                f"the run {config.model.to_dict()}"
+            )
+        model.load_state_dict(init["model"])
     optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr,
                                   weight_decay=config.weight_decay)  # fmt: skip
     generator = torch.Generator().manual_seed(config.seed)
@@ -228,8 +238,11 @@ def cell_record(table_size: tuple[float, float], camera: dict) -> dict:
     return {"table": [float(table_size[0]), float(table_size[1])], "camera": camera}
 
 
-def check_cell(state: dict, table_size: tuple[float, float], camera: dict, path) -> None:
-    """Refuse a checkpoint made for another table size or camera (a message saying which)."""
+def check_cell(state: dict, table_size: tuple[float, float], camera: dict, path,
+               camera_must_match: bool = True) -> None:  # fmt: skip
+    """Refuse a checkpoint made for another table size or camera (a message saying which);
+    ``camera_must_match=False``: another camera is accepted (the network's inputs and outputs
+    are table-frame tracks; the camera only shaped how its training data was seen)."""
     cell = state.get("cell") or {}
     table = [round(float(v), 4) for v in cell.get("table", [])]
     mine = [round(float(v), 4) for v in table_size]
@@ -240,7 +253,7 @@ def check_cell(state: dict, table_size: tuple[float, float], camera: dict, path)
     theirs = cell.get("camera") or {}
     differ = sorted(k for k in set(theirs) | set(camera)
                     if _rounded(theirs.get(k)) != _rounded(camera.get(k)))  # fmt: skip
-    if differ:
+    if differ and camera_must_match:
         what = ", ".join(f"{k}: {theirs.get(k)} vs {camera.get(k)}" for k in differ)
         raise TrackCheckpointError(f"{path}: made for another camera ({what})")
 

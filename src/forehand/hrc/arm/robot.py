@@ -344,7 +344,7 @@ class SimulatedUR10e:
         :attr:`time`). A queued command starts at the next advance, from the current time."""
         self._check(f"send {type(command).__name__}")
         active = self._active
-        if isinstance(command, (MoveJ, Dwell)):
+        if isinstance(command, MoveJ | Dwell):
             self._queue.append(command)
         elif isinstance(command, Pause):
             self._paused = True
@@ -692,7 +692,7 @@ class URRTDERobot:
         self._check(f"send {type(command).__name__}")
         now = float(self._clock())
         active = self._active
-        if isinstance(command, (MoveJ, Dwell)):
+        if isinstance(command, MoveJ | Dwell):
             self._queue.append(command)
             self._start_next(now)
         elif isinstance(command, Pause):

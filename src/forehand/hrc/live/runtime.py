@@ -219,9 +219,18 @@ def run_live(
 
     worker = None
     if needs_forecaster(planner):
-        from forehand.hrc.loop.shift import _track_forecaster, parse_planner, track_checkpoint
+        from forehand.hrc.loop.shift import parse_planner, track_checkpoint
+        from forehand.hrc.tracks.forecaster import TrackForecaster
 
-        forecaster = _track_forecaster(track_checkpoint(parse_planner(planner)[1]), workcell)
+        # Another camera than the one the network was trained with is accepted live: its
+        # inputs are table-frame tracks (fine-tune on the cell's recordings to match its view).
+        forecaster = TrackForecaster(track_checkpoint(parse_planner(planner)[1]), workcell,
+                                     camera_must_match=False)  # fmt: skip
+        if not forecaster.same_camera:
+            say(
+                f"note: {forecaster.path.name} was trained for another camera than this cell's; "
+                "it forecasts from table-frame tracks, fine-tune it on this cell's recordings"
+            )
 
         def on_forecast(t: float, made) -> None:
             if recorder is not None:

@@ -127,8 +127,13 @@ def fhp_from_recording(
     out_dir: str | Path,
     config: FromRecordingConfig | None = None,
     overwrite: bool = False,
+    tracks_dir: str | Path | None = None,
 ) -> FromRecordingReport:
     """Write the FHP dataset (and the track file) of one session under ``out_dir``.
+
+    The track file goes to ``tracks_dir`` (default ``out_dir/tracks``) as
+    ``shift_<clip_id>.npz``: one folder can collect several sessions for ``forehand tracks
+    train``; a shift file already there is replaced only with ``overwrite``.
 
     Refuses a folder that already holds a dataset (``annotations/``) unless ``overwrite``;
     ValueError naming the file when the recording lacks the camera, the hand reports or the
@@ -138,6 +143,10 @@ def fhp_from_recording(
     out = Path(out_dir)
     reader = SessionReader(recording)
     reader.require(ch.CAMERA_IMAGE, ch.HAND_REPORT, ch.WORKCELL)
+    shift_file = Path(tracks_dir) / f"shift_{config.clip_id}.npz" if tracks_dir else None
+    if config.tracks and shift_file is not None and shift_file.exists() and not overwrite:
+        raise FileExistsError(f"{shift_file}: a session's track data is already there (another "
+                              "--clip-id, or --overwrite)")  # fmt: skip
     _prepare(out, overwrite)
     times = reader.frame_times()
     if any(b < a for a, b in zip(times, times[1:])):
@@ -176,10 +185,12 @@ def fhp_from_recording(
     if config.tracks:
         from .tracks_from_recording import tracks_from_recording
 
+        shared = tracks_dir is not None
+        folder = Path(tracks_dir) if shared else out / "tracks"
         track_file = tracks_from_recording(
-            reader, out / "tracks" / f"shift_{config.clip_id}.npz", dwell=config.dwell,
+            reader, folder / f"shift_{config.clip_id}.npz", dwell=config.dwell,
             every=config.track_every, history_seconds=config.track_history_seconds,
-            seed=config.clip_id, overwrite=True,
+            seed=config.clip_id, overwrite=overwrite or not shared,  # (a fresh dataset's own)
         )  # fmt: skip
     _write_config(out, reader, config, found, frames)
     clip = {"clip_id": config.clip_id, "clip_uid": clip_uid, "video_uid": video_uid}

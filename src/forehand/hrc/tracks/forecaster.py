@@ -80,10 +80,13 @@ class TrackForecaster:
     """A trained track forecaster for ``workcell`` (module docstring)."""
 
     def __init__(self, checkpoint: str | Path, workcell: Workcell, threads: int | None = 1,
-                 _loaded=None) -> None:  # fmt: skip
+                 _loaded=None, camera_must_match: bool = True) -> None:  # fmt: skip
         self.path = Path(checkpoint)
         self.model, self.state = _loaded or load_track_checkpoint(self.path)
-        check_cell(self.state, table_size(workcell), camera_record(workcell), self.path)
+        check_cell(self.state, table_size(workcell), camera_record(workcell), self.path,
+                   camera_must_match)  # fmt: skip
+        theirs = (self.state.get("cell") or {}).get("camera") or {}
+        self.same_camera = theirs == camera_record(workcell)
         self.workcell = workcell
         self.camera = workcell.make_camera()
         self.config = self.model.config

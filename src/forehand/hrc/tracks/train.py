@@ -31,8 +31,14 @@ def shift_files(folder: str | Path) -> dict[int, Path]:
 
 
 def train_from_folder(data, out, config=None, resume: bool = False, progress: bool = True,
-                      family: LayoutFamily | None = None) -> dict:  # fmt: skip
-    """Train on the shift files of ``data`` into run folder ``out``; the best epoch's record."""
+                      family: LayoutFamily | None = None, workcell=None,
+                      init: str | Path | None = None) -> dict:  # fmt: skip
+    """Train on the shift files of ``data`` into run folder ``out``; the best epoch's record.
+
+    ``workcell``: the cell the shifts were recorded in (a real cell's, for shift files made by
+    ``forehand fhp from-recording``); default: the simulated layout of the first shift.
+    ``init``: a track checkpoint (or ``"track"``, the shipped one) to fine-tune; the run takes
+    its model settings."""
     from forehand.forecasting.track_data import load_records, training_tensors
     from forehand.forecasting.track_train import TrackTrainConfig, cell_record, train_tracks
     from forehand.hrc.loop.collab import check_purpose
@@ -48,7 +54,17 @@ def train_from_folder(data, out, config=None, resume: bool = False, progress: bo
             f"{data}: need shifts for training and validation (seed % 10 == 9 "
             f"validates); got {len(train)} and {len(val)}"
         )
-    workcell = make_layout(min(files), family or LayoutFamily())
+    start = None
+    if init is not None:
+        import dataclasses
+
+        from forehand.forecasting.track_model import TrackModelConfig
+        from forehand.forecasting.track_train import load_track_checkpoint
+        from forehand.hrc.loop.shift import track_checkpoint
+
+        _, start = load_track_checkpoint(track_checkpoint(str(init)))
+        config = dataclasses.replace(config, model=TrackModelConfig(**start["model_config"]))
+    workcell = workcell or make_layout(min(files), family or LayoutFamily())
     cell = cell_record(table_size(workcell), camera_record(workcell))
     train_t = training_tensors(load_records(train, config.model))
     val_t = training_tensors(load_records(val, config.model))
@@ -57,4 +73,5 @@ def train_from_folder(data, out, config=None, resume: bool = False, progress: bo
             f"{len(train)} training shifts ({len(train_t['history'])} samples), {len(val)} "
             f"validation shifts ({len(val_t['history'])} samples)"
         )
-    return train_tracks(config, train_t, val_t, out, cell, resume=resume, progress=progress)
+    return train_tracks(config, train_t, val_t, out, cell, resume=resume, progress=progress,
+                        init=start)  # fmt: skip
