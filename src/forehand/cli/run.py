@@ -154,6 +154,7 @@ def _summary(run, args) -> dict:
         "safety_stops": None if log is None else int(log.safety_stops),
         "paused_seconds": None if log is None else float(log.paused_seconds),
         "skipped_steps": None if log is None else int(log.skipped_steps),
+        "warm_up_seconds": run.warm_up_seconds,
         "latency_ms": run.latency.summary(),
         "record": None if args.record is None else str(args.record),
     }

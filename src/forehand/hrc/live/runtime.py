@@ -85,6 +85,7 @@ class LiveRun:
     plans: int = 0
     interrupted: bool = False
     error: str = ""
+    warm_up_seconds: float = 0.0
     visits: list = field(default_factory=list)
 
 
@@ -182,6 +183,27 @@ def live_planner(spec: str, workcell: Workcell, predict=None):
         return ProbabilisticPlanner(workcell, predict=predict)
     raise ValueError(f"planner {spec!r} cannot run live (it needs the simulated person's truth "
                      f"or the video forecaster's frame clips); live planners: {LIVE_PLANNERS}")  # fmt: skip
+
+
+def warm_up(workcell: Workcell, planner: str, forecaster=None) -> float:
+    """Plan once on a throwaway planner (and forecast once from an empty history) before the
+    run starts, so the first plans of the run do not compile numba kernels while the loop, and
+    with it the supervisor, waits (seconds on a fresh install). Returns the seconds it took."""
+    from forehand.hrc.tracks.features import ObservationBuilder
+    from forehand.hrc.tracks.forecaster import PlannerForecast
+    from forehand.hrc.tracks.work_state import WorkState
+
+    tic = _time.perf_counter()
+    made = None
+    if forecaster is not None:
+        empty = ObservationBuilder(workcell, forecaster.history_seconds)
+        observation = empty.observation(0.0, WorkState.idle(len(workcell.workpieces)))
+        made = PlannerForecast.of(forecaster.predict(observation))
+    throwaway = live_planner(planner, workcell, None if made is None else (lambda t: made))
+    home = np.asarray(workcell.robot.home_joints, dtype=np.float64)
+    throwaway.plan(PlanningState(0.0, 0, tuple(range(len(workcell.workpieces))),
+                                 np.full((2, 3), np.nan), robot_q=home))  # fmt: skip
+    return _time.perf_counter() - tic
 
 
 def needs_forecaster(spec: str) -> bool:
@@ -329,6 +351,10 @@ def run_live(
 
     connected = False
     try:
+        run.warm_up_seconds = warm_up(workcell, planner,
+                                      None if worker is None else worker.forecaster)  # fmt: skip
+        if run.warm_up_seconds > 1.0:
+            say(f"compiled the planner's kernels in {run.warm_up_seconds:.1f} s (once; cached)")
         proxy.connect()
         connected = True
         if recorder is not None:
