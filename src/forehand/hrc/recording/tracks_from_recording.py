@@ -16,20 +16,8 @@ The work state. A simulated shift reads it off the simulated person; a real cell
 from its work instructions and events (the MES), which a recording does not hold. It is
 estimated at each snapshot from the recording up to then only, by the same
 :class:`~forehand.hrc.tracks.estimated_work.WorkEstimator` a live run feeds its forecaster with
-(so the data a cell is fine-tuned on and what its forecaster sees live come from one rule):
-
-- ``right_handed``: the session's ``right_handed`` metadata ("true" / "false") when the runtime
-  wrote it, else whether the right hand has spent at least as long at workpieces so far;
-- ``units_total``: the ``units_total`` metadata, else the number of workpieces; ``units_done``:
-  the robot's inspections finished so far (``Dwell`` finish events in ``/robot/state``);
-- ``pending``: the robot's remaining inspections in the newest ``/plan`` (none before one);
-- ``open_units``: the workpieces of each hand's newest workpiece dwell in the last
-  ``OPEN_SECONDS`` s, its dwells there as the steps done, one more step to go, never gated;
-- per hand its step: the place its palm is in now (a workpiece, the bin on the dominant or the
-  support side, the tray; arrived), else ``none``; elapsed since it left its previous place;
-  the median of its earlier steps at that kind of place (1 s before there is one);
-- ``order``: the routine order (``forehand.hrc.sim.worker.sequences``) that best explains the
-  order of the workpieces dwelt at so far (:func:`~forehand.hrc.tracks.work_state.estimated_order`).
+(so the data a cell is fine-tuned on and what its forecaster sees live come from one rule;
+its docstring lists what is estimated and how).
 """
 
 from __future__ import annotations
@@ -85,7 +73,7 @@ def track_arrays(reader: SessionReader, dwell: DwellConfig, every: float,
     from forehand.hrc.arm.ur10e import base_transform, forward_kinematics
     from forehand.hrc.safety.supervisor import TOOL_LENGTH
     from forehand.hrc.tracks.features import ObservationBuilder
-    from forehand.hrc.tracks.record import label_snapshots
+    from forehand.hrc.tracks.record import label_snapshots, shift_arrays
 
     workcell = reader.workcell
     reports = reader.hands()
@@ -130,18 +118,7 @@ def track_arrays(reader: SessionReader, dwell: DwellConfig, every: float,
             "track snapshot (the first is 1 s after the first report)"
         )
     labels = label_snapshots(workcell, truth, snapshot_frames, arrivals, FPS)
-    return {
-        "seed": np.array(seed), "planner": np.array(PLANNER),
-        "t0": np.array([o.t0 for o in snapshots]),
-        "history": np.stack([o.history for o in snapshots]).astype(np.float32),
-        "context": np.stack([o.context for o in snapshots]).astype(np.float32),
-        "workpieces": np.stack([o.workpieces for o in snapshots]).astype(np.float32),
-        "anchors": np.stack([o.anchors for o in snapshots]),
-        "truth": labels.truth, "contact": labels.contact, "contact_truth": labels.contact_truth,
-        "occupied": labels.occupied,
-        "shift_truth": truth.astype(np.float32), "arrivals": arrivals,
-        "snapshot_frames": np.array(snapshot_frames, dtype=int),
-    }  # fmt: skip
+    return shift_arrays(seed, PLANNER, snapshots, labels, truth, arrivals, snapshot_frames)
 
 
 def grid_truth(reports: Sequence[HandReport], origin: float, frames: int) -> np.ndarray:

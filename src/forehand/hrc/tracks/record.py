@@ -203,17 +203,24 @@ def record_shift(workcell, seed: int, planner: str, shift=None, history_seconds:
     extra = {"routine": np.stack([s[1] for s in snaps])} if routine else {}
     if video:
         extra["video"] = np.stack([s[2] for s in snaps])
-    return extra | {
+    return extra | shift_arrays(seed, planner, obs, labels, history, arrivals, frames)
+
+
+def shift_arrays(seed: int, planner: str, observations: Sequence[TrackObservation],
+                 labels: Labels, shift_truth: np.ndarray, arrivals: np.ndarray,
+                 frames: Sequence[int]) -> dict[str, np.ndarray]:  # fmt: skip
+    """The arrays of one shift file (what ``load_records`` reads): the snapshots' inputs, their
+    labels, and the shift's truth and arrivals, so labels can be made again by another rule."""
+    return {
         "seed": np.array(seed), "planner": np.array(planner),
-        "t0": np.array([o.t0 for o in obs]),
-        "history": np.stack([o.history for o in obs]).astype(np.float32),
-        "context": np.stack([o.context for o in obs]).astype(np.float32),
-        "workpieces": np.stack([o.workpieces for o in obs]).astype(np.float32),
-        "anchors": np.stack([o.anchors for o in obs]),
+        "t0": np.array([o.t0 for o in observations]),
+        "history": np.stack([o.history for o in observations]).astype(np.float32),
+        "context": np.stack([o.context for o in observations]).astype(np.float32),
+        "workpieces": np.stack([o.workpieces for o in observations]).astype(np.float32),
+        "anchors": np.stack([o.anchors for o in observations]),
         "truth": labels.truth, "contact": labels.contact, "contact_truth": labels.contact_truth,
         "occupied": labels.occupied,
-        # the shift's truth, so labels can be made again by another rule
-        "shift_truth": history.astype(np.float32), "arrivals": arrivals,
+        "shift_truth": shift_truth.astype(np.float32), "arrivals": arrivals,
         "snapshot_frames": np.array(frames, dtype=int),
     }  # fmt: skip
 
