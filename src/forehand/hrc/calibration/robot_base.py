@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from forehand.hrc.arm.ur_pose import rotation_vector
 from forehand.hrc.cell.workcell import RobotConfig
 
 LEVEL_TOLERANCE_DEGREES = 0.1
@@ -53,7 +54,7 @@ class BaseFit:
         position = tuple(float(v) for v in self.translation)
         if self.level:
             return replace(robot, base_position=position, base_yaw=self.yaw, base_rotation=None)
-        return replace(robot, base_position=position, base_rotation=rotation_vector(self.R))
+        return replace(robot, base_position=position, base_rotation=tuple(float(v) for v in rotation_vector(self.R)))
 
 
 def fit_base(
@@ -107,34 +108,6 @@ def yaw_fit(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndar
     c, s = math.cos(yaw), math.sin(yaw)
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     return R, ct - R @ cs
-
-
-def rotation_vector(R: np.ndarray) -> tuple[float, float, float]:
-    """Axis times angle (rad) of a rotation matrix; the inverse of ``ur10e.rotation_matrix``.
-
-    Through the unit quaternion (Shepperd's method: from the largest of its four components),
-    which stays accurate near a half turn, where the antisymmetric part of R vanishes."""
-    R = np.asarray(R, dtype=np.float64)
-    trace = float(np.trace(R))
-    candidates = [trace, R[0, 0], R[1, 1], R[2, 2]]
-    k = int(np.argmax(candidates))
-    if k == 0:
-        w = 0.5 * math.sqrt(max(1.0 + trace, 0.0))
-        v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (4 * w)
-    else:
-        i, j, m = k - 1, k % 3, (k + 1) % 3
-        v = np.zeros(3)
-        v[i] = 0.5 * math.sqrt(max(1.0 + R[i, i] - R[j, j] - R[m, m], 0.0))
-        v[j] = (R[j, i] + R[i, j]) / (4 * v[i])
-        v[m] = (R[m, i] + R[i, m]) / (4 * v[i])
-        w = (R[m, j] - R[j, m]) / (4 * v[i])
-    if w < 0:  # the same rotation; the angle then comes out in [0, pi]
-        w, v = -w, -v
-    norm = float(np.linalg.norm(v))
-    if norm < 1e-15:
-        return (0.0, 0.0, 0.0)
-    angle = 2.0 * math.atan2(norm, w)
-    return tuple(float(x) for x in v / norm * angle)
 
 
 def _line_spread(points: np.ndarray) -> float:
