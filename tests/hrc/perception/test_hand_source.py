@@ -103,12 +103,13 @@ def test_side_of_the_body_decides_without_labels_or_history():
 
 
 def crossing_paths(camera, frames=40, label_score=0.5):
-    """Two hands swapping sides along x (4 cm apart in y); detections in shuffled order."""
+    """Two hands swapping sides along x, 7 cm apart in y where they pass (palms side by side:
+    nearer, the two would be one hand found twice); detections in shuffled order."""
     script = []
     for i in range(frames):
         x = -0.3 + 0.6 * i / (frames - 1)
-        a = detection_at(camera, (x, -0.02), "Right", label_score)  # the person's left
-        b = detection_at(camera, (-x, 0.02), "Left", label_score)
+        a = detection_at(camera, (x, -0.035), "Right", label_score)  # the person's left
+        b = detection_at(camera, (-x, 0.035), "Left", label_score)
         script.append([a, b] if i % 2 else [b, a])
     return script
 
@@ -122,7 +123,7 @@ def test_identity_is_kept_when_hands_cross_paths(label_score):
     xs = np.array([r.positions_m[0, 0] for r in reports])
     assert all(r.visible.all() for r in reports)
     np.testing.assert_allclose(xs, np.linspace(-0.3, 0.3, 40), atol=1e-9)
-    np.testing.assert_allclose([r.positions_m[0, 1] for r in reports], -0.02, atol=1e-9)
+    np.testing.assert_allclose([r.positions_m[0, 1] for r in reports], -0.035, atol=1e-9)
 
 
 def test_a_hand_lost_for_a_moment_keeps_its_identity():
@@ -145,6 +146,106 @@ def test_a_hand_lost_too_long_is_assigned_afresh():
     start = [[detection_at(camera, (0.2 - 0.05 * i, 0.0))] for i in range(6)]
     reports = run(source, start + [[]] * 6 + [[detection_at(camera, (-0.06, 0.0))]])
     assert reports[-1].visible.tolist() == [True, False]
+
+
+def rows_of(report, left_x):
+    """(row of the hand nearer x = left_x, row of the other) for a report seeing both hands."""
+    assert report.visible.all()
+    near = np.abs(report.positions_m[:, 0] - left_x)
+    return (0, 1) if near[0] < near[1] else (1, 0)
+
+
+def steady_pair(camera, labels, jitter=0.0, rng=None):
+    """Frames of the person's left hand at x = -0.3 and right at +0.3; ``labels`` per frame
+    give (left's label, right's label, score); optional position jitter (m)."""
+    frames = []
+    for left_label, right_label, score in labels:
+        dx = rng.normal(0, jitter, 4) if rng is not None else np.zeros(4)
+        a = detection_at(camera, (-0.3 + dx[0], 0.1 + dx[1]), left_label, score)
+        b = detection_at(camera, (0.3 + dx[2], 0.1 + dx[3]), right_label, score)
+        frames.append([b, a] if len(frames) % 2 else [a, b])  # the detector's order says nothing
+    return frames
+
+
+def test_a_wrong_first_assignment_is_corrected_within_a_second_and_stays():
+    """Both labels certain and wrong for the first 5 frames give the hands the wrong rows; the
+    right labels (score 0.8) then put them right within 1 s, and they stay right."""
+    camera = Camera(CONFIG)
+    # unmirrored camera: MediaPipe's "Right" is the person's left hand
+    wrong, right = ("Left", "Right", 0.99), ("Right", "Left", 0.8)
+    reports = run(CameraHandSource(StubDetector(), camera),
+                  steady_pair(camera, [wrong] * 5 + [right] * 85))  # fmt: skip
+    rows = [rows_of(r, -0.3) for r in reports]
+    assert rows[0] == (1, 0)  # the wrong first assignment happened
+    fixed = next(i for i, r in enumerate(rows) if r == (0, 1))
+    assert 5 < fixed <= 5 + FPS  # within a second of the right labels
+    assert all(r == (0, 1) for r in rows[fixed:])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_noisy_labels_never_swap_two_steady_hands(seed):
+    """Labels (score 0.9) flipped at random in 30 % of the frames, each hand on its own, and
+    positions jittering by 5 mm: after the first second the rows never swap, in 10 s."""
+    camera = Camera(CONFIG)
+    rng = np.random.default_rng(seed)
+    flips = rng.random((300, 2)) < 0.3
+    labels = [("Left" if fl else "Right", "Right" if fr else "Left", 0.9) for fl, fr in flips]
+    reports = run(CameraHandSource(StubDetector(), camera),
+                  steady_pair(camera, labels, jitter=0.005, rng=rng))  # fmt: skip
+    assert all(rows_of(r, -0.3) == (0, 1) for r in reports[int(FPS) :])
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_a_lone_hand_crossing_the_centre_line_keeps_its_identity(direction):
+    """A lone hand with uninformative labels moving 0.6 m across the body in 2 s and resting
+    there 3 s keeps the row its first side gave it: continuity beats the side prior."""
+    camera = Camera(CONFIG)
+    xs = np.concatenate([np.linspace(0.3, -0.3, 60), np.full(90, -0.3)]) * direction
+    reports = run(CameraHandSource(StubDetector(), camera),
+                  [[detection_at(camera, (x, 0.0))] for x in xs])  # fmt: skip
+    row = 1 if direction == 1 else 0
+    assert all(r.visible.tolist() == [row == 0, row == 1] for r in reports)
+    np.testing.assert_allclose([r.positions_m[row, 0] for r in reports], xs, atol=1e-9)
+
+
+def test_a_lost_hand_keeps_its_row_while_the_other_is_seen():
+    """The left hand unseen for 0.5 s while the right one goes on being seen comes back as
+    the left hand, whatever its label says in the frame it reappears."""
+    camera = Camera(CONFIG)
+    both = steady_pair(camera, [("Right", "Left", 0.6)] * 30)
+    only_right = [[detection_at(camera, (0.3, 0.1), "Left", 0.6)]] * 15
+    back = steady_pair(camera, [("Left", "Left", 0.9)])  # the left hand's label is wrong
+    reports = run(CameraHandSource(StubDetector(), camera), both + only_right + back)
+    assert all(r.visible.tolist() == [False, True] for r in reports[30:45])
+    assert rows_of(reports[-1], -0.3) == (0, 1)
+
+
+def test_a_hand_reappearing_beyond_the_gate_takes_its_identity_from_evidence():
+    """A lone right hand lost at x = +0.3 reappearing 0.6 m away (beyond the gate) is first
+    taken for the other hand; its labels, clearly the right hand's, give it the right row
+    within 0.3 s (the lost track was this hand), and it keeps it."""
+    camera = Camera(CONFIG)
+    start = [[detection_at(camera, (0.3, 0.0), "Left", 0.95)]] * 30
+    later = [[detection_at(camera, (-0.3, 0.0), "Left", 0.95)]] * 30
+    reports = run(CameraHandSource(StubDetector(), camera), start + [[]] * 10 + later)
+    assert all(r.visible.tolist() == [False, True] for r in reports[:30])
+    assert reports[40].visible.tolist() == [True, False]
+    switched = next(i for i in range(40, 70) if reports[i].visible.tolist() == [False, True])
+    assert switched <= 40 + 0.3 * FPS
+    assert all(r.visible.tolist() == [False, True] for r in reports[switched:])
+
+
+def test_a_hand_found_twice_is_reported_once():
+    """Two detections 2 cm apart are one hand: the more confident is reported, the other hand's
+    row stays empty, and the identity is not disturbed."""
+    camera = Camera(CONFIG)
+    lone = [[detection_at(camera, (0.3, 0.0), "Left", 0.9)]] * 10
+    twice = [[detection_at(camera, (0.31, 0.0), "Left", 0.9, presence=0.7),
+              detection_at(camera, (0.29, 0.0), "Right", 0.9, presence=0.8)]]  # fmt: skip
+    reports = run(CameraHandSource(StubDetector(), camera), lone + twice + lone)
+    assert all(r.visible.tolist() == [False, True] for r in reports)
+    np.testing.assert_allclose(reports[10].positions_m[1, :2], [0.29, 0.0], atol=1e-9)
+    assert reports[10].confidence[1] == pytest.approx(0.8)
 
 
 def test_read_returns_the_newest_report_captured_by_now():
@@ -177,8 +278,14 @@ def test_config_errors_name_the_field():
         CameraHandsConfig(min_confidence=1.2)
     with pytest.raises(ValueError, match="camera_hands.image_mirrored"):
         CameraHandsConfig(image_mirrored="no")
-    with pytest.raises(ValueError, match="camera_hands.motion_scale must be positive"):
-        CameraHandsConfig(motion_scale=0.0)
+    with pytest.raises(ValueError, match="camera_hands.evidence_time must be positive"):
+        CameraHandsConfig(evidence_time=0.0)
+    with pytest.raises(ValueError, match="camera_hands.gate must be positive"):
+        CameraHandsConfig(gate=0.0)
+    with pytest.raises(ValueError, match="camera_hands.switch_margin must be >= 0"):
+        CameraHandsConfig(switch_margin=-0.1)
+    with pytest.raises(ValueError, match="camera_hands.hand_speed must be a number"):
+        CameraHandsConfig(hand_speed="fast")
     with pytest.raises(ValueError, match="HandDetection.handedness"):
         HandDetection(np.zeros((21, 2)), "left", 0.9, 0.9)
 

@@ -9,27 +9,55 @@ Per frame, a detector (:class:`HandDetector`: MediaPipe's two stages, or a stub 
 :class:`HandDetection`s: 21 landmarks in pixels, MediaPipe's handedness label and a presence
 score. Each detection at or above ``min_confidence`` becomes a palm centre (the mean of the
 wrist and the four finger MCPs, landmarks 0, 5, 9, 13, 17) on the plane ``palm_height`` above
-the table, through the workcell's camera (intrinsics and distortion included), and is then
-given to the person's left (row 0) or right (row 1) hand by the cheaper of the (at most two)
-assignments under a cost of three parts:
+the table, through the workcell's camera (intrinsics and distortion included).
 
-* the label: MediaPipe's handedness assumes a mirrored (selfie) image, and mirroring turns a
-  left hand into a right one whatever the viewpoint. This cell's overhead camera is an ordinary
-  camera (its image is a true projection, as :class:`~forehand.hrc.cell.camera.Camera` models
-  it), so a hand MediaPipe calls "Left" is the person's right hand: ``image_mirrored = False``
-  (the default) swaps the labels; set it only for a camera whose driver flips the image. (On a
-  render of the simulated cell, palms down seen from above, MediaPipe calls the person's left
-  hand "Right" with a score of 0.99.)
-* continuity: the distance to the path from where each hand was last seen to where its last
-  velocity takes it (for at most ``predict_horizon`` seconds); a hand unseen for up to
-  ``memory`` seconds keeps that anchor, so it keeps its identity when it reappears near where
-  it left.
-* the side of the body: the person stands at -y facing +y, so their left hand is at -x, left of
-  ``body_x`` (the person's centre line, world x).
+Which of the person's hands a palm is (row 0 their left, row 1 their right) is decided from
+evidence gathered over time, not from one frame, in two separate steps:
+
+* association, by continuity alone: of two palms nearer than ``min_hand_separation`` only the
+  more confident is kept (the detector found one hand twice); each palm goes to the track (at
+  most two) whose predicted path (where it was last seen, on along its last velocity for at
+  most ``predict_horizon`` seconds) it is nearest, within a gate of ``gate`` metres grown by
+  ``hand_speed`` for each second the track has been unseen; a palm beyond the gate of every
+  track starts a new one, replacing the track that has been lost longest if two are kept
+  already. A track unseen for more than ``memory`` seconds is dropped; until then it is
+  remembered where it was lost, so a hand reappearing near there is the same track.
+* identity, from evidence: every track keeps an exponentially smoothed score (time constant
+  ``evidence_time``) of being the person's left hand, fed each frame it is seen with
+
+  - the label: MediaPipe's handedness assumes a mirrored (selfie) image, and mirroring turns a
+    left hand into a right one whatever the viewpoint. This cell's overhead camera is an
+    ordinary camera (its image is a true projection, as
+    :class:`~forehand.hrc.cell.camera.Camera` models it), so a hand MediaPipe calls "Left" is
+    the person's right hand: ``image_mirrored = False`` (the default) swaps the labels; set it
+    only for a camera whose driver flips the image. (On a render of the simulated cell, palms
+    down seen from above, MediaPipe calls the person's left hand "Right" with a score of 0.99;
+    at 320x240 the labels are noisy, both hands often "Right" at 0.6 to 0.9.) A certain label
+    counts ``label_weight``, an even one nothing;
+  - the side of the body: the person stands at -y facing +y, so their left hand is at -x, left
+    of ``body_x`` (their centre line, world x); a hand ``side_scale`` or more to one side
+    counts ``side_weight``.
+
+  The rows follow the evidence with hysteresis. A new track beside a kept one takes the other
+  row; a lone new one the side its first evidence says. Two tracks seen together swap rows
+  only when the one in the right-hand row has more than ``switch_margin`` more left-evidence
+  than the other. A track seen alone changes row only when its evidence is beyond half that
+  margin (as if compared with its mirror image); a remembered lost track keeps its row, unless
+  the hand in view so clearly has that identity: then the lost track was this hand, seen
+  again beyond its gate, and is dropped. With ``switch_margin`` above twice ``side_weight``
+  the side of the body alone never changes an identity once given (a hand reaching across the
+  centre line stays itself), while labels that agree for a fraction of a second undo a wrong
+  assignment: one frame's label can never lock an identity in.
+
+On renders of the simulated cell (``benchmarks/live.py``, 3 episodes of 20 s) this gives 0.7 %
+of the reports to the wrong hand at 320x240 and 0.3 % at 640x480, where a per-frame cheapest
+assignment (label + motion + side) gave 49.5 % and 11.5 %: at 320x240 MediaPipe's labels are
+too noisy to trust in any one frame, and a wrong early choice stayed locked in by continuity.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 from collections import deque
@@ -96,14 +124,16 @@ class CameraHandsConfig:
     palm_height: float = 0.03  # the palm centre's height above the table top
     min_confidence: float = 0.5  # presence from which a hand is reported as seen
     image_mirrored: bool = False  # the frames are mirrored (selfie-style); see the docstring
-    label_weight: float = 1.0  # cost of a certain label against the assignment
-    motion_weight: float = 1.0  # cost per motion_scale away from a hand's predicted position
-    motion_scale: float = 0.1
-    motion_cap: float = 4.0  # a far jump costs at most this many motion_weights
-    side_weight: float = 0.5  # cost of a hand well on the other side of the body
-    side_scale: float = 0.15  # distance from body_x at which the side cost is full
+    label_weight: float = 1.0  # evidence of a certain label (an even one: none)
+    side_weight: float = 0.2  # evidence of a hand well on one side of the body
+    side_scale: float = 0.15  # distance from body_x at which the side evidence is full
     body_x: float = 0.0  # the person's centre line (world x)
-    memory: float = 1.5  # how long a lost hand's last position anchors its identity
+    evidence_time: float = 0.25  # time constant of a track's smoothed left-hand evidence
+    switch_margin: float = 0.5  # more left-evidence the right-hand row needs to take the left
+    min_hand_separation: float = 0.06  # palms nearer than this are one hand found twice
+    gate: float = 0.25  # farthest a palm may be from a track's predicted path to continue it
+    hand_speed: float = 0.5  # the gate grows by this (m/s) with the time a track is unseen
+    memory: float = 1.5  # how long a lost hand's track is kept (and keeps its row)
     predict_horizon: float = 0.1  # longest extrapolation along a hand's velocity
     history: int = 32  # finished reports kept for read(now)
 
@@ -125,7 +155,7 @@ class CameraHandsConfig:
             raise ValueError(
                 f"camera_hands.min_confidence must be in [0, 1], got {self.min_confidence}"
             )
-        for name in ("motion_scale", "side_scale"):
+        for name in ("side_scale", "evidence_time", "gate"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"camera_hands.{name} must be positive, got {getattr(self, name)}")
         if not isinstance(self.history, int) or self.history < 1:
@@ -134,13 +164,15 @@ class CameraHandsConfig:
             )
 
 
-@dataclass
+@dataclass(eq=False)  # tracks are compared by identity
 class _Track:
-    """Where one of the person's hands was last seen."""
+    """One hand followed by continuity: where it was last seen, and which hand it seems to be."""
 
     position: np.ndarray  # (3,) world metres
     time: float
     velocity: np.ndarray  # (3,) m/s, zero until seen in two frames close together
+    evidence: float = 0.0  # smoothed evidence of being the person's left hand (< 0: right)
+    row: int | None = None  # LEFT or RIGHT once given
 
     def gap(self, point: np.ndarray, time: float, horizon: float) -> float:
         """Table-plane distance from ``point`` to the path from the last position to where the
@@ -151,6 +183,11 @@ class _Track:
         length2 = float(step @ step)
         along = 0.0 if length2 == 0 else float(np.clip((point[:2] - start) @ step / length2, 0, 1))
         return float(np.linalg.norm(point[:2] - start - along * step))
+
+
+# Frames further apart than this weigh as if this far apart in the smoothed evidence: a gap in
+# the stream (or the first frame, which has no interval) is not evidence.
+LONGEST_FRAME_INTERVAL = 0.2
 
 
 class CameraHandSource:
@@ -164,7 +201,8 @@ class CameraHandSource:
     ) -> None:
         self.detector, self.camera = detector, camera
         self.config = config or CameraHandsConfig()
-        self._tracks: list[_Track | None] = [None] * NUM_HANDS
+        self._tracks: list[_Track] = []  # at most NUM_HANDS
+        self._last_frame: float | None = None  # capture time of the last frame processed
         self._reports: deque[HandReport] = deque(maxlen=self.config.history)
         self._processing = threading.Lock()  # one frame at a time through detector and tracks
         self._publishing = threading.Lock()  # short: appending / reading finished reports
@@ -206,61 +244,106 @@ class CameraHandSource:
 
     def _report(self, detections: list[HandDetection], time: float) -> HandReport:
         c = self.config
-        for hand, track in enumerate(self._tracks):  # forget hands lost for too long
-            if track is not None and time - track.time > c.memory:
-                self._tracks[hand] = None
+        self._tracks = [t for t in self._tracks if time - t.time <= c.memory]  # lost too long
         seen = [d for d in detections if d.presence >= c.min_confidence]
-        seen = sorted(seen, key=lambda d: -d.presence)[:NUM_HANDS]
-        positions = [self._on_table(d) for d in seen]
-        kept = [(d, p) for d, p in zip(seen, positions) if np.isfinite(p).all()]
+        kept: list[tuple[HandDetection, np.ndarray]] = []
+        for detection in sorted(seen, key=lambda d: -d.presence):  # most confident first
+            position = self._on_table(detection)
+            near = [np.linalg.norm(position[:2] - p[:2]) for _, p in kept]
+            # a palm nearer than min_hand_separation to a kept one is that hand found twice
+            if len(kept) < NUM_HANDS and np.isfinite(position).all():
+                if all(distance >= c.min_hand_separation for distance in near):
+                    kept.append((detection, position))
+        interval = LONGEST_FRAME_INTERVAL
+        if self._last_frame is not None:
+            interval = min(time - self._last_frame, LONGEST_FRAME_INTERVAL)
+        self._last_frame = time
+        weight = 1.0 - math.exp(-interval / c.evidence_time)
+        tracks = self._associate([p for _, p in kept], time)
+        for (detection, position), track in zip(kept, tracks):
+            track.evidence += weight * (self._left_evidence(detection, position) - track.evidence)
+        self._give_rows(tracks)
         out_positions = np.full((NUM_HANDS, 3), np.nan)
         visible = np.zeros(NUM_HANDS, dtype=bool)
         confidence = np.zeros(NUM_HANDS)
-        for (detection, position), hand in zip(kept, self._assign(kept, time)):
-            out_positions[hand], visible[hand] = position, True
-            confidence[hand] = detection.presence
-            self._update(hand, position, time)
+        for (detection, position), track in zip(kept, tracks):
+            out_positions[track.row], visible[track.row] = position, True
+            confidence[track.row] = detection.presence
         return HandReport(time, out_positions, visible, confidence)
 
     def _on_table(self, detection: HandDetection) -> np.ndarray:
         return self.camera.pixel_to_plane(detection.palm_centre, self.config.palm_height)
 
-    def _assign(self, kept: list[tuple[HandDetection, np.ndarray]], time: float) -> tuple:
-        """The hands (0 left, 1 right) of the kept detections, in order: the cheapest choice."""
-        if not kept:
-            return ()
-        cost = np.array([[self._cost(d, p, hand, time) for hand in (LEFT, RIGHT)] for d, p in kept])
-        if len(kept) == 1:
-            return (int(np.argmin(cost[0])),)
-        straight = cost[0, LEFT] + cost[1, RIGHT]
-        crossed = cost[0, RIGHT] + cost[1, LEFT]
-        return (LEFT, RIGHT) if straight <= crossed else (RIGHT, LEFT)
+    def _associate(self, positions: list[np.ndarray], time: float) -> list[_Track]:
+        """The track of each palm, in order, by continuity alone: the most palms continuing a
+        track within the gate, nearest in sum; the others start new tracks. Tracks are moved
+        to the palms (positions, velocities)."""
+        c = self.config
+        gaps = [[t.gap(p, time, c.predict_horizon) for t in self._tracks] for p in positions]
+        gates = [c.gate + c.hand_speed * (time - t.time) for t in self._tracks]
 
-    def _cost(
-        self, detection: HandDetection, position: np.ndarray, hand: int, time: float
-    ) -> float:
+        def cost(choice: tuple[int | None, ...]) -> tuple[int, float]:  # fewest new, nearest
+            continued = [(i, k) for i, k in enumerate(choice) if k is not None]
+            return -len(continued), sum(gaps[i][k] for i, k in continued)
+
+        options = [None, *range(len(self._tracks))]  # a track's index, or None: a new one
+        choices = [
+            choice
+            for choice in itertools.product(options, repeat=len(positions))
+            if all(k is None or gaps[i][k] <= gates[k] for i, k in enumerate(choice))
+            and len({k for k in choice if k is not None}) == sum(k is not None for k in choice)
+        ]  # each palm continues one track within its gate (no track twice) or starts one
+        choice = [None if k is None else self._tracks[k] for k in min(choices, key=cost)]
+        spare = sorted((t for t in self._tracks if t not in choice), key=lambda t: t.time)
+        tracks: list[_Track] = []
+        for position, track in zip(positions, choice):
+            if track is not None:
+                velocity = np.zeros(3)
+                if 0.0 < time - track.time <= c.predict_horizon * 2:
+                    velocity = (position - track.position) / (time - track.time)
+                track.position, track.time, track.velocity = position.copy(), time, velocity
+            else:
+                track = _Track(position.copy(), time, np.zeros(3))
+                if len(self._tracks) >= NUM_HANDS:  # make room: forget the longest lost
+                    self._tracks.remove(spare.pop(0))
+                self._tracks.append(track)
+            tracks.append(track)
+        return tracks
+
+    def _give_rows(self, tracks_seen: list[_Track]) -> None:
+        """Rows from the tracks' evidence, with hysteresis (see the module's docstring)."""
+        margin = self.config.switch_margin
+        new = [t for t in self._tracks if t.row is None]
+        held = [t for t in self._tracks if t.row is not None]
+        if len(new) == 2:
+            first_left = new[0].evidence >= new[1].evidence
+            new[0].row, new[1].row = (LEFT, RIGHT) if first_left else (RIGHT, LEFT)
+        elif new and held:
+            new[0].row = 1 - held[0].row
+        elif new:
+            new[0].row = LEFT if new[0].evidence >= 0 else RIGHT
+        if len(tracks_seen) == 2:
+            left, right = sorted(tracks_seen, key=lambda t: t.row)
+            if right.evidence - left.evidence > margin:
+                left.row, right.row = RIGHT, LEFT
+        elif len(tracks_seen) == 1:
+            track = tracks_seen[0]
+            if (track.row == LEFT and track.evidence < -margin / 2) or (
+                track.row == RIGHT and track.evidence > margin / 2
+            ):  # the one hand in view is clearly the other one: a lost track there was it
+                track.row = 1 - track.row
+                self._tracks = [t for t in self._tracks if t is track or t.row != track.row]
+
+    def _left_evidence(self, detection: HandDetection, position: np.ndarray) -> float:
+        """This frame's evidence that the palm is the person's left hand: its label and its
+        side of the body (both in [-1, 1] times their weights; < 0 says right)."""
         c = self.config
         left = detection.handedness_score if detection.handedness == "Left" else (
             1.0 - detection.handedness_score
         )  # fmt: skip
         person_left = left if c.image_mirrored else 1.0 - left  # unmirrored: labels swap
-        label = 1.0 - (person_left if hand == LEFT else 1.0 - person_left)
-        track = self._tracks[hand]
-        if track is None:
-            motion = 1.0  # neutral: as if a motion_scale away
-        else:
-            gap = track.gap(position, time, c.predict_horizon)
-            motion = min(gap / c.motion_scale, c.motion_cap)
         side = float(np.clip((position[0] - c.body_x) / c.side_scale, -1.0, 1.0))
-        wrong_side = (1.0 + side) / 2 if hand == LEFT else (1.0 - side) / 2
-        return c.label_weight * label + c.motion_weight * motion + c.side_weight * wrong_side
-
-    def _update(self, hand: int, position: np.ndarray, time: float) -> None:
-        track = self._tracks[hand]
-        velocity = np.zeros(3)
-        if track is not None and 0.0 < time - track.time <= self.config.predict_horizon * 2:
-            velocity = (position - track.position) / (time - track.time)
-        self._tracks[hand] = _Track(position.copy(), time, velocity)
+        return c.label_weight * (2 * person_left - 1) - c.side_weight * side
 
 
 def table_region(workcell: Workcell, margin: float = 0.15) -> tuple[int, int, int, int]:
