@@ -284,8 +284,8 @@ def test_config_errors_name_the_field():
         CameraHandsConfig(gate=0.0)
     with pytest.raises(ValueError, match="camera_hands.switch_margin must be >= 0"):
         CameraHandsConfig(switch_margin=-0.1)
-    with pytest.raises(ValueError, match="camera_hands.hand_speed must be a number"):
-        CameraHandsConfig(hand_speed="fast")
+    with pytest.raises(ValueError, match="camera_hands.min_hand_separation must be a number"):
+        CameraHandsConfig(min_hand_separation="5 cm")
     with pytest.raises(ValueError, match="HandDetection.handedness"):
         HandDetection(np.zeros((21, 2)), "left", 0.9, 0.9)
 

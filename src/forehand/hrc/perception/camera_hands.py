@@ -17,10 +17,9 @@ evidence gathered over time, not from one frame, in two separate steps:
 * association, by continuity alone: of two palms nearer than ``min_hand_separation`` only the
   more confident is kept (the detector found one hand twice); each palm goes to the track (at
   most two) whose predicted path (where it was last seen, on along its last velocity for at
-  most ``predict_horizon`` seconds) it is nearest, within a gate of ``gate`` metres grown by
-  ``hand_speed`` for each second the track has been unseen; a palm beyond the gate of every
-  track starts a new one, replacing the track that has been lost longest if two are kept
-  already. A track unseen for more than ``memory`` seconds is dropped; until then it is
+  most ``predict_horizon`` seconds) it is nearest, within ``gate`` metres; a palm beyond the
+  gate of every track starts a new one, replacing the track that has been lost longest if two
+  are kept already. A track unseen for more than ``memory`` seconds is dropped; until then it is
   remembered where it was lost, so a hand reappearing near there is the same track.
 * identity, from evidence: every track keeps an exponentially smoothed score (time constant
   ``evidence_time``) of being the person's left hand, fed each frame it is seen with
@@ -49,10 +48,12 @@ evidence gathered over time, not from one frame, in two separate steps:
   centre line stays itself), while labels that agree for a fraction of a second undo a wrong
   assignment: one frame's label can never lock an identity in.
 
-On renders of the simulated cell (``benchmarks/live.py``, 3 episodes of 20 s) this gives 0.7 %
+On renders of the simulated cell (``benchmarks/live.py``, 3 episodes of 20 s) this gives 1.0 %
 of the reports to the wrong hand at 320x240 and 0.3 % at 640x480, where a per-frame cheapest
 assignment (label + motion + side) gave 49.5 % and 11.5 %: at 320x240 MediaPipe's labels are
 too noisy to trust in any one frame, and a wrong early choice stayed locked in by continuity.
+(On three other episodes, seeds 3 to 5: 2.5 % and 0.8 %, against 3.0 % and 24.2 %; what is
+left is mostly a hand MediaPipe labels wrongly for seconds on end near the centre line.)
 """
 
 from __future__ import annotations
@@ -132,7 +133,6 @@ class CameraHandsConfig:
     switch_margin: float = 0.5  # more left-evidence the right-hand row needs to take the left
     min_hand_separation: float = 0.06  # palms nearer than this are one hand found twice
     gate: float = 0.25  # farthest a palm may be from a track's predicted path to continue it
-    hand_speed: float = 0.5  # the gate grows by this (m/s) with the time a track is unseen
     memory: float = 1.5  # how long a lost hand's track is kept (and keeps its row)
     predict_horizon: float = 0.1  # longest extrapolation along a hand's velocity
     history: int = 32  # finished reports kept for read(now)
@@ -280,7 +280,6 @@ class CameraHandSource:
         to the palms (positions, velocities)."""
         c = self.config
         gaps = [[t.gap(p, time, c.predict_horizon) for t in self._tracks] for p in positions]
-        gates = [c.gate + c.hand_speed * (time - t.time) for t in self._tracks]
 
         def cost(choice: tuple[int | None, ...]) -> tuple[int, float]:  # fewest new, nearest
             continued = [(i, k) for i, k in enumerate(choice) if k is not None]
@@ -290,9 +289,9 @@ class CameraHandSource:
         choices = [
             choice
             for choice in itertools.product(options, repeat=len(positions))
-            if all(k is None or gaps[i][k] <= gates[k] for i, k in enumerate(choice))
+            if all(k is None or gaps[i][k] <= c.gate for i, k in enumerate(choice))
             and len({k for k in choice if k is not None}) == sum(k is not None for k in choice)
-        ]  # each palm continues one track within its gate (no track twice) or starts one
+        ]  # each palm continues one track within the gate (no track twice) or starts one
         choice = [None if k is None else self._tracks[k] for k in min(choices, key=cost)]
         spare = sorted((t for t in self._tracks if t not in choice), key=lambda t: t.time)
         tracks: list[_Track] = []
