@@ -196,3 +196,15 @@ def test_anytime_uses_the_time_limit_and_improves_on_hard_instance():
     data = read(SHARED / "Dumas" / "n100w20.001.txt")
     result = solve(data, time_limit=2.0, params=GVNSParams.anytime(), target_cost=738)
     assert result.cost == 738
+
+
+@pytest.mark.parametrize("path", ["OhlmannThomas/n200w140.003.txt", "DaSilvaUrrutia/n400w500.001.txt"])
+def test_a_time_limit_is_kept_within_two_percent_and_50_ms(path):
+    """On the largest instances (where one descent from a new route outlasts the allowance)
+    the search returns within 2 % + 50 ms of its limit; the kernels' load is reported apart."""
+    data = read(SHARED / path)
+    limit = 0.4
+    result = solve(data, time_limit=limit, params=GVNSParams.anytime())
+    assert result.runtime <= limit * 1.02 + 0.05
+    assert result.runtime >= limit * 0.95  # anytime: it used the time it was given
+    assert result.load_seconds >= 0.0 and result.is_feasible()

@@ -85,4 +85,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"late      total {result.plan.total_lateness:g} ({late})")
         starts = f"{result.num_starts} starts, " if result.solver.startswith("forehand") else ""
         print(f"time      {result.runtime:.3f} s ({starts}{result.solver})")
+        if result.load_seconds >= 0.05:
+            print(f"load      {result.load_seconds:.3f} s (the search kernels, before the search)")
     return 0 if result.is_feasible() else 1

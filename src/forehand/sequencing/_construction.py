@@ -83,12 +83,21 @@ def _try_moves(
 
 
 @numba.njit(cache=True)
-def local_shift_lateness(r, pos, arr, dep, cum, D, tws, twe, twp, due, inc):  # pragma: no cover
-    """1-shift descent on total lateness over the four subsets; returns the final total."""
+def local_shift_lateness(
+    r, pos, arr, dep, cum, D, tws, twe, twp, due, inc, deadline
+):  # pragma: no cover
+    """1-shift descent on total lateness over the four subsets; returns the final total.
+
+    Stops early once ``deadline`` has passed (checked every 16 moves: a descent from a new
+    path on 200 customers runs for longer than a time limit's allowance)."""
     last = r.shape[0] - 1
     total = cumulative_lateness(r, arr, due, cum)
     improved = True
+    moves = 0
     while improved and total > TOL:
+        moves += 1
+        if moves % 16 == 0 and now() > deadline:
+            break
         improved = False
         for subset in range(4):
             want_late = subset == 0 or subset == 3
@@ -163,7 +172,7 @@ def construct(
             new_solution(r, kind, ready, due)
         init_schedule(r, arr, dep, D, tws, twe, twp)
         positions(r, pos)
-        total = local_shift_lateness(r, pos, arr, dep, cum, D, tws, twe, twp, due, inc)
+        total = local_shift_lateness(r, pos, arr, dep, cum, D, tws, twe, twp, due, inc, deadline)
         level = 1
         while total > TOL and level < level_max:
             x[:] = r
@@ -171,7 +180,9 @@ def construct(
             for _ in range(level):
                 random_shift(x, pos)
             init_schedule(x, x_arr, x_dep, D, tws, twe, twp)
-            new = local_shift_lateness(x, pos, x_arr, x_dep, cum, D, tws, twe, twp, due, inc)
+            new = local_shift_lateness(
+                x, pos, x_arr, x_dep, cum, D, tws, twe, twp, due, inc, deadline
+            )
             if new < total - EPS:
                 r[:] = x
                 arr[:] = x_arr

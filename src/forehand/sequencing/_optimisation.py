@@ -48,13 +48,16 @@ def shift_delta(r, i, j, D):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc):  # pragma: no cover - compiled
-    """First-improvement 1-shift over customers in random order; returns the total gain."""
+def local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc, deadline):  # pragma: no cover
+    """First-improvement 1-shift over customers in random order; returns the total gain.
+    Stops after the pass under way once ``deadline`` has passed."""
     last = r.shape[0] - 1
     n = last - 1
     gain = 0.0
     improved = True
     while improved:
+        if now() > deadline:
+            break
         improved = False
         order = np.random.permutation(n) + 1
         for u in order:
@@ -245,12 +248,16 @@ def local_two_opt(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc):  # pr
 
 @numba.njit(cache=True)
 def vnd(
-    r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc
+    r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc, deadline
 ):  # pragma: no cover - compiled
     """1-shift, then (with ``or_opt``) block moves of 2 and 3, then 2-opt; back to 1-shift
-    after any improvement, until none of them improves."""
+    after any improvement, until none of them improves or ``deadline`` has passed (checked
+    once a round: on 200 customers a descent from a fresh route takes longer than a time
+    limit's allowance)."""
     while True:
-        local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc)
+        if now() > deadline:
+            return
+        local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc, deadline)
         if or_opt:
             if local_or_opt(r, pos, arr, dep, 2, D, tws, twe, twp, due, inc) > EPS:
                 continue
@@ -308,7 +315,7 @@ def gvns(
     positions(r, pos)
     fwd = np.empty(last + 1)
     bwd = np.empty(last + 1)
-    vnd(r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc)
+    vnd(r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc, deadline)
     cost = route_cost(r, D)
     if cost < best_so_far - EPS and n_hist < hist_t.shape[0]:
         hist_t[n_hist] = now() - t0
@@ -327,7 +334,7 @@ def gvns(
         x_dep[:] = dep
         x_pos[:] = pos
         perturb(x, x_pos, x_arr, x_dep, level, D, tws, twe, twp, due)
-        vnd(x, x_pos, x_arr, x_dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc)
+        vnd(x, x_pos, x_arr, x_dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc, deadline)
         new = route_cost(x, D)
         if new < cost - EPS:
             r[:] = x

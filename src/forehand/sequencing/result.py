@@ -21,6 +21,9 @@ class Result:
     seed: int = 0
     num_starts: int = 0
     history: tuple[tuple[float, float], ...] = ()
+    # Seconds spent loading (or, the first time, compiling) the search kernels before the
+    # search began: not in ``runtime``, which a time limit bounds.
+    load_seconds: float = 0.0
 
     @property
     def cost(self) -> float:

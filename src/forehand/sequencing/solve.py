@@ -46,15 +46,30 @@ def solve(
         history = ((0.0, plan.cost),) if plan.feasible else ()
         return Result(plan, time.perf_counter() - started, "forehand-gvns", seed, 1, history)
     from . import _optimisation as kernels  # compiled on first use, cached on disk
-    from ._timing import incompatible_arcs
 
+    _load_kernels(kernels, params)
+    loaded = time.perf_counter()  # the time limit counts from here: the load is reported apart
     warm = np.empty(0, dtype=np.int64)
     if initial_tour is not None:
         evaluate(data, initial_tour)  # validates: a permutation of the customers
         warm = np.array([0, *initial_tour, 0], dtype=np.int64)
+    deadline = kernels.now() + (time_limit if time_limit is not None else 1e18)
+    route, n_hist, starts, hist_t, hist_c = _search(kernels, data, params, warm, deadline,
+                                                   target_cost, seed)  # fmt: skip
+    plan = evaluate(data, route[1:-1])
+    history = tuple(zip(hist_t[:n_hist].tolist(), hist_c[:n_hist].tolist()))
+    return Result(plan, time.perf_counter() - loaded, "forehand-gvns", seed, int(starts), history,
+                  load_seconds=loaded - started)  # fmt: skip
+
+
+def _search(kernels, data: ProblemData, params: GVNSParams, warm: np.ndarray, deadline: float,
+            target_cost: float | None, seed: int):  # fmt: skip
+    """One multi-start GVNS in the compiled kernels: (route, history length, starts, history
+    times, history costs)."""
+    from ._timing import incompatible_arcs
+
     ready, due = np.ascontiguousarray(data.ready), np.ascontiguousarray(data.due)
     inc = incompatible_arcs(data.durations, ready, due)
-    deadline = kernels.now() + (time_limit if time_limit is not None else 1e18)
     level_max = params.construction_level_max or max(2, data.num_customers // 2)
     hist_t = np.zeros(MAX_HISTORY)
     hist_c = np.zeros(MAX_HISTORY)
@@ -82,6 +97,22 @@ def solve(
         hist_t,
         hist_c,
     )
-    plan = evaluate(data, route[1:-1])
-    history = tuple(zip(hist_t[:n_hist].tolist(), hist_c[:n_hist].tolist()))
-    return Result(plan, time.perf_counter() - started, "forehand-gvns", seed, int(starts), history)
+    return route, n_hist, starts, hist_t, hist_c
+
+
+_LOADED = False
+
+
+def _load_kernels(kernels, params: GVNSParams) -> None:
+    """Load (the first time ever: compile) the search kernels now, with one search on a
+    two-customer instance through the same call, so a time limit bounds the search and not
+    numba's start-up (about 0.4 s from the cache, 15-30 s to compile), which
+    ``Result.load_seconds`` reports."""
+    global _LOADED
+    if _LOADED:
+        return
+    durations = np.array([[0.0, 1.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 0.0]])
+    tiny = ProblemData.from_windows(durations, [0.0] * 3, [100.0] * 3)
+    for warm in (np.empty(0, dtype=np.int64), np.array([0, 1, 2, 0], dtype=np.int64)):
+        _search(kernels, tiny, params.with_(num_starts=1), warm, kernels.now() + 1.0, None, 0)
+    _LOADED = True
