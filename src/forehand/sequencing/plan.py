@@ -66,7 +66,7 @@ def service_start(windows: Sequence[tuple[float, float]], arrival: float) -> flo
 def evaluate(data: ProblemData, tour: Sequence[int]) -> Plan:
     """Time the tour exactly; raises ``ValueError`` unless it visits every customer once."""
     tour = tuple(int(c) for c in tour)
-    _check_permutation(data, tour)
+    check_permutation(data, tour)
     route = (0, *tour, 0)
     arrival = np.empty(len(route))
     start = np.empty(len(route))
@@ -85,7 +85,8 @@ def evaluate(data: ProblemData, tour: Sequence[int]) -> Plan:
     return Plan(tour, arrival, start, lateness, float(cost))
 
 
-def _check_permutation(data: ProblemData, tour: tuple[int, ...]) -> None:
+def check_permutation(data: ProblemData, tour: tuple[int, ...]) -> None:
+    """ValueError unless ``tour`` visits every customer of ``data`` exactly once."""
     n = data.num_customers
     if len(tour) != n:
         raise ValueError(f"tour has {len(tour)} customers, instance {data.name!r} has {n}")

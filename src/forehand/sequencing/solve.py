@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .params import INIT_STRATEGIES, GVNSParams
-from .plan import evaluate
+from .plan import check_permutation, evaluate
 from .problem import ProblemData
 from .result import Result
 
@@ -51,8 +51,8 @@ def solve(
     loaded = time.perf_counter()  # the time limit counts from here: the load is reported apart
     warm = np.empty(0, dtype=np.int64)
     if initial_tour is not None:
-        evaluate(data, initial_tour)  # validates: a permutation of the customers
-        warm = np.array([0, *initial_tour, 0], dtype=np.int64)
+        check_permutation(data, tuple(initial_tour))  # (not a whole evaluation: a warm
+        warm = np.array([0, *initial_tour, 0], dtype=np.int64)  # start must be cheap)
     deadline = kernels.now() + (time_limit if time_limit is not None else 1e18)
     route, n_hist, starts, hist_t, hist_c = _search(kernels, data, params, warm, deadline,
                                                    target_cost, seed)  # fmt: skip
