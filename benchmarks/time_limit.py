@@ -38,7 +38,8 @@ def main() -> None:
     for folder in sorted(
         p for p in SHARED.iterdir() if p.is_dir() and p.name != "best_known_tours"
     ):
-        files = sorted(folder.glob("*.txt"), key=lambda f: f.stat().st_size)[-args.per_set :]
+        instances = [f for f in folder.iterdir() if f.is_file() and f.suffix not in (".md", ".csv")]
+        files = sorted(instances, key=lambda f: f.stat().st_size)[-args.per_set :]
         for path in files:
             data = read(path)
             for limit in limits:
