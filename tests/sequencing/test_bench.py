@@ -14,7 +14,9 @@ from forehand.sequencing.bench.dynamic import (
 from forehand.sequencing.bench.tsptw import (
     best_known_table,
     find_cases,
+    format_paired,
     format_summary,
+    paired_comparisons,
     run_bench,
     summarise,
 )
@@ -119,3 +121,25 @@ def test_table2_protocol_reaches_reference_costs():
     assert {r.method for r in rows} == {"dynamicvns", "gvns"}
     assert all(r.reached_reference for r in rows)
     assert "ready" in format_table2(rows)
+
+
+def test_paired_comparison_counts_wins_ties_and_losses_run_for_run():
+    """Runs pair by set, instance, seed and limit; lower cost wins, equal to 5e-5 ties, a
+    feasible run beats an infeasible one, and unpaired runs are not counted."""
+
+    def row(solver, instance, seed, cost, feasible=1, set_="S"):
+        return {"set": set_, "instance": instance, "seed": seed, "time_limit": "5",
+                "solver": solver, "cost": f"{cost:.4f}", "feasible": feasible}  # fmt: skip
+
+    rows = [
+        row("forehand", "a", 0, 100.0), row("pyvrp", "a", 0, 101.0),  # win
+        row("forehand", "a", 1, 100.0), row("pyvrp", "a", 1, 100.00004),  # tie
+        row("forehand", "b", 0, 200.0), row("pyvrp", "b", 0, 199.0),  # loss
+        row("forehand", "c", 0, 50.0, feasible=0), row("pyvrp", "c", 0, 60.0),  # loss
+        row("forehand", "d", 0, 10.0),  # no partner
+        row("forehand", "a", 0, 5.0, set_="T"), row("pyvrp", "a", 0, 5.0, set_="T"),  # tie
+    ]
+    s, t = paired_comparisons(rows, "forehand")
+    assert (s.set_name, s.other, s.wins, s.ties, s.losses) == ("S", "pyvrp", 1, 1, 2)
+    assert (t.set_name, t.wins, t.ties, t.losses) == ("T", 0, 1, 0)
+    assert "pyvrp" in format_paired([s, t]) and format_paired([]) == ""

@@ -125,7 +125,9 @@ def run_tsptw(args: argparse.Namespace) -> int:
     from forehand.sequencing.bench.tsptw import (
         best_known_table,
         find_cases,
+        format_paired,
         format_summary,
+        paired_comparisons,
         run_bench,
         summarise,
     )
@@ -144,6 +146,10 @@ def run_tsptw(args: argparse.Namespace) -> int:
         stop_at_best_known=args.stop_at_best_known,
     )
     print(format_summary(summarise(rows)))
+    paired = format_paired(paired_comparisons(rows, solvers[0]))
+    if paired:  # several solvers: each against the first, run for run
+        print("\ncost at the limit, paired by instance and seed:")
+        print(paired)
     print(f"rows written to {args.output}")
     return 0
 

@@ -252,3 +252,59 @@ def format_summary(summaries: Sequence[Summary]) -> str:
             f"{fmt(s.max_time_to_best_known):>9s} {s.mean_runtime:7.3f}"
         )
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class PairedComparison:
+    """``solver`` against ``other`` on one set: runs paired by instance, seed and time limit,
+    compared on cost at the limit (an infeasible run loses to a feasible one; two infeasible
+    runs tie); ties within 5e-5, the precision of the best-known table."""
+
+    set_name: str
+    solver: str
+    other: str
+    wins: int
+    ties: int
+    losses: int
+
+
+def paired_comparisons(rows: Iterable[dict], solver: str = "forehand") -> list[PairedComparison]:
+    """Per set, ``solver`` against every other solver in ``rows`` (the same instance, seed and
+    time limit)."""
+    runs: dict[tuple[str, str, str, str], dict[str, dict]] = {}
+    for r in rows:
+        key = (r["set"], r["instance"], str(r["seed"]), str(r["time_limit"]))
+        runs.setdefault(key, {})[r["solver"]] = r
+    counts: dict[tuple[str, str], list[int]] = {}
+    for (set_name, *_), by_solver in sorted(runs.items()):
+        mine = by_solver.get(solver)
+        if mine is None:
+            continue
+        for other, theirs in by_solver.items():
+            if other == solver:
+                continue
+            tally = counts.setdefault((set_name, other), [0, 0, 0])
+            tally[_compare(mine, theirs)] += 1
+    return [PairedComparison(s, solver, o, *tally) for (s, o), tally in sorted(counts.items())]
+
+
+def _compare(mine: dict, theirs: dict) -> int:
+    """0 a win, 1 a tie, 2 a loss for ``mine``."""
+    a, b = int(mine["feasible"]), int(theirs["feasible"])
+    if a != b:
+        return 0 if a else 2
+    if not a:
+        return 1
+    x, y = float(mine["cost"]), float(theirs["cost"])
+    return 1 if abs(x - y) <= 5e-5 else (0 if x < y else 2)
+
+
+def format_paired(comparisons: Sequence[PairedComparison]) -> str:
+    if not comparisons:
+        return ""
+    header = f"{'set':24s} {'solver':9s} {'against':9s} {'wins':>5s} {'ties':>5s} {'losses':>6s}"
+    lines = [header, "-" * len(header)]
+    for c in comparisons:
+        lines.append(f"{c.set_name:24s} {c.solver:9s} {c.other:9s} {c.wins:5d} {c.ties:5d} "
+                     f"{c.losses:6d}")  # fmt: skip
+    return "\n".join(lines)
