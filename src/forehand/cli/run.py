@@ -154,6 +154,7 @@ def _summary(run, args) -> dict:
         "safety_stops": None if log is None else int(log.safety_stops),
         "paused_seconds": None if log is None else float(log.paused_seconds),
         "skipped_steps": None if log is None else int(log.skipped_steps),
+        "late_steps": run.late_steps,
         "warm_up_seconds": run.warm_up_seconds,
         "latency_ms": run.latency.summary(),
         "record": None if args.record is None else str(args.record),
@@ -166,7 +167,8 @@ def _text(summary: dict, run) -> str:
         f"{summary['makespan'] if summary['makespan'] is None else round(summary['makespan'], 2)} s",
         f"frames: {summary['frames']} ({summary['frames_skipped']} skipped)   forecasts: "
         f"{summary['forecasts']}   plans: {summary['plans']}   safety stops: "
-        f"{summary['safety_stops']}   loop steps skipped: {summary['skipped_steps']}",
+        f"{summary['safety_stops']}   loop steps skipped: {summary['skipped_steps']}, late: "
+        f"{summary['late_steps']}",
         "",
         run.latency.table(),
     ]

@@ -373,3 +373,44 @@ def test_a_cell_fine_tunes_the_track_forecaster_on_its_own_sessions(fast_session
     # one epoch from the shipped weights: moved, but far nearer them than a fresh network is
     assert 0 < distance(tuned.model, shipped.model) < 0.2 * distance(fresh, shipped.model)
     assert tuned.model.config == shipped.model.config
+
+
+def test_the_separation_distance_assumes_the_frame_period_plus_the_plan_budget():
+    """Live, the supervisor's period is a camera frame plus the time a replan may take."""
+    config = LiveConfig(plan_budget=0.1, perception_latency=0.04)
+    separation = config.separation(15.0)
+    assert separation.supervisor_period == pytest.approx(1 / 15 + 0.1)
+    assert separation.perception_latency == 0.04
+    with pytest.raises(ValueError, match="plan_budget"):
+        LiveConfig(plan_budget=-1.0)
+
+
+def test_a_replan_that_holds_the_supervisor_too_long_is_counted_and_recorded(monkeypatch, tmp_path):
+    """A plan slower than the budget makes a late loop step, counted and recorded."""
+    import forehand.hrc.live.runtime as runtime
+    from forehand.hrc.recording.reader import SessionReader
+    from forehand.hrc.recording.writer import SessionRecorder
+
+    real = runtime.live_planner
+
+    class Slow:
+        def __init__(self, planner):
+            self.planner, self.calls, self.name = planner, 0, "slow"
+
+        def plan(self, state):
+            self.calls += 1
+            if self.calls == 3:  # (1: the warm-up's throwaway planner is another instance)
+                time.sleep(0.3)
+            return self.planner.plan(state)
+
+    monkeypatch.setattr(runtime, "live_planner", lambda *a, **k: Slow(real(*a, **k)))
+    workcell = Workcell()
+    path = tmp_path / "late.mcap"
+    recorder = SessionRecorder(path, workcell)
+    clock = runtime.SessionClock()
+    robot = WallClockSimulatedRobot(workcell, clock.now)
+    config = LiveConfig(seconds=1.5, planning_period=0.2, plan_budget=0.1)
+    run = run_live(workcell, _Frames(40, fps=20.0), _Hands(), robot, "reactive", config,
+                   recorder=recorder, clock=clock)  # fmt: skip
+    assert run.late_steps >= 1
+    assert any(e.kind == "late" for e in SessionReader(path).events())

@@ -43,6 +43,7 @@ from forehand.hrc.live.latency import LatencyLog
 from forehand.hrc.loop.run import EpisodeLog, run_loop
 from forehand.hrc.perception.hands import HandReport
 from forehand.hrc.planning.contract import PlanDecision, PlanningState
+from forehand.hrc.safety.separation import SeparationConfig
 from forehand.hrc.safety.supervisor import SafetySupervisor
 from forehand.hrc.tracks.record import tool_position
 
@@ -61,6 +62,11 @@ class LiveConfig:
     planning_period: float = 1.0
     forecast_period: float = 1.0
     ring: int = 32
+    # The longest a replan may hold the loop (and with it the supervisor) up, s: the speed and
+    # separation distance assumes the supervisor runs every frame period + this. A loop step
+    # that comes later is counted and recorded (a "late" event).
+    plan_budget: float = 0.1
+    perception_latency: float = 0.05  # capture to report, as the separation distance assumes
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.seconds) and self.seconds > 0):
@@ -71,6 +77,16 @@ class LiveConfig:
             raise ValueError(f"run.forecast_period must be in (0, 1] s, got {self.forecast_period}")
         if self.ring < 2:
             raise ValueError(f"run.ring must be at least 2 frames, got {self.ring}")
+        for name in ("plan_budget", "perception_latency"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"run.{name} must be finite and >= 0, got {value}")
+
+    def separation(self, fps: float) -> SeparationConfig:
+        """The speed and separation settings of a run at ``fps``: the supervisor's period is
+        the frame period plus the plan budget, not the simulation's one frame."""
+        return SeparationConfig(perception_latency=self.perception_latency,
+                                supervisor_period=1.0 / fps + self.plan_budget)  # fmt: skip
 
 
 @dataclass
@@ -83,6 +99,7 @@ class LiveRun:
     frames_skipped: int = 0
     forecasts: int = 0
     plans: int = 0
+    late_steps: int = 0  # loop steps that came later than the separation distance assumes
     interrupted: bool = False
     error: str = ""
     warm_up_seconds: float = 0.0
@@ -341,11 +358,19 @@ def run_live(
         period = 1.0 / frames.fps
 
     step_tic = [None]
+    separation = config.separation(frames.fps)
 
     def timed_step(t: float) -> None:
         now = _time.perf_counter()
         if step_tic[0] is not None:
-            latency.add("loop_interval", now - step_tic[0])
+            interval = now - step_tic[0]
+            latency.add("loop_interval", interval)
+            if config.realtime and interval > separation.supervisor_period:
+                run.late_steps += 1
+                if recorder is not None:
+                    recorder.event(clock.now(), "late", f"loop step {interval * 1000:.0f} ms "
+                                   f"after the last (the separation distance assumes "
+                                   f"{separation.supervisor_period * 1000:.0f} ms)")  # fmt: skip
         step_tic[0] = now
         on_step(t)
 
@@ -368,7 +393,8 @@ def run_live(
         start_holder[0] = clock.now()
         log = run_loop(
             workcell, proxy, hands, clock, recording_planner, period=period,
-            planning_period=config.planning_period, supervisor=SafetySupervisor(workcell),
+            planning_period=config.planning_period,
+            supervisor=SafetySupervisor(workcell, None, separation),
             max_seconds=config.seconds, on_step=timed_step,
             replan_now=None if worker is None else worker.take_new, keep_going=keep_going,
         )  # fmt: skip
