@@ -29,7 +29,7 @@ from forehand.hrc.perception.palm_detector import (
     MIDDLE_MCP,
     WRIST,
     PalmDetection,
-    load_interpreter,
+    model_interpreter,
 )
 
 CROP_SIZE = 224
@@ -163,14 +163,9 @@ class HandLandmarker:
         self, model: str | Path | None = None, num_threads: int = 2, interpreter=None
     ) -> None:
         """``interpreter``: an already loaded LiteRT interpreter (or a fake one in tests)."""
-        if interpreter is None:
-            from forehand.hrc.perception.hand_models import HAND_LANDMARK, model_path
+        from forehand.hrc.perception.hand_models import HAND_LANDMARK
 
-            path = Path(model) if model is not None else model_path(HAND_LANDMARK)
-            interpreter = load_interpreter(path, num_threads)
-        else:
-            path = Path("<interpreter>")
-        self.interpreter = interpreter
+        self.interpreter, path = model_interpreter(HAND_LANDMARK, model, num_threads, interpreter)
         inputs = self.interpreter.get_input_details()
         if tuple(inputs[0]["shape"]) != (1, CROP_SIZE, CROP_SIZE, 3):
             raise ValueError(f"{path}: expected a 1x224x224x3 input, got {inputs[0]['shape']}")

@@ -176,6 +176,18 @@ class PalmDetection:
     keypoints: np.ndarray
 
 
+def model_interpreter(file, model: str | Path | None, num_threads: int, interpreter=None):
+    """``(interpreter, path)``: ``interpreter`` when given (already loaded, or a fake in
+    tests), else one loaded from ``model`` or the installed model ``file``
+    (:mod:`~forehand.hrc.perception.hand_models`)."""
+    if interpreter is not None:
+        return interpreter, Path("<interpreter>")
+    from forehand.hrc.perception.hand_models import model_path
+
+    path = Path(model) if model is not None else model_path(file)
+    return load_interpreter(path, num_threads), path
+
+
 def load_interpreter(path: Path, num_threads: int):
     """A LiteRT interpreter for ``path``, tensors allocated (ImportError names the extra)."""
     try:
@@ -201,14 +213,9 @@ class PalmDetector:
         interpreter=None,
     ) -> None:
         """``interpreter``: an already loaded LiteRT interpreter (or a fake one in tests)."""
-        if interpreter is None:
-            from forehand.hrc.perception.hand_models import PALM_DETECTION, model_path
+        from forehand.hrc.perception.hand_models import PALM_DETECTION
 
-            path = Path(model) if model is not None else model_path(PALM_DETECTION)
-            interpreter = load_interpreter(path, num_threads)
-        else:
-            path = Path("<interpreter>")
-        self.interpreter = interpreter
+        self.interpreter, path = model_interpreter(PALM_DETECTION, model, num_threads, interpreter)
         inputs = self.interpreter.get_input_details()
         outputs = self.interpreter.get_output_details()
         if tuple(inputs[0]["shape"]) != (1, INPUT_SIZE, INPUT_SIZE, 3):
