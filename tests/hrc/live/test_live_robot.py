@@ -27,22 +27,26 @@ def _port_free(port: int) -> bool:
     return True
 
 
-@pytest.fixture(scope="module")
-def video(tmp_path_factory) -> str:
-    """A 3 s video of the empty cell at 10 fps (nothing for the tracker to find)."""
+def _empty_video(path, frames: int) -> str:
+    """A video of ``frames`` grey frames at 10 fps (nothing for the tracker to find)."""
     import av
 
-    path = tmp_path_factory.mktemp("video") / "empty.mp4"
     with av.open(str(path), "w") as container:
         stream = container.add_stream("mpeg4", rate=10)
         stream.width, stream.height, stream.pix_fmt = 320, 240, "yuv420p"
-        for k in range(30):
-            image = np.full((240, 320, 3), 90 + k, np.uint8)
+        for k in range(frames):
+            image = np.full((240, 320, 3), 90 + k % 100, np.uint8)
             for packet in stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")):
                 container.mux(packet)
         for packet in stream.encode():
             container.mux(packet)
     return str(path)
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory) -> str:
+    """3 s of the empty cell."""
+    return _empty_video(tmp_path_factory.mktemp("video") / "empty.mp4", 30)
 
 
 def test_a_dry_run_reads_the_real_arm_and_sends_it_nothing(video, tmp_path, capsys):
@@ -87,3 +91,39 @@ def test_the_dry_run_leaves_the_workcell_untouched():
     from forehand.hrc.arm.ur10e import within_limits
 
     assert within_limits(np.array(Q)) and Workcell().robot.home_joints
+
+
+def test_ctrl_c_stops_the_arm_then_closes_the_recording(tmp_path):
+    """SIGINT to a live `forehand run`: exit 130, the last command the arm got is Stop, and
+    the recording is complete (renamed into place, its end event says interrupted)."""
+    import signal
+    import subprocess
+    import sys
+
+    from forehand.hrc.perception.hand_models import model_status
+    from forehand.hrc.recording.reader import SessionReader
+
+    if not all(s.verified for s in model_status()):
+        pytest.skip("hand models not installed: run forehand models install")
+    long = _empty_video(tmp_path / "long.mp4", 300)  # 30 s: longer than the test waits
+    out = tmp_path / "cut.mcap"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "forehand.cli.main", "run", "--camera", long, "--robot", "sim",
+         "--planner", "reactive", "--seconds", "30", "--record", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and process.poll() is None:
+        if any(p.name.endswith(".tmp.mcap") for p in tmp_path.iterdir()):
+            break  # the recording is open: the run is under way
+        time.sleep(0.2)
+    time.sleep(2.0)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr.decode()[-2000:]
+    reader = SessionReader(out)
+    events = reader.events()
+    assert events[-1].kind == "end" and "interrupted" in events[-1].text
+    assert type(reader.commands()[-1][1]).__name__ == "Stop"
+    assert reader.frame_count >= 10
+    assert not any(p.name.endswith(".tmp.mcap") for p in tmp_path.iterdir())
