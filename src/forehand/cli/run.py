@@ -51,7 +51,8 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     from forehand.hrc.cell.workcell import Workcell
     from forehand.hrc.live.frames import open_frames
-    from forehand.hrc.live.runtime import LiveConfig, SessionClock, run_live
+    from forehand.hrc.live.runtime import LiveConfig, run_live
+    from forehand.hrc.loop.clock import WallClock
 
     workcell = Workcell.from_toml(args.workcell) if args.workcell else Workcell()
     config = LiveConfig(seconds=args.seconds, realtime=not args.fast)
@@ -80,7 +81,7 @@ def _run(args: argparse.Namespace) -> int:
             robot = SimulatedUR10e(workcell)
             clock = SimulatedClock(robot)
         else:
-            clock = SessionClock()
+            clock = WallClock.from_now()
             robot = _robot(args, workcell, clock)
     except BaseException:
         frames.close()

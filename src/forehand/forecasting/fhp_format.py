@@ -48,3 +48,14 @@ def annotation_filename(split: str) -> str:
 def sample_id(clip_id: int, pre45_frame: int) -> str:
     """The sample id ``"<clip_id>_<pre_45.frame - 1>"``, also the clip's file stem."""
     return f"{clip_id}_{pre45_frame - 1}"
+
+
+def pick_pre45(contact_frame: int, rng, taken) -> int | None:
+    """The ``pre_45`` frame of a contact sample: ``contact_frame - lead - PRE_FRAME_OFFSET`` for
+    the first lead (0..``MAX_CONTACT_LEAD`` in the random order of ``rng``, a numpy Generator)
+    that leaves the 60 observed frames before it and is not in ``taken``; None if none does."""
+    for lead in rng.permutation(MAX_CONTACT_LEAD + 1):
+        pre45 = contact_frame - int(lead) - PRE_FRAME_OFFSET
+        if pre45 >= CLIP_FRAMES and pre45 not in taken:
+            return pre45
+    return None

@@ -239,10 +239,11 @@ def cell_record(table_size: tuple[float, float], camera: dict) -> dict:
 
 
 def check_cell(state: dict, table_size: tuple[float, float], camera: dict, path,
-               camera_must_match: bool = True) -> None:  # fmt: skip
+               camera_must_match: bool = True) -> list[str]:  # fmt: skip
     """Refuse a checkpoint made for another table size or camera (a message saying which);
     ``camera_must_match=False``: another camera is accepted (the network's inputs and outputs
-    are table-frame tracks; the camera only shaped how its training data was seen)."""
+    are table-frame tracks; the camera only shaped how its training data was seen). Returns
+    the camera settings that differ."""
     cell = state.get("cell") or {}
     table = [round(float(v), 4) for v in cell.get("table", [])]
     mine = [round(float(v), 4) for v in table_size]
@@ -256,6 +257,7 @@ def check_cell(state: dict, table_size: tuple[float, float], camera: dict, path,
     if differ and camera_must_match:
         what = ", ".join(f"{k}: {theirs.get(k)} vs {camera.get(k)}" for k in differ)
         raise TrackCheckpointError(f"{path}: made for another camera ({what})")
+    return differ
 
 
 def _rounded(value):

@@ -407,7 +407,9 @@ def test_a_replan_that_holds_the_supervisor_too_long_is_counted_and_recorded(mon
     workcell = Workcell()
     path = tmp_path / "late.mcap"
     recorder = SessionRecorder(path, workcell)
-    clock = runtime.SessionClock()
+    from forehand.hrc.loop.clock import WallClock
+
+    clock = WallClock.from_now()
     robot = WallClockSimulatedRobot(workcell, clock.now)
     config = LiveConfig(seconds=1.5, planning_period=0.2, plan_budget=0.1)
     run = run_live(workcell, _Frames(40, fps=20.0), _Hands(), robot, "reactive", config,

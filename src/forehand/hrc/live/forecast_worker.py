@@ -45,8 +45,7 @@ class ForecastWorker:
         self._lock = threading.Lock()
         self._latest = None
         self._new = False
-        self._newest_report = -np.inf
-        self._report: HandReport | None = None
+        self._report: HandReport | None = None  # the newest
         self._next = -np.inf
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -57,7 +56,6 @@ class ForecastWorker:
         with self._lock:
             self.builder.observe(report, tool)
             self.work.observe_report(report)
-            self._newest_report = max(self._newest_report, float(report.time))
             self._report = report
 
     def observe_plan(self, state) -> None:
@@ -74,15 +72,15 @@ class ForecastWorker:
         from forehand.hrc.tracks.forecaster import PlannerForecast
 
         with self._lock:
-            report = self._report if self._report is not None else HandReport.unseen(now)
+            newest = self._report
+            report = newest if newest is not None else HandReport.unseen(now)
             observation = self.builder.observation(now, self.work.at(report, now))
-            newest = self._newest_report
         tic = _time.perf_counter()
         made = PlannerForecast.of(self.forecaster.predict(observation))
         if self.latency is not None:
             self.latency.add("forecast", _time.perf_counter() - tic)
-            if np.isfinite(newest):
-                self.latency.add("forecast_age", self.clock() - newest)
+            if newest is not None:
+                self.latency.add("forecast_age", self.clock() - newest.time)
         with self._lock:
             self._latest, self._new = made, True
             self.count += 1

@@ -167,7 +167,9 @@ class RecordedFrames:
         try:
             self.fps = float(nominal)
         except ValueError:
-            self.fps = _rate(self.reader.frame_times())
+            from forehand.hrc.recording.render import recording_fps
+
+            self.fps = recording_fps(self.reader.frame_times())
         if not (math.isfinite(self.fps) and self.fps > 0):
             raise CameraOpenError(f"{path}: recorded fps {nominal!r} is not a positive number")
         self._index = 0
@@ -185,14 +187,4 @@ class RecordedFrames:
         return frame
 
     def close(self) -> None:
-        close = getattr(self.reader, "close", None)
-        if close is not None:
-            close()
-
-
-def _rate(times) -> float:
-    times = np.asarray(list(times), dtype=np.float64)
-    if times.size < 2:
-        return 30.0
-    step = float(np.median(np.diff(times)))
-    return 1.0 / step if step > 0 else 30.0
+        self.reader.close()

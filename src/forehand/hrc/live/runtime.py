@@ -30,7 +30,7 @@ import math
 import threading
 import time as _time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -40,6 +40,7 @@ from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.live.capture import Capture
 from forehand.hrc.live.frames import Frame, FrameSource
 from forehand.hrc.live.latency import LatencyLog
+from forehand.hrc.loop.clock import WallClock
 from forehand.hrc.loop.run import EpisodeLog, run_loop
 from forehand.hrc.perception.hands import HandReport
 from forehand.hrc.planning.contract import PlanDecision, PlanningState
@@ -103,26 +104,10 @@ class LiveRun:
     interrupted: bool = False
     error: str = ""
     warm_up_seconds: float = 0.0
-    visits: list = field(default_factory=list)
 
-
-class SessionClock:
-    """Seconds since the session began, on the monotonic clock (a live run's clock)."""
-
-    def __init__(self) -> None:
-        self.t0 = _time.monotonic()
-
-    def now(self) -> float:
-        return _time.monotonic() - self.t0
-
-    def __call__(self) -> float:
-        return self.now()
-
-    def wait_until(self, t: float) -> float:
-        left = t - self.now()
-        if left > 0:
-            _time.sleep(left)
-        return self.now()
+    @property
+    def visits(self) -> list:
+        return [] if self.log is None else list(self.log.visits)
 
 
 class _RecordingRobot:
@@ -169,14 +154,12 @@ class _RecordingPlanner:
         self.planner, self.recorder, self.latency, self.start = planner, recorder, latency, start
         self.listeners = list(listeners)  # called with every planning state
         self.name = str(getattr(planner, "name", type(planner).__name__))
-        self.remaining: tuple[int, ...] = ()
         self.count = 0
 
     def plan(self, state: PlanningState) -> PlanDecision:
         tic = _time.perf_counter()
         decision = self.planner.plan(state)
         self.latency.add("plan", _time.perf_counter() - tic)
-        self.remaining = tuple(state.remaining)
         self.count += 1
         for listener in self.listeners:
             listener(state)
@@ -244,10 +227,10 @@ def run_live(
     """Run the loop live (module docstring) until every workpiece is inspected and the robot is
     home, ``config.seconds`` pass or the camera ends. ``hands``: ``process(image, t) ->
     HandReport`` and ``read(now) -> HandReport``; ``robot`` not yet connected; ``clock``: the
-    session clock (``now()``, ``wait_until(t)``; default :class:`SessionClock`; a replay as
+    session clock (``now()``, ``wait_until(t)``; default ``WallClock.from_now()``; a replay as
     fast as possible passes the simulated robot's clock)."""
     config = config or LiveConfig()
-    clock = clock or SessionClock()
+    clock = clock or WallClock.from_now()
     latency = LatencyLog(
         None if recorder is None else lambda stage, s: recorder.latency(clock.now(), stage, s)
     )
@@ -303,7 +286,7 @@ def run_live(
         run.frames += 1
         return report
 
-    threads: list[threading.Thread] = []
+    perception: threading.Thread | None = None
     capture: Capture | None = None
     stop = threading.Event()
     failures: list[BaseException] = []
@@ -328,8 +311,8 @@ def run_live(
             finally:
                 ended.set()
 
-        threads.append(threading.Thread(target=perception_loop, name="forehand-perception",
-                                        daemon=True))  # fmt: skip
+        perception = threading.Thread(target=perception_loop, name="forehand-perception",
+                                      daemon=True)  # fmt: skip
 
         def on_step(t: float) -> None:
             if failures:
@@ -337,10 +320,6 @@ def run_live(
             if worker is not None and worker.error is not None:
                 raise worker.error
 
-        def keep_going() -> bool:
-            return not ended.is_set()
-
-        period = 1.0 / frames.fps
     else:
 
         def on_step(t: float) -> None:
@@ -352,10 +331,8 @@ def run_live(
             if worker is not None:
                 worker.step(clock.now())
 
-        def keep_going() -> bool:
-            return not ended.is_set()
-
-        period = 1.0 / frames.fps
+    def keep_going() -> bool:
+        return not ended.is_set()
 
     step_tic = [None]
     separation = config.separation(frames.fps)
@@ -386,20 +363,17 @@ def run_live(
             recorder.event(clock.now(), "start", f"planner {planner}, camera {frames.name}")
         if capture is not None:
             capture.start()
-            for thread in threads:
-                thread.start()
+            perception.start()
         if worker is not None and config.realtime:
             worker.start()
         start_holder[0] = clock.now()
-        log = run_loop(
-            workcell, proxy, hands, clock, recording_planner, period=period,
+        run.log = run_loop(
+            workcell, proxy, hands, clock, recording_planner, period=1.0 / frames.fps,
             planning_period=config.planning_period,
             supervisor=SafetySupervisor(workcell, None, separation),
             max_seconds=config.seconds, on_step=timed_step,
             replan_now=None if worker is None else worker.take_new, keep_going=keep_going,
         )  # fmt: skip
-        run.log = log
-        run.visits = list(log.visits)
     except KeyboardInterrupt:
         run.interrupted = True  # run_loop has stopped the arm already
         say("interrupted: the arm was stopped")
@@ -415,9 +389,8 @@ def run_live(
         if capture is not None:
             capture.stop()
             run.frames_skipped = capture.frames_skipped
-        for thread in threads:
-            if thread.is_alive():
-                thread.join(2.0)
+        if perception is not None and perception.is_alive():
+            perception.join(2.0)
         try:
             if connected:
                 robot.disconnect()  # a real UR: stopJ, waits for rest, then the script stops

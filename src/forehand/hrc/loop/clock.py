@@ -35,13 +35,22 @@ class SimulatedClock:
 
 
 class WallClock:
-    """``time.monotonic()``, the clock :class:`~forehand.hrc.arm.robot.URRTDERobot` stamps with."""
+    """``time.monotonic()`` less ``origin``: with origin 0 the clock
+    :class:`~forehand.hrc.arm.robot.URRTDERobot` stamps with by default; :meth:`from_now` is a
+    live session's clock (seconds since it began), which the live robots are given too."""
+
+    def __init__(self, origin: float = 0.0) -> None:
+        self.origin = float(origin)
+
+    @classmethod
+    def from_now(cls) -> WallClock:
+        return cls(_time.monotonic())
 
     def now(self) -> float:
-        return _time.monotonic()
+        return _time.monotonic() - self.origin
 
     def wait_until(self, t: float) -> float:
-        left = t - _time.monotonic()
+        left = t - self.now()
         if left > 0:
             _time.sleep(left)
-        return _time.monotonic()
+        return self.now()

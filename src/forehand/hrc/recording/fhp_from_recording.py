@@ -53,14 +53,15 @@ from forehand.forecasting.fhp_format import (
     CLIP_FRAMES,
     FPS,
     KEYFRAME_OFFSETS_FRAMES,
-    MAX_CONTACT_LEAD,
     PRE_FRAME_OFFSET,
     TEST_GROUNDTRUTH,
     annotation_filename,
+    pick_pre45,
     sample_id,
 )
 from forehand.hrc.cell.camera import Camera
 from forehand.hrc.perception.hands import HandReport
+from forehand.hrc.sim.export import LOOP_DIR, prepare_fhp_folder
 
 from . import channels as ch
 from .dwell import Dwell, DwellConfig, contacts, find_dwells
@@ -68,7 +69,6 @@ from .images import camera_for_size
 from .reader import SessionReader
 
 SPLITS = ("train", "val", "test")
-LOOP_DIR = "loop"
 CONFIG_FILE = "from_recording.json"
 
 
@@ -147,7 +147,7 @@ def fhp_from_recording(
     if config.tracks and shift_file is not None and shift_file.exists() and not overwrite:
         raise FileExistsError(f"{shift_file}: a session's track data is already there (another "
                               "--clip-id, or --overwrite)")  # fmt: skip
-    _prepare(out, overwrite)
+    prepare_fhp_folder(out, overwrite, CONFIG_FILE)
     times = reader.frame_times()
     if any(b < a for a, b in zip(times, times[1:])):
         raise ValueError(f"{reader.path}: camera frames are not in time order")
@@ -230,11 +230,9 @@ def contact_samples(contact_frames: Sequence[int], grid: int, clip_id: int,
     """One sample per contact whose ``pre_45`` has 60 frames before it (``pre_45`` unique)."""
     samples: dict[int, _Sample] = {}
     for contact in sorted(contact_frames):
-        for lead in rng.permutation(MAX_CONTACT_LEAD + 1):
-            pre45 = contact - int(lead) - PRE_FRAME_OFFSET
-            if pre45 >= CLIP_FRAMES and pre45 not in samples:
-                samples[pre45] = _Sample(sample_id(clip_id, pre45), pre45, contact)
-                break
+        pre45 = pick_pre45(contact, rng, samples)
+        if pre45 is not None:
+            samples[pre45] = _Sample(sample_id(clip_id, pre45), pre45, contact)
     return [samples[k] for k in sorted(samples)]
 
 
@@ -255,23 +253,6 @@ def loop_samples(contact_frames: Sequence[int], grid: int, config: FromRecording
 
 # ---------------------------------------------------------------------------------------------
 # Files
-
-
-def _prepare(out: Path, overwrite: bool) -> None:
-    holds = [p for p in (out / "annotations", out / LOOP_DIR / "annotations") if p.exists()]
-    if holds and not overwrite:
-        raise FileExistsError(
-            f"{out} already holds a dataset ({holds[0].relative_to(out)}/ exists); "
-            "pass overwrite=True to replace it"
-        )
-    if holds:  # remove what the last export wrote: its samples would mix with these
-        for root in (out, out / LOOP_DIR):
-            for path in (root / "annotations").glob("fho_hands_*.json"):
-                path.unlink()
-            for path in (root / "cropped_videos_ant").glob("*.mp4"):
-                path.unlink()
-    for folder in ("cropped_videos_ant", f"{LOOP_DIR}/cropped_videos_ant"):
-        (out / folder).mkdir(parents=True, exist_ok=True)
 
 
 def _write_clips(reader: SessionReader, out: Path, times: list[float], origin: float, grid: int,

@@ -4,8 +4,8 @@
 
 The forecaster's inputs are made as in the loop: an
 :class:`~forehand.hrc.tracks.features.ObservationBuilder` fed every recorded hand report (in
-time order) with the tool's position then (the newest ``/robot/state`` flange pose plus the
-inspection tool's length; the home pose when the recording has no robot), a snapshot every
+time order) with the tool's position then (from the newest ``/robot/state`` joints, as the live
+loop computes it; the home pose when the recording has no robot), a snapshot every
 ``every`` s from 1 s after the first report. Labels come from the same session after the fact
 (:func:`~forehand.hrc.tracks.record.label_snapshots`): the *truth* is the tracked palms on a
 30 fps grid (the newest report at most 0.1 s old; a real session has nothing better), arrivals
@@ -70,10 +70,9 @@ def track_arrays(reader: SessionReader, dwell: DwellConfig, every: float,
                  history_seconds: float, seed: int) -> dict[str, np.ndarray]:  # fmt: skip
     """The shift file's arrays (the keys :func:`~forehand.hrc.tracks.record.record_shift`
     writes)."""
-    from forehand.hrc.arm.ur10e import base_transform, forward_kinematics
-    from forehand.hrc.safety.supervisor import TOOL_LENGTH
+    from forehand.hrc.arm.ur10e import base_transform
     from forehand.hrc.tracks.features import ObservationBuilder
-    from forehand.hrc.tracks.record import label_snapshots, shift_arrays
+    from forehand.hrc.tracks.record import label_snapshots, shift_arrays, tool_position
 
     workcell = reader.workcell
     reports = reader.hands()
@@ -89,8 +88,8 @@ def track_arrays(reader: SessionReader, dwell: DwellConfig, every: float,
     robot_times = [o.time for o in robot]
     plans = reader.plans()
     fed_plans = fed_robot = 0
-    home = forward_kinematics(np.asarray(workcell.robot.home_joints, dtype=np.float64),
-                              base_transform(workcell.robot))  # fmt: skip
+    base = base_transform(workcell.robot)
+    home = np.asarray(workcell.robot.home_joints, dtype=np.float64)
     builder = ObservationBuilder(workcell, history_seconds)
     snapshots, snapshot_frames = [], []
     next_snapshot = origin + 1.0
@@ -103,9 +102,9 @@ def track_arrays(reader: SessionReader, dwell: DwellConfig, every: float,
             work.observe_robot(robot[fed_robot])
             fed_robot += 1
         work.observe_report(report)
-        k = bisect.bisect_right(robot_times, report.time + 1e-9) - 1
-        pose = robot[k].tcp_pose if k >= 0 else home
-        builder.observe(report, pose[:3, 3] + TOOL_LENGTH * pose[:3, 2])
+        # the tool from the newest joints, as the live loop computes it (tool_position)
+        q = robot[fed_robot - 1].q if fed_robot else home
+        builder.observe(report, tool_position(q, base))
         if report.time + 1e-9 >= next_snapshot:
             next_snapshot += every * max(1, math.floor((report.time - next_snapshot) / every + 1))
             frame = int(round((report.time - origin) * FPS))

@@ -70,6 +70,7 @@ from forehand.forecasting.fhp_format import (
     PRE_FRAME_OFFSET,
     TEST_GROUNDTRUTH,
     annotation_filename,
+    pick_pre45,
     sample_id,
 )
 from forehand.hrc.cell.camera import Camera
@@ -87,7 +88,7 @@ from forehand.hrc.sim.people import (
 CONFIG_FILE = "export_config.json"
 BUSY_PERSON = PeopleConfig(rest_seconds=(0.5, 2.5), rest_probability=0.15, chain_probability=0.3)
 SPLIT_FILES = ("train", "val", "test_unannotated")
-LOOP_DIR = "loop"
+LOOP_DIR = "loop"  # the loop samples: a second FHP dataset inside the first
 
 
 @dataclass(frozen=True)
@@ -541,11 +542,8 @@ def _contact_samples(
     """One sample per contact whose pre_45 has 60 frames before it; pre_45 frames unique."""
     samples: dict[int, _Sample] = {}
     for contact in hands.contacts:
-        for lead in rng.permutation(MAX_CONTACT_LEAD + 1):
-            pre45 = contact.frame - int(lead) - PRE_FRAME_OFFSET
-            if pre45 >= CLIP_FRAMES and pre45 not in samples:
-                break
-        else:
+        pre45 = pick_pre45(contact.frame, rng, samples)
+        if pre45 is None:
             continue
         drop = rng.random() < config.contact_dropout or (
             not seen[contact.frame].any() and rng.random() < 1 / 3
@@ -590,21 +588,33 @@ def _loop_samples(
 
 
 def _prepare(out: Path, overwrite: bool) -> None:
+    prepare_fhp_folder(out, overwrite, CONFIG_FILE, extra=("episodes/*.npz",))
+
+
+def prepare_fhp_folder(out: Path, overwrite: bool, config_file: str,
+                       extra: tuple[str, ...] = ()) -> None:  # fmt: skip
+    """Make the folders of an FHP dataset (contact and loop samples) under ``out``. A dataset
+    already there is refused unless ``overwrite``; with it, when ``config_file`` says the
+    dataset is forehand's own, the files its last run wrote are removed first (their samples
+    would mix with the new ones), and so are the files of each ``extra`` glob (whose folder is
+    made too)."""
     holds = [p for p in (out / "annotations", out / LOOP_DIR / "annotations") if p.exists()]
     if holds and not overwrite:
         raise FileExistsError(
             f"{out} already holds a dataset ({holds[0].relative_to(out)}/ exists); "
             "pass overwrite=True to replace it"
         )
-    if holds and (out / CONFIG_FILE).is_file():  # ours: remove what the last export wrote
+    if holds and (out / config_file).is_file():  # ours: remove what the last run wrote
         for root in (out, out / LOOP_DIR):
             for path in (root / "annotations").glob("fho_hands_*.json"):
                 path.unlink()
             for path in (root / "cropped_videos_ant").glob("*.mp4"):
                 path.unlink()
-        for path in (out / "episodes").glob("*.npz"):
-            path.unlink()
-    for folder in ("cropped_videos_ant", f"{LOOP_DIR}/cropped_videos_ant", "episodes"):
+        for pattern in extra:
+            for path in out.glob(pattern):
+                path.unlink()
+    folders = ("cropped_videos_ant", f"{LOOP_DIR}/cropped_videos_ant")
+    for folder in (*folders, *(str(Path(p).parent) for p in extra)):
         (out / folder).mkdir(parents=True, exist_ok=True)
 
 

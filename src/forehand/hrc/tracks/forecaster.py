@@ -83,10 +83,9 @@ class TrackForecaster:
                  _loaded=None, camera_must_match: bool = True) -> None:  # fmt: skip
         self.path = Path(checkpoint)
         self.model, self.state = _loaded or load_track_checkpoint(self.path)
-        check_cell(self.state, table_size(workcell), camera_record(workcell), self.path,
-                   camera_must_match)  # fmt: skip
-        theirs = (self.state.get("cell") or {}).get("camera") or {}
-        self.same_camera = theirs == camera_record(workcell)
+        differ = check_cell(self.state, table_size(workcell), camera_record(workcell),
+                            self.path, camera_must_match)  # fmt: skip
+        self.same_camera = not differ
         self.workcell = workcell
         self.camera = workcell.make_camera()
         self.config = self.model.config
