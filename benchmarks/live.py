@@ -1,6 +1,6 @@
 """The live runtime on rendered episodes: hand tracking against the truth, and stage latencies.
 
-    python benchmarks/live.py                  # 3 episodes of 20 s, 320x240 and 640x480
+    python benchmarks/live.py                  # 3 held-out episodes of 20 s, 320x240 and 640x480
 
 Renders simulated episodes of the paper's cell (``forehand sim replay``), then
 
@@ -67,6 +67,9 @@ def track_episode(video: Path, episode, workcell) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=3)
+    # The tracker's identity settings were tuned on episode seeds 0-2 (development); the
+    # default scores it on seeds it never saw.
+    parser.add_argument("--first-seed", type=int, default=100, help="held out: 100 on")
     parser.add_argument("--seconds", type=float, default=20.0)
     args = parse_args(parser)
     meta = provenance(args.allow_dirty)
@@ -85,7 +88,7 @@ def main() -> None:
         for size in ((320, 240), (640, 480)):
             total: dict = {"present": 0, "found": 0, "false": 0, "swaps": 0, "errors": [],
                            "seconds": []}  # fmt: skip
-            for seed in range(args.episodes):
+            for seed in range(args.first_seed, args.first_seed + args.episodes):
                 episode = generate_episode(workcell, duration_s=args.seconds, fps=15.0, rng=seed)
                 save_episode(folder / f"ep{seed}.npz", episode, overwrite=True)
                 video = folder / f"ep{seed}_{size[0]}.mp4"
@@ -115,14 +118,16 @@ def main() -> None:
 
         buffer = io.StringIO()
         with contextlib.redirect_stdout(buffer):
-            forehand(["run", "--camera", str(videos[(0, (320, 240))]), "--seconds",
+            forehand(["run", "--camera", str(videos[(args.first_seed, (320, 240))]), "--seconds",
                       str(args.seconds), "--record", str(out), "--json"])  # fmt: skip
         summary = json.loads(buffer.getvalue())
         summary_file.write_text(json.dumps(summary))
         result["live"] = summary
 
     lines = [
-        "Hand tracking on rendered episodes (the simulator's hands, not photographs):",
+        f"Hand tracking on {args.episodes} rendered episodes, seeds {args.first_seed}-"
+        f"{args.first_seed + args.episodes - 1} (held out: the identity settings were tuned on "
+        "seeds 0-2; the simulator's hands, not photographs):",
         "",
         "| frame | recall | false / 100 frames | identity swaps | median error (m) | p90 error (m) "
         "| detector median (ms) | p90 (ms) |",
