@@ -143,8 +143,9 @@ class _Controller:
     input_owners: dict[str, int] = field(default_factory=dict)  # input field -> session id
     events: Any = None  # a multiprocessing queue to the parent, or None
 
-    def snapshot(self) -> dict[str, Any]:
-        now = time.monotonic()
+    def snapshot(self, at: float | None = None) -> dict[str, Any]:
+        """The outputs at monotonic time ``at`` (default: now)."""
+        now = time.monotonic() if at is None else at
         with self.lock:
             return output_values(self.state, now - self.since, now - self.started)
 
@@ -189,8 +190,13 @@ class _Session:
                 if self.streaming and self.output is not None and self.controller.send_data:
                     now = time.monotonic()
                     if now >= next_send:
-                        self.sock.sendall(self.output.pack(self._outputs()))
-                        next_send = max(next_send + self.period, now)
+                        # Like a controller, packages go out on a fixed grid of ticks and
+                        # carry their tick's time: a late send never bunches the next one
+                        # (a tick already past is skipped), so the stream is never faster
+                        # than asked, even on a loaded machine.
+                        self.sock.sendall(self.output.pack(self._outputs(next_send)))
+                        missed = max(math.floor((now - next_send) / self.period), 0)
+                        next_send += (missed + 1) * self.period
                     wait = max(next_send - time.monotonic(), 0.0)
                 else:
                     wait = 0.2
@@ -202,9 +208,10 @@ class _Session:
                     return
                 packages, buffer = rtde.split_packages(buffer + data)
                 for kind, payload in packages:
+                    was_streaming = self.streaming
                     self._handle(kind, payload)
-                    if self.streaming:
-                        next_send = min(next_send, time.monotonic())
+                    if self.streaming and not was_streaming:
+                        next_send = time.monotonic()  # the first package right after start
         except (ConnectionError, OSError, rtde.ProtocolError):
             return
         finally:
@@ -215,8 +222,8 @@ class _Session:
                     del self.controller.input_owners[name]
             self.sock.close()
 
-    def _outputs(self) -> dict[str, Any]:
-        snapshot = self.controller.snapshot()
+    def _outputs(self, at: float) -> dict[str, Any]:
+        snapshot = self.controller.snapshot(at)
         return {name: _value(name, snapshot) for name in self.output.names}  # type: ignore[union-attr]
 
     def _handle(self, kind: int, payload: bytes) -> None:
