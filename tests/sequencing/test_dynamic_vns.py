@@ -148,3 +148,45 @@ def test_cycle_problem_matches_a_validated_instance():
     for name in ("durations", "tw_start", "tw_end", "tw_ptr"):
         assert np.array_equal(getattr(fast, name), getattr(slow, name))
     assert not fast.durations.flags.writeable
+
+
+def _shifted_cycle():
+    """Dumas n100w60.003, sequence 0: cycle 1's problem and cycle 0's optimal plan repaired
+    for it (cycle 1's reference cost, best of three cold 30-start runs, is 726)."""
+    from forehand.sequencing import solve
+
+    data = read(SHARED / "Dumas" / "n100w60.003.txt")
+    inst = make_sequence(data, TOURS["n100w60.003.txt"], seed=0)
+    first = solve(inst.cycle_problem(0), params=GVNSParams(init="due"), target_cost=704)
+    assert first.cost == 704
+    previous = tuple(inst.cycles[0].nodes[c] for c in first.tour)
+    return inst.cycle_problem(1), repair(previous, inst.cycle_problem(1), inst.cycles[1].nodes)
+
+
+def test_kicking_the_incumbent_reaches_what_new_due_paths_miss():
+    """With due-time paths every cold start begins from the same path: on this shifted
+    cycle they stay at 729 (300 starts in 3 s were measured), while starts that kick the
+    incumbent reach the reference 726, for each seed."""
+    from forehand.sequencing import solve
+
+    data, warm = _shifted_cycle()
+    params = GVNSParams(num_starts=None, init="due", warm_tries_per_level=3)
+    stuck = solve(data, params=params, initial_tour=warm, target_cost=726, time_limit=1.0)
+    assert stuck.cost == 729
+    for seed in range(3):
+        kicked = solve(data, params=params.with_(warm_kick=8), initial_tour=warm,
+                       target_cost=726, time_limit=8.0, seed=seed)  # fmt: skip
+        assert kicked.cost == 726
+
+
+def test_a_warm_start_at_the_target_returns_after_its_check():
+    """A warm start already feasible at the target cost is returned as given, after one
+    start and no search (its history has one entry), and its plan is timed exactly."""
+    from forehand.sequencing import solve
+
+    data, warm = _shifted_cycle()
+    best = solve(data, params=GVNSParams(num_starts=None, init="due", warm_kick=8),
+                 initial_tour=warm, target_cost=726, time_limit=8.0)  # fmt: skip
+    again = solve(data, initial_tour=best.tour, target_cost=726)
+    assert again.tour == best.tour and again.num_starts == 1 and len(again.history) == 1
+    np.testing.assert_array_equal(again.plan.start, evaluate(data, best.tour).start)

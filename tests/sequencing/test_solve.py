@@ -82,6 +82,8 @@ def test_kernel_cost_matches_exact_evaluation_on_asymmetric():
         30,
         1.0,
         1000,
+        30,
+        0,
         True,
         20,
         50,
@@ -107,6 +109,20 @@ def test_gvns_matches_brute_force_on_random_small(seed):
     else:
         assert result.is_feasible()
         assert result.cost == pytest.approx(optimum)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_returned_plan_is_timed_exactly_as_evaluate_times_it(seed):
+    """The plan ``solve`` returns (timed by the compiled schedule) equals ``evaluate`` of its
+    tour in every array, feasible or not, with one or two windows per node."""
+    rng = np.random.default_rng(100 + seed)
+    data = random_instance(rng, n=6, asymmetric=seed % 2 == 1, two_windows=seed < 3)
+    plan = solve(data, seed=seed, params=GVNSParams(num_starts=2)).plan
+    again = evaluate(data, plan.tour)
+    for field in ("arrival", "start", "lateness"):
+        np.testing.assert_array_equal(getattr(plan, field), getattr(again, field))
+    assert plan.cost == again.cost and plan.feasible == again.feasible
+    assert plan.feasible == (seed not in (1, 5))  # both cases are covered
 
 
 def test_waiting_for_second_window_is_used():

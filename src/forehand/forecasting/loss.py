@@ -48,9 +48,10 @@ def multitask_loss(
     existence_logits: torch.Tensor,
     target: torch.Tensor,
     mask: torch.Tensor,
-    config: LossConfig = LossConfig(),
+    config: LossConfig | None = None,
 ) -> LossTerms:
     """Loss of a batch: all tensors (B, 21); ``mask`` is 1 where the target exists."""
+    config = config or LossConfig()
     if not (regression.shape == existence_logits.shape == target.shape == mask.shape):
         raise ValueError(
             "loss inputs must share one shape, got regression "

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._construction import construct
+from ._construction import construct, random_shift
 from ._timing import (
     EPS,
     TOL,
@@ -375,6 +375,8 @@ def multistart(
     tries_per_level,
     tries_growth,
     max_tries,
+    warm_tries,
+    warm_kick,
     or_opt,
     construction_level_max,
     construction_restarts,
@@ -388,7 +390,13 @@ def multistart(
 
     Start s raises the level after ``min(tries_per_level * tries_growth**s, max_tries)``
     failures, so early starts are short and later ones search deeper. ``warm_route`` (empty
-    for none) replaces the first start's initial path. Returns the best feasible route (or the
+    for none) replaces the first start's initial path; that start shakes ``warm_tries``
+    times per level and the new paths after it keep the schedule of a cold run (their s
+    counts from 0). With a warm route and ``warm_kick`` > 0, every second later start begins
+    from the incumbent moved by 1..warm_kick random shifts: on Dumas n100 with due-time
+    paths (all cold starts then begin from one path) the reference cost of a shifted cycle
+    took 500-1000 starts or was never reached in 5 s; alternating with new paths keeps what
+    those are good for (ready-time paths on n100 were 4.5x faster than kicks alone). Returns the best feasible route (or the
     least-late route when none was found), its cost, its total lateness, the number of history
     entries and the number of starts completed.
     """
@@ -403,16 +411,24 @@ def multistart(
     least_late = np.inf
     n_hist = 0
     starts = 0
+    has_warm = warm_route.shape[0] == last + 1
+    pos = np.empty(last, dtype=np.int64)
     for s in range(n_starts):
-        warm = s == 0 and warm_route.shape[0] == last + 1
+        warm = s == 0 and has_warm
+        kicked = s % 2 == 0 and s > 0 and has_warm and warm_kick > 0 and best_cost < np.inf
         if warm:
             r[:] = warm_route
+        elif kicked:
+            r[:] = best
+            positions(r, pos)
+            for _ in range(np.random.randint(1, warm_kick + 1)):
+                random_shift(r, pos)
         late = construct(
             r,
             arr,
             dep,
             init_kind,
-            warm,
+            warm or kicked,
             construction_level_max,
             construction_restarts,
             deadline,
@@ -431,7 +447,11 @@ def multistart(
                 best[:] = r
         else:
             least_late = 0.0
-            tries = min(tries_per_level * tries_growth**s, max_tries)
+            if warm:
+                tries = warm_tries
+            else:
+                cold = s - 1 if warm_route.shape[0] == last + 1 else s
+                tries = min(tries_per_level * tries_growth**cold, max_tries)
             cost, n_hist = gvns(
                 r,
                 arr,

@@ -62,6 +62,9 @@ class CyclePlan:
     cycle: int
     nodes: tuple[int, ...]
     result: Result
+    # Seconds spent making the previous plan a start for this cycle (:func:`repair`), outside
+    # ``result.runtime``; a warm start's cost, so the benchmark counts it.
+    repair_seconds: float = 0.0
 
     @property
     def tour(self) -> tuple[int, ...]:
@@ -137,20 +140,24 @@ def solve_dynamic(
     for k, cycle in enumerate(instance.cycles):
         data = instance.cycle_problem(k)
         warm = params.warm_start and previous is not None
+        repair_seconds = 0.0
         if data.num_customers <= params.exact_up_to:
             from .exact import solve_exact
 
             result = solve_exact(data)
         else:
+            tic = time.perf_counter()
+            initial = repair(previous, data, cycle.nodes) if warm else None
+            repair_seconds = time.perf_counter() - tic if warm else 0.0
             result = solve(
                 data,
                 time_limit=time_limit_per_cycle,
                 seed=seed + k,
                 params=warm_gvns if warm else gvns,
-                initial_tour=repair(previous, data, cycle.nodes) if warm else None,
+                initial_tour=initial,
                 target_cost=None if target_costs is None else target_costs[k],
             )
-        plan = CyclePlan(k, cycle.nodes, result)
+        plan = CyclePlan(k, cycle.nodes, result, repair_seconds)
         plans.append(plan)
         previous = plan.tour
     name = "forehand-dynamicvns" if params.warm_start else "forehand-gvns-per-cycle"

@@ -17,8 +17,11 @@ class GVNSParams:
     ``num_starts`` construction + GVNS rounds (iterMax; None: no limit, stop on the time limit
     or target cost instead); ``level_max`` shaking levels; ``tries_per_level`` non-improving
     shakes before the level rises, multiplied by ``tries_growth`` at each new start up to
-    ``max_tries_per_level`` (None: 8n); ``or_opt`` adds block moves of 2 and 3 customers to the
-    VND; ``construction_level_max``
+    ``max_tries_per_level`` (None: 8n); ``warm_tries_per_level`` the same for a start from a
+    given (warm) tour (None: ``tries_per_level``); ``warm_kick`` > 0 makes every second start
+    after a warm one begin from the incumbent moved by 1..``warm_kick`` random shifts instead
+    of a new path (an iterated local search around the previous plan; the others stay new
+    paths); ``or_opt`` adds block moves of 2 and 3 customers to the VND; ``construction_level_max``
     the construction VNS's levels (None: n/2); ``construction_restarts`` bounds the restarts
     of a construction that finds no feasible tour (an infeasible instance must end).
     """
@@ -32,6 +35,8 @@ class GVNSParams:
     or_opt: bool = False
     tries_growth: float = 1.0
     max_tries_per_level: int | None = None
+    warm_tries_per_level: int | None = None
+    warm_kick: int = 0
 
     def __post_init__(self) -> None:
         for name in ("num_starts", "level_max", "tries_per_level", "construction_restarts"):
@@ -41,6 +46,10 @@ class GVNSParams:
             raise ValueError("construction_level_max must be positive or None")
         if not self.tries_growth >= 1.0:
             raise ValueError(f"tries_growth must be >= 1, got {self.tries_growth}")
+        if self.warm_kick < 0:
+            raise ValueError(f"warm_kick must be >= 0, got {self.warm_kick}")
+        if self.warm_tries_per_level is not None and self.warm_tries_per_level < 1:
+            raise ValueError("warm_tries_per_level must be positive or None")
         if self.max_tries_per_level is not None and self.max_tries_per_level < 1:
             raise ValueError("max_tries_per_level must be positive or None")
         if self.init not in INIT_STRATEGIES:

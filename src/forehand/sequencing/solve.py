@@ -8,11 +8,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from .params import INIT_STRATEGIES, GVNSParams
-from .plan import check_permutation, evaluate
+from .plan import Plan, check_permutation, evaluate
 from .problem import ProblemData
 from .result import Result
 
 MAX_HISTORY = 4096
+_TARGET_EPS = 1e-9  # the kernels' EPS: a cost within it of the target reaches it
 
 
 def solve(
@@ -53,13 +54,36 @@ def solve(
     if initial_tour is not None:
         check_permutation(data, tuple(initial_tour))  # (not a whole evaluation: a warm
         warm = np.array([0, *initial_tour, 0], dtype=np.int64)  # start must be cheap)
+        if target_cost is not None:
+            # A warm start already feasible at the target costs its check and nothing more:
+            # no search set-up (on 20 customers that set-up is most of a replan).
+            plan = _timed_plan(data, warm)
+            if plan.feasible and plan.cost <= target_cost + _TARGET_EPS:
+                runtime = time.perf_counter() - loaded
+                return Result(plan, runtime, "forehand-gvns", seed, 1, ((runtime, plan.cost),),
+                              load_seconds=loaded - started)  # fmt: skip
     deadline = kernels.now() + (time_limit if time_limit is not None else 1e18)
     route, n_hist, starts, hist_t, hist_c = _search(kernels, data, params, warm, deadline,
                                                    target_cost, seed)  # fmt: skip
-    plan = evaluate(data, route[1:-1])
+    plan = _timed_plan(data, route)
     history = tuple(zip(hist_t[:n_hist].tolist(), hist_c[:n_hist].tolist()))
     return Result(plan, time.perf_counter() - loaded, "forehand-gvns", seed, int(starts), history,
                   load_seconds=loaded - started)  # fmt: skip
+
+
+def _timed_plan(data: ProblemData, route: np.ndarray) -> Plan:
+    """The search's route timed by the compiled schedule, the same rules as :func:`evaluate`
+    (tested equal): the Python evaluation cost 19 us of a 50 us warm-started 20-customer
+    replan, and the route is a permutation by construction."""
+    from . import _timing
+
+    arrival = np.empty(route.shape[0])
+    start = np.empty(route.shape[0])
+    _timing.init_schedule(route, arrival, start, data.durations, data.tw_start, data.tw_end,
+                          data.tw_ptr)  # fmt: skip
+    lateness = np.maximum(arrival - data.due[route], 0.0)
+    cost = float(_timing.route_cost(route, data.durations))
+    return Plan(tuple(route[1:-1].tolist()), arrival, start, lateness, cost)
 
 
 def _search(kernels, data: ProblemData, params: GVNSParams, warm: np.ndarray, deadline: float,
@@ -88,6 +112,8 @@ def _search(kernels, data: ProblemData, params: GVNSParams, warm: np.ndarray, de
         params.tries_per_level,
         params.tries_growth,
         params.max_tries_per_level or max(30, 8 * data.num_customers),
+        params.warm_tries_per_level or params.tries_per_level,
+        params.warm_kick,
         params.or_opt,
         level_max,
         params.construction_restarts,
@@ -115,4 +141,11 @@ def _load_kernels(kernels, params: GVNSParams) -> None:
     tiny = ProblemData.from_windows(durations, [0.0] * 3, [100.0] * 3)
     for warm in (np.empty(0, dtype=np.int64), np.array([0, 1, 2, 0], dtype=np.int64)):
         _search(kernels, tiny, params.with_(num_starts=1), warm, kernels.now() + 1.0, None, 0)
+    # What a solve and a warm start's repair call from Python load on their first call, too
+    # (the repair's insertion took 7 ms in a first dynamic cycle).
+    _timed_plan(tiny, np.array([0, 1, 2, 0], dtype=np.int64))
+    from ._construction import cheapest_insertion
+
+    cheapest_insertion(np.array([0, 1, 0], dtype=np.int64), 2, tiny.durations, tiny.tw_start,
+                       tiny.tw_end, tiny.tw_ptr, tiny.due)  # fmt: skip
     _LOADED = True

@@ -78,8 +78,12 @@ def run_table2(
     from tqdm import tqdm
 
     unlimited = GVNSParams(num_starts=None)
+    # DynamicVNS: the previous plan's start shakes briefly (3 tries a level: it is either at
+    # the new cycle's optimum or a few moves off it) and every second later start kicks the
+    # incumbent (see ``GVNSParams.warm_kick``). GVNS from scratch is the paper's, unchanged.
+    warm = unlimited.with_(warm_tries_per_level=3, warm_kick=8)
     methods = {
-        "dynamicvns": DynamicVNSParams(gvns=unlimited, warm=unlimited, exact_up_to=0),
+        "dynamicvns": DynamicVNSParams(gvns=unlimited, warm=warm, exact_up_to=0),
         "gvns": DynamicVNSParams(gvns=unlimited, warm_start=False, exact_up_to=0),
     }
     refs = {
@@ -103,7 +107,7 @@ def run_table2(
             time_limit_per_cycle=time_cap,
             target_costs=refs[inst.name],
         )
-        times = [c.result.runtime for c in result.cycles]
+        times = [c.result.runtime + c.repair_seconds for c in result.cycles]
         reached = result.feasible and all(
             c <= ref + 1e-6 for c, ref in zip(result.costs, refs[inst.name])
         )
