@@ -72,6 +72,19 @@ def test_ortools_finds_feasible_tour_on_dumas():
     assert_consistent(result, data)
 
 
+def test_pyvrp_stops_at_a_target_on_integer_instances_only():
+    """With the best-known cost as target PyVRP returns once it has it (well inside a 10 s
+    limit); on a real-valued instance, whose rounded cost is not exact, the target is not
+    used and the whole limit runs."""
+    pytest.importorskip("pyvrp")
+    data = read(DUMAS)
+    result = solve_pyvrp(data, time_limit=10.0, target_cost=DUMAS_BEST)
+    assert result.cost == DUMAS_BEST and result.runtime < 2.0
+    assert_consistent(result, data)
+    real = solve_pyvrp(read(SPB), time_limit=0.5, target_cost=1e9)
+    assert real.runtime >= 0.5
+
+
 @pytest.mark.parametrize("solver", ["pyvrp", "ortools"])
 def test_real_valued_instance_is_scaled_and_reported_in_original_units(solver):
     """On real-valued rc_201.1 the plan cost is in original units, feasible, near 444.5425."""

@@ -115,10 +115,23 @@ def run_table2(
     return rows
 
 
+def row_ratios(rows: Sequence[DynamicRow]) -> dict[str, float]:
+    """init -> GVNS's mean time over cycles 2..K divided by DynamicVNS's (the 'ratio')."""
+    out = {}
+    for init in dict.fromkeys(r.init for r in rows):
+        dyn = [r.warm_cycles_time for r in rows if r.init == init and r.method == "dynamicvns"]
+        cold = [r.warm_cycles_time for r in rows if r.init == init and r.method == "gvns"]
+        out[init] = statistics.fmean(cold) / statistics.fmean(dyn)
+    return out
+
+
 def format_table2(rows: Sequence[DynamicRow]) -> str:
+    """One line per init; 'at ref' = the share of each method's runs that ended at the
+    reference cost in every cycle (a run that did not stopped at the time cap)."""
     lines = [
         f"{'init':7s} {'DynamicVNS s':>13s} {'GVNS s':>10s} {'ratio':>7s} "
-        f"{'DynVNS all s':>13s} {'GVNS all s':>11s} {'ratio all':>9s} {'same cost':>10s}",
+        f"{'DynVNS all s':>13s} {'GVNS all s':>11s} {'ratio all':>9s} "
+        f"{'DynVNS at ref':>13s} {'GVNS at ref':>11s}",
     ]
     lines.append("-" * len(lines[0]))
     for init in dict.fromkeys(r.init for r in rows):
@@ -128,9 +141,10 @@ def format_table2(rows: Sequence[DynamicRow]) -> str:
         c_warm = statistics.fmean(r.warm_cycles_time for r in cold)
         d_all = statistics.fmean(r.total_time for r in dyn)
         c_all = statistics.fmean(r.total_time for r in cold)
-        same = sum(r.reached_reference for r in dyn + cold) / len(dyn + cold) * 100
+        d_ref = 100 * sum(r.reached_reference for r in dyn) / len(dyn)
+        c_ref = 100 * sum(r.reached_reference for r in cold) / len(cold)
         lines.append(
             f"{init:7s} {d_warm:13.5f} {c_warm:10.5f} {c_warm / d_warm:6.1f}x "
-            f"{d_all:13.5f} {c_all:11.5f} {c_all / d_all:8.1f}x {same:9.1f}%"
+            f"{d_all:13.5f} {c_all:11.5f} {c_all / d_all:8.1f}x {d_ref:12.1f}% {c_ref:10.1f}%"
         )
     return "\n".join(lines)

@@ -43,6 +43,7 @@ def solve_pyvrp(
     seed: int = 0,
     initial_tour: Sequence[int] | None = None,
     scale: int | None = None,
+    target_cost: float | None = None,
 ) -> Result:
     """Best tour PyVRP finds in ``time_limit`` seconds, timed exactly by forehand.
 
@@ -50,7 +51,9 @@ def solve_pyvrp(
     matrix and windows before rounding to PyVRP's integers (default: 1 for integer instances,
     10000 otherwise). ``history`` lists (seconds, cost) at each improvement of the best feasible
     cost, in original units; the plan is infeasible, with its late nodes, if PyVRP found no
-    feasible tour.
+    feasible tour. ``target_cost`` stops the search once a feasible tour of at most that cost
+    is found, on integer instances only (scale 1): on scaled ones PyVRP's rounded cost is not
+    the exact cost, and stopping on it could stop short of the target.
     """
     pyvrp = require("pyvrp", SOLVER)
     stop = require("pyvrp.stop", SOLVER)
@@ -63,9 +66,12 @@ def solve_pyvrp(
     model = _model(pyvrp, ints)
     initial = None if warm is None else pyvrp.Solution(model, [[c - 1 for c in warm]])
 
+    criterion = stop.MaxRuntime(time_limit)
+    if target_cost is not None and ints.scale == 1:
+        criterion = _StopAtCost(criterion, target_cost)
     found = pyvrp.solve(
         model,
-        stop.MaxRuntime(time_limit),
+        criterion,
         seed=seed % 2**32,
         collect_stats=True,
         initial_solution=initial,
@@ -83,8 +89,21 @@ def solve_pyvrp(
     ]
     plan = evaluate(data, complete_tour(data, visited))
     history = _improvements(found.stats, loop_start, ints.scale) if found.is_feasible() else []
+    if found.is_feasible() and not history:  # stopped before its first iteration: the initial
+        history = [(loop_start, found.cost() / ints.scale)]  # solution was already the target
     runtime = time.perf_counter() - started
     return Result(plan, runtime, SOLVER, seed, 1, exact_history(history, plan))
+
+
+class _StopAtCost:
+    """PyVRP stopping criterion: ``limit`` or a best cost <= ``target`` (PyVRP passes the
+    best solution's cost, infinite while it is infeasible)."""
+
+    def __init__(self, limit: Any, target: float) -> None:
+        self.limit, self.target = limit, target
+
+    def __call__(self, best_cost: float) -> bool:
+        return best_cost <= self.target or self.limit(best_cost)
 
 
 def _model(pyvrp: Any, ints: IntegerInstance) -> Any:
