@@ -84,8 +84,6 @@ def test_kernel_cost_matches_exact_evaluation_on_asymmetric():
         1000,
         30,
         0,
-        0.0,
-        0,
         True,
         20,
         50,

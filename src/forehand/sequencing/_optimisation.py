@@ -290,7 +290,6 @@ def gvns(
     dep,
     level_max,
     tries_per_level,
-    acceptance,
     or_opt,
     deadline,
     target,
@@ -316,7 +315,6 @@ def gvns(
     positions(r, pos)
     fwd = np.empty(last + 1)
     bwd = np.empty(last + 1)
-    constructed = route_cost(r, D)
     vnd(r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc, deadline)
     cost = route_cost(r, D)
     if cost < best_so_far - EPS and n_hist < hist_t.shape[0]:
@@ -328,46 +326,17 @@ def gvns(
     x_arr = arr.copy()
     x_dep = dep.copy()
     x_pos = pos.copy()
-    # The current solution the shakes start from: the best of this start (r) unless
-    # ``acceptance`` > 0, which keeps a walk with late-acceptance hill climbing (Burke and
-    # Bykov 2017, as PyVRP's ILS): a shaken local optimum is taken if it beats the current
-    # one or the current one of ``acceptance`` iterations ago (at first: the constructed
-    # tour's cost, so the walk starts loose and tightens).
-    c = r.copy()
-    c_arr = arr.copy()
-    c_dep = dep.copy()
-    c_pos = pos.copy()
-    c_cost = cost
-    late = np.full(max(acceptance, 1), constructed)
-    it = 0
     level = 1
     fails = 0
     while level <= level_max and cost > target + EPS:
-        x[:] = c
-        x_arr[:] = c_arr
-        x_dep[:] = c_dep
-        x_pos[:] = c_pos
+        x[:] = r
+        x_arr[:] = arr
+        x_dep[:] = dep
+        x_pos[:] = pos
         perturb(x, x_pos, x_arr, x_dep, level, D, tws, twe, twp, due)
         vnd(x, x_pos, x_arr, x_dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc, deadline)
         new = route_cost(x, D)
-        if acceptance > 0:
-            slot = it % acceptance
-            it += 1
-            if new < late[slot] - EPS or new < c_cost - EPS:
-                c[:] = x
-                c_arr[:] = x_arr
-                c_dep[:] = x_dep
-                c_pos[:] = x_pos
-                c_cost = new
-            if c_cost < late[slot]:
-                late[slot] = c_cost
         if new < cost - EPS:
-            if acceptance == 0:
-                c[:] = x
-                c_arr[:] = x_arr
-                c_dep[:] = x_dep
-                c_pos[:] = x_pos
-                c_cost = new
             r[:] = x
             arr[:] = x_arr
             dep[:] = x_dep
@@ -408,8 +377,6 @@ def multistart(
     max_tries,
     warm_tries,
     warm_kick,
-    crossover,
-    acceptance,
     or_opt,
     construction_level_max,
     construction_restarts,
@@ -430,11 +397,8 @@ def multistart(
     paths (all cold starts then begin from one path) the reference cost of a shifted cycle
     took 500-1000 starts or was never reached in 5 s; alternating with new paths keeps what
     those are good for (ready-time paths on n100 were 4.5x faster than kicks alone).
-    ``crossover`` > 0 is the chance that a cold start begins from the order crossover of two
-    elite tours (the best distinct local optima so far, ``POOL_SIZE`` of them) instead of a
-    new path. Returns the best feasible route (or the least-late route when none was found),
-    its cost, its total lateness, the number of history entries and the number of starts
-    completed.
+    Returns the best feasible route (or the least-late route when none was found), its cost,
+    its total lateness, the number of history entries and the number of starts completed.
     """
     np.random.seed(seed)
     t0 = now()
@@ -449,13 +413,9 @@ def multistart(
     starts = 0
     has_warm = warm_route.shape[0] == last + 1
     pos = np.empty(last, dtype=np.int64)
-    pool = np.empty((POOL_SIZE, last + 1), dtype=np.int64)
-    pool_cost = np.full(POOL_SIZE, np.inf)
-    pool_n = 0
     for s in range(n_starts):
         warm = s == 0 and has_warm
         kicked = s % 2 == 0 and s > 0 and has_warm and warm_kick > 0 and best_cost < np.inf
-        crossed = False
         if warm:
             r[:] = warm_route
         elif kicked:
@@ -463,19 +423,12 @@ def multistart(
             positions(r, pos)
             for _ in range(np.random.randint(1, warm_kick + 1)):
                 random_shift(r, pos)
-        elif pool_n >= 2 and crossover > 0.0 and np.random.random() < crossover:
-            a = _tournament(pool_cost, pool_n)
-            b = _tournament(pool_cost, pool_n)
-            while b == a:
-                b = np.random.randint(0, pool_n)
-            order_crossover(pool[a], pool[b], r, pos)
-            crossed = True
         late = construct(
             r,
             arr,
             dep,
             init_kind,
-            warm or kicked or crossed,
+            warm or kicked,
             construction_level_max,
             construction_restarts,
             deadline,
@@ -505,7 +458,6 @@ def multistart(
                 dep,
                 level_max,
                 int(tries),
-                acceptance,
                 or_opt,
                 deadline,
                 target,
@@ -524,63 +476,6 @@ def multistart(
             if cost < best_cost:
                 best_cost = cost
                 best[:] = r
-            if crossover > 0.0:
-                pool_n = _enter_pool(pool, pool_cost, pool_n, r, cost)
         if best_cost <= target + EPS or now() > deadline:
             break
     return best, best_cost, least_late, n_hist, starts
-
-
-POOL_SIZE = 10
-
-
-@numba.njit(cache=True)
-def _tournament(cost, n):  # pragma: no cover - compiled
-    """The better of two random pool members (binary tournament)."""
-    a = np.random.randint(0, n)
-    b = np.random.randint(0, n)
-    return a if cost[a] <= cost[b] else b
-
-
-@numba.njit(cache=True)
-def _enter_pool(pool, cost, n, r, c):  # pragma: no cover - compiled
-    """Keep ``r`` among the elite if it beats the worst and no member has its cost (a cheap
-    stand-in for 'a different tour'); returns the new pool size."""
-    for k in range(n):
-        if abs(cost[k] - c) <= EPS:
-            return n
-    if n < pool.shape[0]:
-        pool[n] = r
-        cost[n] = c
-        return n + 1
-    worst = np.argmax(cost)
-    if c < cost[worst]:
-        pool[worst] = r
-        cost[worst] = c
-    return n
-
-
-@numba.njit(cache=True)
-def order_crossover(p1, p2, child, seen):  # pragma: no cover - compiled
-    """Order crossover keeping positions: ``p1``'s customers at positions i..j stay there,
-    the other positions are filled left to right with the rest in ``p2``'s order (so the
-    customers served early in both parents stay early). ``seen`` is scratch."""
-    n = p1.shape[0] - 2
-    i = np.random.randint(1, n + 1)
-    j = np.random.randint(1, n + 1)
-    if j < i:
-        i, j = j, i
-    seen[:] = 0
-    for p in range(i, j + 1):
-        child[p] = p1[p]
-        seen[p1[p]] = 1
-    q = 1
-    for p in range(1, n + 1):
-        if i <= p <= j:
-            continue
-        while seen[p2[q]]:
-            q += 1
-        child[p] = p2[q]
-        q += 1
-    child[0] = 0
-    child[n + 1] = 0

@@ -37,8 +37,6 @@ class GVNSParams:
     max_tries_per_level: int | None = None
     warm_tries_per_level: int | None = None
     warm_kick: int = 0
-    crossover: float = 0.0
-    acceptance: int = 0
 
     def __post_init__(self) -> None:
         for name in ("num_starts", "level_max", "tries_per_level", "construction_restarts"):

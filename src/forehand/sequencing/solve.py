@@ -114,8 +114,6 @@ def _search(kernels, data: ProblemData, params: GVNSParams, warm: np.ndarray, de
         params.max_tries_per_level or max(30, 8 * data.num_customers),
         params.warm_tries_per_level or params.tries_per_level,
         params.warm_kick,
-        params.crossover,
-        params.acceptance,
         params.or_opt,
         level_max,
         params.construction_restarts,
