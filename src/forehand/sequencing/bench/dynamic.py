@@ -4,7 +4,8 @@ Protocol. Each benchmark instance with a best-known tour gives reproducible 5-cy
 sequences (:mod:`.sequences`). Each cycle's reference cost is the best of a cold multi-start
 GVNS run with several seeds. Both methods then solve every cycle until they reach that cost (or
 a time cap): GVNS from scratch starts each cycle from new paths of the chosen init strategy;
-DynamicVNS starts every construction from the previous cycle's repaired plan. Both use the same
+DynamicVNS starts from the previous cycle's repaired plan (the repair is timed with it), shakes
+it briefly, and alternates new paths with kicks of its incumbent after that. Both use the same
 optimisation phase, so the measured time is the time to the same final cost, which is checked.
 Warm starting can only act from the second cycle on (the first has no previous plan), so the
 speed-up is reported over cycles 2..5 and, separately, over whole sequences.
