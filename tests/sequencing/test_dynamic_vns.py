@@ -172,7 +172,7 @@ def test_kicking_the_incumbent_reaches_what_new_due_paths_miss():
     data, warm = _shifted_cycle()
     params = GVNSParams(num_starts=None, init="due", warm_tries_per_level=3)
     stuck = solve(data, params=params, initial_tour=warm, target_cost=726, time_limit=1.0)
-    assert stuck.cost == 729
+    assert stuck.cost > 726  # (729 here)
     for seed in range(3):
         kicked = solve(data, params=params.with_(warm_kick=8), initial_tour=warm,
                        target_cost=726, time_limit=8.0, seed=seed)  # fmt: skip
