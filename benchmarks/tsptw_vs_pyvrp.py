@@ -16,6 +16,7 @@ interrupted run from its CSV.
 from __future__ import annotations
 
 import argparse
+import csv
 import statistics
 
 from _results import RESULTS, SHARED_TSPTW, parse_args, provenance, write_report
@@ -90,23 +91,35 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=5.0)
     parser.add_argument("--seeds", default="0")
     parser.add_argument("--resume", action="store_true")
+    parser.add_argument("--sets", default="", help="comma list, in the order to run them")
+    parser.add_argument(
+        "--report-only", action="store_true", help="summarise the CSV as it is (no new runs)"
+    )
     args = parse_args(parser)
     meta = provenance()
     best_known = best_known_table(SHARED_TSPTW / "best_known.csv")
-    cases = find_cases([SHARED_TSPTW], best_known)
+    folders = [SHARED_TSPTW / name for name in args.sets.split(",") if name] or [SHARED_TSPTW]
+    cases = find_cases(folders, best_known)
     seeds = [int(s) for s in args.seeds.split(",")]
     label = f"{args.time_limit:g}s"
     output = RESULTS / f"tsptw_vs_pyvrp_{label}.csv"
-    rows = run_bench(
-        cases, SOLVERS, seeds, args.time_limit, output, resume=args.resume,
-        stop_at_best_known=True,
-    )  # fmt: skip
+    if args.report_only:
+        with open(output, newline="") as f:
+            rows = list(csv.DictReader(f))
+    else:
+        rows = run_bench(
+            cases, SOLVERS, seeds, args.time_limit, output, resume=args.resume,
+            stop_at_best_known=True,
+        )  # fmt: skip
+    done = {(r["set"], r["instance"]) for r in rows}
+    coverage = f"{len(done)} of {len(cases)} instances run"
     summary = format_summary(summarise(rows))
     paired = format_paired(paired_comparisons(rows, "forehand"))
     targets, met, sets = target_table(rows)
     print(summary + "\n\n" + paired + "\n\n" + targets)
     body = (
-        f"{len(cases)} instances (every shared set), {args.time_limit:g} s per solver and run, "
+        f"{coverage} ({', '.join(sorted({c.set_name for c in cases}))}), "
+        f"{args.time_limit:g} s per solver and run, "
         f"seeds {args.seeds}; both solvers stop at the best-known cost (PyVRP on integer "
         "instances only). t-bk = seconds to the best-known cost over the runs that reach it; "
         "'both-hit' = medians over the runs where both reach it, 'ratio' forehand / PyVRP "
