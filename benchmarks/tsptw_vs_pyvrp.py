@@ -44,7 +44,7 @@ def target_table(rows: list[dict]) -> tuple[str, int, int]:
     )
     lines = [header, "-" * len(header)]
     met_all = 0
-    sets = sorted({name for name, _ in by_set})
+    sets = sorted({name for name, _ in by_set if all((name, s) in by_set for s in SOLVERS)})
     for name in sets:
         f, p = by_set[(name, "forehand")], by_set[(name, "pyvrp")]
         both = _both_hit_times(rows, name)
