@@ -10,7 +10,8 @@ limit), so hits, gaps at the limit and times to the best-known cost are those of
 Per set the targets are checked: forehand's hits >= PyVRP's, mean gap <= PyVRP's, median time
 to the best-known cost <= 0.5x PyVRP's (over the runs that reach it, and over the instances
 both reach, which does not favour the solver that reaches fewer). ``--resume`` continues an
-interrupted run from its CSV.
+interrupted run from its CSV; ``--part`` lets a second process run other sets into its own CSV,
+and ``--report-only`` summarises every part together.
 """
 
 from __future__ import annotations
@@ -93,7 +94,12 @@ def main() -> None:
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--sets", default="", help="comma list, in the order to run them")
     parser.add_argument(
-        "--report-only", action="store_true", help="summarise the CSV as it is (no new runs)"
+        "--part", default="", help="run into tsptw_vs_pyvrp_<limit>s_<part>.csv (another process)"
+    )
+    parser.add_argument(
+        "--report-only",
+        action="store_true",
+        help="summarise the run's CSVs (every part) as they are, without new runs",
     )
     args = parse_args(parser)
     meta = provenance()
@@ -102,10 +108,12 @@ def main() -> None:
     cases = find_cases(folders, best_known)
     seeds = [int(s) for s in args.seeds.split(",")]
     label = f"{args.time_limit:g}s"
-    output = RESULTS / f"tsptw_vs_pyvrp_{label}.csv"
+    output = RESULTS / f"tsptw_vs_pyvrp_{label}{'_' + args.part if args.part else ''}.csv"
     if args.report_only:
-        with open(output, newline="") as f:
-            rows = list(csv.DictReader(f))
+        rows = []
+        for path in sorted(RESULTS.glob(f"tsptw_vs_pyvrp_{label}*.csv")):
+            with open(path, newline="") as f:
+                rows += list(csv.DictReader(f))
     else:
         rows = run_bench(
             cases, SOLVERS, seeds, args.time_limit, output, resume=args.resume,
