@@ -114,6 +114,8 @@ def main() -> None:
         for path in sorted(RESULTS.glob(f"tsptw_vs_pyvrp_{label}*.csv")):
             with open(path, newline="") as f:
                 rows += list(csv.DictReader(f))
+        unique = {(r["set"], r["instance"], r["solver"], r["seed"]): r for r in reversed(rows)}
+        rows = list(reversed(unique.values()))  # a run in two parts counts once (the first)
     else:
         rows = run_bench(
             cases, SOLVERS, seeds, args.time_limit, output, resume=args.resume,
