@@ -188,6 +188,10 @@ def test_bad_arguments():
         solve(data, params=GVNSParams(num_starts=None))
     with pytest.raises(ValueError, match="level_max must be positive"):
         GVNSParams(level_max=0)
+    with pytest.raises(ValueError, match="warm_kick must be >= 0, got -1"):
+        GVNSParams(warm_kick=-1)
+    with pytest.raises(ValueError, match="warm_tries_per_level must be positive"):
+        GVNSParams(warm_tries_per_level=0)
 
 
 def test_params_from_toml(tmp_path):
