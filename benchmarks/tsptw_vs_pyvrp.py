@@ -3,10 +3,10 @@
     python benchmarks/tsptw_vs_pyvrp.py --time-limit 5      # -> results/tsptw_vs_pyvrp_5s.md
     python benchmarks/tsptw_vs_pyvrp.py --time-limit 10     # (run both: one process each)
 
-The same run as ``forehand bench tsptw --solvers forehand,pyvrp --seeds 0 --stop-at-best-known``
-over all 507 instances: both solvers stop at the best-known cost (PyVRP on integer instances;
-on the real-valued Langevin, Solomon-Pesant and Solomon-Potvin-Bengio sets it runs its whole
-limit), so hits, gaps at the limit and times to the best-known cost are those of full runs.
+``forehand bench tsptw --solvers forehand,pyvrp --seeds 0`` over all 507 instances, forehand
+stopping at the best-known cost (its hits, gaps at the limit and times to the best-known cost
+are those of a full run) and PyVRP always running its whole limit (its times to the best-known
+cost come from its own improvement log).
 Per set the targets are checked: forehand's hits >= PyVRP's, mean gap <= PyVRP's, median time
 to the best-known cost <= 0.5x PyVRP's (over the runs that reach it, and over the instances
 both reach, which does not favour the solver that reaches fewer). ``--resume`` continues an
@@ -119,7 +119,7 @@ def main() -> None:
     else:
         rows = run_bench(
             cases, SOLVERS, seeds, args.time_limit, output, resume=args.resume,
-            stop_at_best_known=True,
+            stop_at_best_known=True, early_stoppers=("forehand",),
         )  # fmt: skip
     done = {(r["set"], r["instance"]) for r in rows}
     coverage = f"{len(done)} of {len(cases)} instances run"
@@ -130,8 +130,8 @@ def main() -> None:
     body = (
         f"{coverage} ({', '.join(sorted({c.set_name for c in cases}))}), "
         f"{args.time_limit:g} s per solver and run, "
-        f"seeds {args.seeds}; both solvers stop at the best-known cost (PyVRP on integer "
-        "instances only). t-bk = seconds to the best-known cost over the runs that reach it; "
+        f"seeds {args.seeds}; forehand stops at the best-known cost, PyVRP runs its whole "
+        "limit. t-bk = seconds to the best-known cost over the runs that reach it; "
         "'both-hit' = medians over the runs where both reach it, 'ratio' forehand / PyVRP "
         "of those (target <= 0.5).\n\n"
         f"```\n{summary}\n```\n\nCost at the limit, paired by instance and seed:\n\n"

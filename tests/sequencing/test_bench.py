@@ -38,6 +38,19 @@ def test_find_cases_attaches_best_known(cases):
     ]
 
 
+def test_stop_at_best_known_stops_the_solvers_it_names(tmp_path, cases):
+    """With the early stop PyVRP returns once it has the best-known cost, well inside its
+    limit; left out of ``early_stoppers`` it runs the whole limit, at the same cost."""
+    pytest.importorskip("pyvrp")
+    one = cases[:1]
+    stopped = run_bench(one, ["pyvrp"], [0], 2.0, tmp_path / "a.csv", stop_at_best_known=True,
+                        progress=False)  # fmt: skip
+    full = run_bench(one, ["pyvrp"], [0], 2.0, tmp_path / "b.csv", stop_at_best_known=True,
+                     early_stoppers=("forehand",), progress=False)  # fmt: skip
+    assert float(stopped[0]["runtime"]) < 1.0 <= 2.0 <= float(full[0]["runtime"])
+    assert stopped[0]["cost"] == full[0]["cost"] == "378.0000"
+
+
 def test_run_bench_writes_rows_and_resumes(tmp_path, cases):
     """One row per run; a resumed run adds only the missing seeds; overwriting is refused."""
     out = tmp_path / "bench.csv"

@@ -43,7 +43,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     t.add_argument(
         "--stop-at-best-known",
         action="store_true",
-        help="let forehand stop once it reaches the best-known cost",
+        help="let forehand and PyVRP (integer instances) stop at the best-known cost",
     )
     t.set_defaults(run=run_tsptw)
 

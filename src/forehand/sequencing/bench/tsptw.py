@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import csv
 import statistics
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -86,7 +86,7 @@ def solver_function(name: str) -> Callable[..., Result]:
         from ..peers.pyvrp_adapter import solve_pyvrp
 
         return lambda data, time_limit, seed, target: solve_pyvrp(
-            data, time_limit=time_limit, seed=seed
+            data, time_limit=time_limit, seed=seed, target_cost=target
         )
     if name == "ortools":
         from ..peers.ortools_adapter import solve_ortools
@@ -118,11 +118,14 @@ def run_bench(
     resume: bool = False,
     stop_at_best_known: bool = False,
     progress: bool = True,
+    early_stoppers: Collection[str] = ("forehand", "pyvrp"),
 ) -> list[dict]:
     """Run every (case, solver, seed) and append one CSV row each; returns all rows of the file.
 
-    ``stop_at_best_known`` lets forehand stop once it reaches the best-known cost (a
-    time-to-target run); otherwise every solver uses its whole time limit.
+    ``stop_at_best_known`` lets the solvers in ``early_stoppers`` stop once they reach the
+    best-known cost (PyVRP on integer instances only; hits, gaps and times to it are what a
+    whole run gives, since a run that reaches it can only tie it); every other run uses its
+    whole time limit.
     """
     from tqdm import tqdm
 
@@ -153,7 +156,8 @@ def run_bench(
             if case.path != data_path:  # jobs come grouped by case: read each file once
                 data, data_path = read(case.path), case.path
             # Best-known costs of real-valued sets are rounded to 4 decimals.
-            target = case.best_known + 5e-5 if stop_at_best_known and case.best_known else None
+            stops = stop_at_best_known and solver in early_stoppers and case.best_known
+            target = case.best_known + 5e-5 if stops else None
             result = functions[solver](data, time_limit, seed, target)
             writer.writerow(result_row(case, data.num_customers, solver, seed, time_limit, result))
             f.flush()
