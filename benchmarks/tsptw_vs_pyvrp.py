@@ -101,6 +101,7 @@ def main() -> None:
         action="store_true",
         help="summarise the run's CSVs (every part) as they are, without new runs",
     )
+    parser.add_argument("--made-by", default="", help="with --report-only: the runs' commits")
     args = parse_args(parser)
     meta = provenance()
     best_known = best_known_table(SHARED_TSPTW / "best_known.csv")
@@ -127,7 +128,8 @@ def main() -> None:
     paired = format_paired(paired_comparisons(rows, "forehand"))
     targets, met, sets = target_table(rows)
     print(summary + "\n\n" + paired + "\n\n" + targets)
-    body = (
+    made_by = f"Runs made at commit {args.made_by}; this summary written later.\n\n"
+    body = ("" if not args.made_by else made_by) + (
         f"{coverage} ({', '.join(sorted({c.set_name for c in cases}))}), "
         f"{args.time_limit:g} s per solver and run, "
         f"seeds {args.seeds}; forehand stops at the best-known cost, PyVRP runs its whole "
