@@ -450,7 +450,7 @@ def multistart(
             if warm:
                 tries = warm_tries
             else:
-                cold = s - 1 if warm_route.shape[0] == last + 1 else s
+                cold = s - 1 if has_warm else s
                 tries = min(tries_per_level * tries_growth**cold, max_tries)
             cost, n_hist = gvns(
                 r,

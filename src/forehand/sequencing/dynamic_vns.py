@@ -146,9 +146,11 @@ def solve_dynamic(
 
             result = solve_exact(data)
         else:
-            tic = time.perf_counter()
-            initial = repair(previous, data, cycle.nodes) if warm else None
-            repair_seconds = time.perf_counter() - tic if warm else 0.0
+            initial = None
+            if warm:
+                tic = time.perf_counter()
+                initial = repair(previous, data, cycle.nodes)
+                repair_seconds = time.perf_counter() - tic
             result = solve(
                 data,
                 time_limit=time_limit_per_cycle,

@@ -14,6 +14,7 @@ from __future__ import annotations
 import types
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from forehand.hrc.arm.motion import movej
@@ -138,3 +139,18 @@ def fake_modules(arm: FakeArm) -> tuple[types.ModuleType, types.ModuleType, type
     io = types.ModuleType("rtde_io")
     io.RTDEIOInterface = lambda host: _IO(arm, host)
     return control, receive, io
+
+
+def controller_on_ur_port(state):
+    """A started fake controller (``forehand.hrc.arm.fake_rtde``) on 127.0.0.1:30004, where
+    ur_rtde connects; skips the test without ur_rtde or when the port is taken. The caller
+    stops it."""
+    from forehand.hrc.arm.fake_rtde import FakeRTDEServer
+
+    pytest.importorskip("rtde_receive", reason="needs ur_rtde (pip install ur-rtde)")
+    fake = FakeRTDEServer(state)
+    try:
+        fake.start()
+    except OSError as error:
+        pytest.skip(f"port 30004 is not free for the fake UR controller: {error}")
+    return fake

@@ -4,9 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from fake_rtde import controller_on_ur_port
 
 from forehand.hrc.arm.dry_run import DRY_RUN_VARIABLES, DryRunRobot, make_dry_run_robot
-from forehand.hrc.arm.fake_rtde import FakeRTDEServer, FakeURState
+from forehand.hrc.arm.fake_rtde import FakeURState
 from forehand.hrc.arm.ik import inspection_joints
 from forehand.hrc.arm.motion import movej
 from forehand.hrc.arm.robot import Dwell, MoveJ, NotConnectedError, Pause, Resume, SetSpeed, Stop
@@ -167,12 +168,7 @@ def test_bad_arguments_are_refused(workcell):
 @pytest.fixture(scope="module")
 def server():
     """The real arm: a fake controller on 127.0.0.1:30004 (where ur_rtde connects)."""
-    pytest.importorskip("rtde_receive", reason="needs ur_rtde (pip install ur-rtde)")
-    fake = FakeRTDEServer(FakeURState(q=Q_REAL, safety_mode=1))
-    try:
-        fake.start()
-    except OSError as error:
-        pytest.skip(f"port 30004 is not free for the fake UR controller: {error}")
+    fake = controller_on_ur_port(FakeURState(q=Q_REAL, safety_mode=1))
     yield fake
     fake.stop()
 

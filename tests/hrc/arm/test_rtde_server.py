@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import pytest
+from fake_rtde import controller_on_ur_port
 from scipy.spatial.transform import Rotation
 
 from forehand.hrc.arm.fake_rtde import FakeRTDEServer, FakeURState
@@ -28,12 +29,7 @@ def independent_pose(q):
 @pytest.fixture(scope="module")
 def server():
     """A fake controller on 127.0.0.1:30004 (where ur_rtde connects)."""
-    pytest.importorskip("rtde_receive", reason="needs ur_rtde (pip install ur-rtde)")
-    fake = FakeRTDEServer(FakeURState(q=Q))
-    try:
-        fake.start()
-    except OSError as error:
-        pytest.skip(f"port 30004 is not free for the fake UR controller: {error}")
+    fake = controller_on_ur_port(FakeURState(q=Q))
     yield fake
     fake.stop()
 

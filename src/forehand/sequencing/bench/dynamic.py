@@ -135,7 +135,8 @@ def format_table2(rows: Sequence[DynamicRow]) -> str:
         f"{'DynVNS at ref':>13s} {'GVNS at ref':>11s}",
     ]
     lines.append("-" * len(lines[0]))
-    for init in dict.fromkeys(r.init for r in rows):
+    ratios = row_ratios(rows)
+    for init, ratio in ratios.items():
         dyn = [r for r in rows if r.init == init and r.method == "dynamicvns"]
         cold = [r for r in rows if r.init == init and r.method == "gvns"]
         d_warm = statistics.fmean(r.warm_cycles_time for r in dyn)
@@ -145,7 +146,7 @@ def format_table2(rows: Sequence[DynamicRow]) -> str:
         d_ref = 100 * sum(r.reached_reference for r in dyn) / len(dyn)
         c_ref = 100 * sum(r.reached_reference for r in cold) / len(cold)
         lines.append(
-            f"{init:7s} {d_warm:13.5f} {c_warm:10.5f} {c_warm / d_warm:6.1f}x "
+            f"{init:7s} {d_warm:13.5f} {c_warm:10.5f} {ratio:6.1f}x "
             f"{d_all:13.5f} {c_all:11.5f} {c_all / d_all:8.1f}x {d_ref:12.1f}% {c_ref:10.1f}%"
         )
     return "\n".join(lines)
