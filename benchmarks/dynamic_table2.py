@@ -53,7 +53,9 @@ def main() -> None:
         "whole sequences; 'at ref' = the method's runs that ended at the reference cost in "
         "every cycle.\n\n" + "\n\n".join(sections) + "\n\n" + overall
     )
-    write_report("dynamic_table2", "Table 2: DynamicVNS vs GVNS from scratch", body)
+    # Dumas is where the warm-start settings were chosen; other sets are held out.
+    name = "dynamic_table2" if args.set == "Dumas" else f"dynamic_table2_{args.set}"
+    write_report(name, f"Table 2: DynamicVNS vs GVNS from scratch ({args.set})", body)
 
 
 if __name__ == "__main__":
