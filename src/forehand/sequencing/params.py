@@ -24,6 +24,14 @@ class GVNSParams:
     paths); ``or_opt`` adds block moves of 2 and 3 customers to the VND; ``construction_level_max``
     the construction VNS's levels (None: n/2); ``construction_restarts`` bounds the restarts
     of a construction that finds no feasible tour (an infeasible instance must end).
+
+    ``ils_after`` (a share of the time limit; None: never) hands the rest of a timed run to the
+    penalised iterated local search (``_penalised``): ruin-and-recreate of up to
+    ``ils_max_remove`` customers, a local search over the ``ils_neighbours`` nearest of each
+    customer that may pass through late tours at a price, and late acceptance over
+    ``ils_history`` iterations. The GVNS reaches most best-known tours first (in milliseconds on
+    the tight sets); the ILS gets the wide-window tail, where every feasible neighbour of the
+    GVNS's tour is worse. Only single time windows: a run with two-window customers stays GVNS.
     """
 
     num_starts: int | None = 30
@@ -37,6 +45,10 @@ class GVNSParams:
     max_tries_per_level: int | None = None
     warm_tries_per_level: int | None = None
     warm_kick: int = 0
+    ils_after: float | None = None
+    ils_neighbours: int = 20
+    ils_max_remove: int = 10
+    ils_history: int = 300
 
     def __post_init__(self) -> None:
         for name in ("num_starts", "level_max", "tries_per_level", "construction_restarts"):
@@ -52,6 +64,11 @@ class GVNSParams:
             raise ValueError("warm_tries_per_level must be positive or None")
         if self.max_tries_per_level is not None and self.max_tries_per_level < 1:
             raise ValueError("max_tries_per_level must be positive or None")
+        for name in ("ils_neighbours", "ils_max_remove", "ils_history"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.ils_after is not None and not 0.0 <= self.ils_after < 1.0:
+            raise ValueError(f"ils_after must be in [0, 1) or None, got {self.ils_after}")
         if self.init not in INIT_STRATEGIES:
             raise ValueError(f"init must be one of {INIT_STRATEGIES}, got {self.init!r}")
 
@@ -65,7 +82,8 @@ class GVNSParams:
         wide windows this cut the 10 s gap from about 1.1 % (paper settings) to about 0.1-0.3 %
         (benchmarks/results/tsptw_quality.md has the full-set numbers).
         """
-        values = dict(num_starts=None, level_max=15, tries_per_level=30, tries_growth=1.5)
+        values = dict(num_starts=None, level_max=15, tries_per_level=30, tries_growth=1.5,
+                      ils_after=0.05)  # fmt: skip
         values.update(changes)
         # TOML has no null: the string "none" stands for None (e.g. num_starts = "none").
         return cls(**{k: None if v == "none" else v for k, v in values.items()})

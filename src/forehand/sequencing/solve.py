@@ -62,9 +62,16 @@ def solve(
                 runtime = time.perf_counter() - loaded
                 return Result(plan, runtime, "forehand-gvns", seed, 1, ((runtime, plan.cost),),
                               load_seconds=loaded - started)  # fmt: skip
-    deadline = kernels.now() + (time_limit if time_limit is not None else 1e18)
-    route, n_hist, starts, hist_t, hist_c = _search(kernels, data, params, warm, deadline,
+    t0 = kernels.now()
+    deadline = t0 + (time_limit if time_limit is not None else 1e18)
+    use_ils = params.ils_after is not None and time_limit is not None
+    use_ils = use_ils and not data.has_multiple_windows
+    gvns_deadline = t0 + time_limit * params.ils_after if use_ils else deadline
+    route, n_hist, starts, hist_t, hist_c = _search(kernels, data, params, warm, gvns_deadline,
                                                    target_cost, seed)  # fmt: skip
+    if use_ils:
+        route, n_hist = _penalised_search(data, params, route, deadline, target_cost, seed, t0,
+                                          hist_t, hist_c, n_hist)  # fmt: skip
     plan = _timed_plan(data, route)
     history = tuple(zip(hist_t[:n_hist].tolist(), hist_c[:n_hist].tolist()))
     return Result(plan, time.perf_counter() - loaded, "forehand-gvns", seed, int(starts), history,
@@ -126,6 +133,34 @@ def _search(kernels, data: ProblemData, params: GVNSParams, warm: np.ndarray, de
     return route, n_hist, starts, hist_t, hist_c
 
 
+def _penalised_search(data: ProblemData, params: GVNSParams, route: np.ndarray, deadline: float,
+                      target_cost: float | None, seed: int, t0: float, hist_t: np.ndarray,
+                      hist_c: np.ndarray, n_hist: int) -> tuple[np.ndarray, int]:  # fmt: skip
+    """The penalised ILS from the GVNS's route (its best, or its least-late when none was
+    feasible) until ``deadline``; returns the better of the two routes and the history
+    length."""
+    from . import _penalised
+    from ._timing import TOL, route_cost
+
+    target = -np.inf if target_cost is None else float(target_cost)
+    if n_hist and hist_c[n_hist - 1] <= target + _TARGET_EPS:
+        return route, n_hist
+    ready = np.ascontiguousarray(data.ready)
+    late = np.ascontiguousarray(data.due) + TOL  # zero time warp: feasible as `evaluate` says
+    neighbours = _penalised.granular_neighbours(data.durations, ready, late,
+                                                params.ils_neighbours)  # fmt: skip
+    # The GVNS logs each new incumbent, so a run with no history found no feasible tour.
+    best_so_far = float(route_cost(route, data.durations)) if n_hist else np.inf
+    improved = route.copy()
+    _penalised.seed(np.uint32(seed % 2**32))
+    cost, n_hist, _ = _penalised.penalised_ils(
+        improved, data.durations, ready, late, neighbours, deadline, target,
+        params.ils_max_remove, params.ils_history, 150_000, 1.0, t0, hist_t, hist_c, n_hist,
+        best_so_far,
+    )  # fmt: skip
+    return (improved if cost < best_so_far else route), n_hist
+
+
 _LOADED = False
 
 
@@ -141,6 +176,10 @@ def _load_kernels(kernels, params: GVNSParams) -> None:
     tiny = ProblemData.from_windows(durations, [0.0] * 3, [100.0] * 3)
     for warm in (np.empty(0, dtype=np.int64), np.array([0, 1, 2, 0], dtype=np.int64)):
         _search(kernels, tiny, params.with_(num_starts=1), warm, kernels.now() + 1.0, None, 0)
+    hist = np.zeros(4)
+    route = np.array([0, 2, 1, 0], dtype=np.int64)
+    _penalised_search(tiny, params, route, kernels.now() + 0.001, 2.0, 0, kernels.now(), hist,
+                      hist.copy(), 0)  # fmt: skip
     # What a solve and a warm start's repair call from Python load on their first call, too
     # (the repair's insertion took 7 ms in a first dynamic cycle).
     _timed_plan(tiny, np.array([0, 1, 2, 0], dtype=np.int64))
