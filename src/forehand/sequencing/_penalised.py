@@ -284,7 +284,8 @@ def ruin_recreate(r, pos, n_remove, neigh, penalty, D, ready, late, ft, fw, fd, 
 
 
 @numba.njit(cache=True)
-def local_search(r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd):
+def local_search(r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd,
+                 deadline):
     # pragma: no cover - compiled
     """First-improvement descent on length + penalty x warp over the active customers:
     relocating blocks of 1-3 customers next to a granular neighbour, swapping with one,
@@ -293,7 +294,7 @@ def local_search(r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb,
     last = r.shape[0] - 1
     n = last - 1
     improved_any = True
-    while improved_any:
+    while improved_any and now() <= deadline:
         improved_any = False
         order = np.random.permutation(n) + 1
         for u in order:
@@ -380,7 +381,7 @@ def _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb,
 
 @numba.njit(cache=True)
 def penalised_ils(route, D, ready, late, neigh, deadline, target, max_remove, history_length,
-                  restart_after, penalty_start, t0, hist_t, hist_c, n_hist, best_so_far):
+                  restart_after, feasible_share, penalty_start, t0, hist_t, hist_c, n_hist, best_so_far):
     # fmt: skip  # pragma: no cover - compiled
     """Iterated local search from the feasible ``route`` (improved in place to the best
     feasible tour found) until ``deadline`` or ``target``; returns (cost, history length,
@@ -401,42 +402,53 @@ def penalised_ils(route, D, ready, late, neigh, deadline, target, max_remove, hi
     hist_d = np.empty(history_length)
     hist_w = np.empty(history_length)
     hist_ok = np.zeros(history_length, dtype=np.bool_)
-    init_d = cur_d
+    init_d = cur_d + penalty * cur_w  # what an empty history slot accepts against
+    run_best = best_d  # best feasible length since the last restart
     hist_at = 0
     feas_count = 0
     registered = 0
     since_best = 0
+    patience = restart_after
     iters = 0
     max_remove = max(1, min(max_remove, n - 1))
     while best_d > target + EPS:
-        if (iters & 7) == 0 and now() > deadline:
+        if now() > deadline:
             break
         iters += 1
-        if since_best >= restart_after:
-            cur[:] = route
-            cur_d, cur_w = best_d, 0.0
+        if since_best >= patience:
+            # Stuck in one basin (on Gendreau n80w200.001 half the seeds reach 490 in 0.1 s,
+            # the others stay at 491-492 for 100 000 iterations): start over from a random
+            # tour, each time more patient.
+            cur[1:last] = np.random.permutation(n) + 1
+            _refresh(cur, pos, 0, last, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd)
+            cur_d, cur_w = fd[last], fw[last]
+            init_d = cur_d + penalty * cur_w
+            patience = int(patience * 1.5)
+            run_best = np.inf
             hist_ok[:] = False
             hist_at = 0
             since_best = 0
         cand[:] = cur
         ruin_recreate(cand, pos, np.random.randint(1, max_remove + 1), neigh, penalty, D, ready,
                       late, ft, fw, fd, fb, sw, se, sl, sd, active)  # fmt: skip
-        _refresh(cand, pos, 0, last, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd)
         local_search(cand, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, se, sl,
-                     sd)  # fmt: skip
+                     sd, deadline)  # fmt: skip
         cand_d, cand_w = fd[last], fw[last]
         feasible = cand_w <= FEASIBLE_WARP
         feas_count += feasible
         registered += 1
         if registered == 500:  # PyVRP's penalty manager: 65 % feasible, +-5 %
             share = feas_count / registered
-            if share < 0.60:
+            if share < feasible_share - 0.05:
                 penalty = min(penalty * 1.5, 1e5)
-            elif share > 0.70:
+            elif share > feasible_share + 0.05:
                 penalty = max(penalty * 0.9, 0.1)
             feas_count = 0
             registered = 0
         since_best += 1
+        if feasible and cand_d < run_best - EPS:
+            run_best = cand_d
+            since_best = 0
         if feasible and cand_d < best_d - EPS:
             route[:] = cand
             best_d = cand_d
@@ -445,7 +457,7 @@ def penalised_ils(route, D, ready, late, neigh, deadline, target, max_remove, hi
             # lateness (then the candidate goes on, infeasible, as in PyVRP).
             active[:] = True
             local_search(cand, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb,
-                         sw, se, sl, sd)  # fmt: skip
+                         sw, se, sl, sd, deadline)  # fmt: skip
             cand_d, cand_w = fd[last], fw[last]
             if cand_w <= FEASIBLE_WARP and cand_d < best_d - EPS:
                 route[:] = cand

@@ -29,7 +29,8 @@ class GVNSParams:
     penalised iterated local search (``_penalised``): ruin-and-recreate of up to
     ``ils_max_remove`` customers, a local search over the ``ils_neighbours`` nearest of each
     customer that may pass through late tours at a price, and late acceptance over
-    ``ils_history`` iterations. The GVNS reaches most best-known tours first (in milliseconds on
+    ``ils_history`` iterations; after ``ils_patience`` iterations without a better feasible
+    tour it starts over from a random tour (1.5x more patient each time). The GVNS reaches most best-known tours first (in milliseconds on
     the tight sets); the ILS gets the wide-window tail, where every feasible neighbour of the
     GVNS's tour is worse. Only single time windows: a run with two-window customers stays GVNS.
     """
@@ -47,8 +48,9 @@ class GVNSParams:
     warm_kick: int = 0
     ils_after: float | None = None
     ils_neighbours: int = 20
-    ils_max_remove: int = 10
+    ils_max_remove: int = 15
     ils_history: int = 300
+    ils_patience: int = 10_000
 
     def __post_init__(self) -> None:
         for name in ("num_starts", "level_max", "tries_per_level", "construction_restarts"):
@@ -64,7 +66,7 @@ class GVNSParams:
             raise ValueError("warm_tries_per_level must be positive or None")
         if self.max_tries_per_level is not None and self.max_tries_per_level < 1:
             raise ValueError("max_tries_per_level must be positive or None")
-        for name in ("ils_neighbours", "ils_max_remove", "ils_history"):
+        for name in ("ils_neighbours", "ils_max_remove", "ils_history", "ils_patience"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.ils_after is not None and not 0.0 <= self.ils_after < 1.0:
