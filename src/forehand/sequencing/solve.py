@@ -69,6 +69,16 @@ def solve(
     gvns_deadline = t0 + time_limit * params.ils_after if use_ils else deadline
     route, n_hist, starts, hist_t, hist_c = _search(kernels, data, params, warm, gvns_deadline,
                                                    target_cost, seed)  # fmt: skip
+    if use_ils and n_hist == 0 and kernels.now() < deadline:
+        # No feasible tour yet: the GVNS's construction is the stronger at feasibility (on
+        # da Silva-Urrutia n400w500 the ILS from its least-late tour found none in 0.4 s). It
+        # goes on from that tour and stops at its first feasible one (an infinite target).
+        resumed = kernels.now() - t0
+        route, n_hist, more, extra_t, extra_c = _search(kernels, data, params, route, deadline,
+                                                        np.inf, seed + 1)  # fmt: skip
+        starts += more
+        hist_t[:n_hist] = extra_t[:n_hist] + resumed  # its clock starts at its call
+        hist_c[:n_hist] = extra_c[:n_hist]
     if use_ils:
         route, n_hist = _penalised_search(data, params, route, deadline, target_cost, seed, t0,
                                           hist_t, hist_c, n_hist)  # fmt: skip
