@@ -79,10 +79,12 @@ class GVNSParams:
         """Settings for a run bounded by a time limit rather than a number of starts.
 
         Unlimited starts, 15 levels, and each start 1.5x more patient than the one before (up to
-        8n failures per level): early starts are as short as the paper's, so easy instances
-        finish at once, while hard ones get long searches. On da Silva-Urrutia n200-n400 with
-        wide windows this cut the 10 s gap from about 1.1 % (paper settings) to about 0.1-0.3 %
-        (benchmarks/results/tsptw_quality.md has the full-set numbers).
+        8n failures per level) for the first 5 % of the limit: early starts are as short as the
+        paper's, so easy instances finish at once (on the tight sets in milliseconds). The rest
+        of the limit goes to the penalised ILS from the best tour (``ils_after``): on the
+        wide-window tail (da Silva-Urrutia w300-w500, Gendreau w200, Ohlmann-Thomas) the
+        GVNS's tours are local optima of every feasible move, and a search through late tours
+        leaves them (benchmarks/results/tsptw_vs_pyvrp_*.md has the full-set numbers).
         """
         values = dict(num_starts=None, level_max=15, tries_per_level=30, tries_growth=1.5,
                       ils_after=0.05)  # fmt: skip

@@ -1,4 +1,7 @@
-"""``solve``: forehand's GVNS for the TSPTW, the one entry point of the static solver."""
+"""``solve``: forehand's GVNS for the TSPTW, the one entry point of the static solver.
+
+A timed run with the anytime settings is the GVNS for its first ``ils_after`` share of the
+limit, then the penalised iterated local search (``_penalised``) from the GVNS's best tour."""
 
 from __future__ import annotations
 
@@ -26,7 +29,8 @@ def solve(
     initial_tour: Sequence[int] | None = None,
     target_cost: float | None = None,
 ) -> Result:
-    """Best tour found by multi-start GVNS.
+    """Best tour found by multi-start GVNS (and, on a timed run whose ``params.ils_after`` is
+    set, the penalised ILS after it).
 
     Stops after ``params.num_starts`` starts (None: no limit), at ``time_limit`` seconds, or
     once a tour of cost ``<= target_cost`` is found, whichever comes first. ``initial_tour``
