@@ -87,7 +87,9 @@ def _prefix(r, p0, D, ready, late, ft, fw, fd, fb):  # pragma: no cover - compil
 @numba.njit(cache=True)
 def _suffix(r, p1, D, ready, late, sw, se, sl, sd):  # pragma: no cover - compiled
     """Time-warp segment data (warp, earliest and latest start, duration) of every suffix
-    r[p..end], for p from p1 down to 0 (Vidal et al. 2013's concatenation)."""
+    r[p..end], for p from p1 down to 0 (Vidal et al. 2013's concatenation). Pricing a move
+    needs only the warp and the latest start; the earliest start and the duration complete
+    the data (what a route-duration limit would be priced with)."""
     last = r.shape[0] - 1
     if p1 >= last:
         v = r[last]
@@ -289,8 +291,8 @@ def local_search(r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb,
     # pragma: no cover - compiled
     """First-improvement descent on length + penalty x warp over the active customers:
     relocating blocks of 1-3 customers next to a granular neighbour, swapping with one,
-    and reversing the path up to one. A customer becomes active again when a move touches it
-    or one of its neighbours."""
+    and reversing the path up to one. A customer becomes active again when a move changes one
+    of its arcs; the descent stops between passes once ``deadline`` has passed."""
     last = r.shape[0] - 1
     n = last - 1
     improved_any = True
