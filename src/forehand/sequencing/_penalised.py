@@ -46,11 +46,15 @@ def granular_neighbours(D, ready, late, k):  # pragma: no cover - compiled
             if v == u or v == 0:
                 prox[v] = np.inf
                 continue
-            a = D[u, v] + 0.2 * max(ready[v] - D[u, v] - late[u], 0.0) + max(
-                ready[u] + D[u, v] - late[v], 0.0
+            a = (
+                D[u, v]
+                + 0.2 * max(ready[v] - D[u, v] - late[u], 0.0)
+                + max(ready[u] + D[u, v] - late[v], 0.0)
             )
-            b = D[v, u] + 0.2 * max(ready[u] - D[v, u] - late[v], 0.0) + max(
-                ready[v] + D[v, u] - late[u], 0.0
+            b = (
+                D[v, u]
+                + 0.2 * max(ready[u] - D[v, u] - late[v], 0.0)
+                + max(ready[v] + D[v, u] - late[u], 0.0)
             )
             prox[v] = min(a, b)
         order = np.argsort(prox)
@@ -201,9 +205,7 @@ def _swap_delta(r, i, j, D):  # pragma: no cover - compiled
     if j == i + 1:
         return D[a, v] + D[v, u] + D[u, b] - D[a, u] - D[u, v] - D[v, b]
     c, d = r[i + 1], r[j - 1]
-    return (
-        D[a, v] + D[v, c] + D[d, u] + D[u, b] - D[a, u] - D[u, c] - D[d, v] - D[v, b]
-    )
+    return D[a, v] + D[v, c] + D[d, u] + D[u, b] - D[a, u] - D[u, c] - D[d, v] - D[v, b]
 
 
 @numba.njit(cache=True)
@@ -286,8 +288,9 @@ def ruin_recreate(r, pos, n_remove, neigh, penalty, D, ready, late, ft, fw, fd, 
 
 
 @numba.njit(cache=True)
-def local_search(r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd,
-                 deadline):
+def local_search(
+    r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd, deadline
+):
     # pragma: no cover - compiled
     """First-improvement descent on length + penalty x warp over the active customers:
     relocating blocks of 1-3 customers next to a granular neighbour, swapping with one,
@@ -382,8 +385,25 @@ def _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb,
 
 
 @numba.njit(cache=True)
-def penalised_ils(route, D, ready, late, neigh, deadline, target, max_remove, history_length,
-                  restart_after, feasible_share, penalty_start, t0, hist_t, hist_c, n_hist, best_so_far):
+def penalised_ils(
+    route,
+    D,
+    ready,
+    late,
+    neigh,
+    deadline,
+    target,
+    max_remove,
+    history_length,
+    restart_after,
+    feasible_share,
+    penalty_start,
+    t0,
+    hist_t,
+    hist_c,
+    n_hist,
+    best_so_far,
+):
     # fmt: skip  # pragma: no cover - compiled
     """Iterated local search from the feasible ``route`` (improved in place to the best
     feasible tour found) until ``deadline`` or ``target``; returns (cost, history length,
