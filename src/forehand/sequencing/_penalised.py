@@ -30,6 +30,8 @@ import numpy as np
 from ._timing import EPS, now
 
 FEASIBLE_WARP = 1e-9  # time warp below this is rounding, not lateness (checked exactly after)
+FEASIBLE_SHARE = 0.65  # PyVRP's target share of feasible local optima (+-5 %)
+PENALTY_START = 1.0  # per unit of time warp: a late minute costs a minute of travel
 
 
 @numba.njit(cache=True)

@@ -169,8 +169,8 @@ def _penalised_search(data: ProblemData, params: GVNSParams, route: np.ndarray, 
     _penalised.seed(np.uint32(seed % 2**32))
     cost, n_hist, _ = _penalised.penalised_ils(
         improved, data.durations, ready, late, neighbours, deadline, target,
-        params.ils_max_remove, params.ils_history, params.ils_patience, 0.65, 1.0, t0, hist_t, hist_c, n_hist,
-        best_so_far,
+        params.ils_max_remove, params.ils_history, params.ils_patience, _penalised.FEASIBLE_SHARE,
+        _penalised.PENALTY_START, t0, hist_t, hist_c, n_hist, best_so_far,
     )  # fmt: skip
     return (improved if cost < best_so_far else route), n_hist
 
