@@ -33,10 +33,10 @@ def arrays(data: ProblemData):
 
 def state(route, D, ready, late):
     size = route.shape[0]
-    ft, fw, fd, fb, sw, se, sl, sd = (np.empty(size) for _ in range(8))
+    ft, fw, fd, fb, sw, sl = (np.empty(size) for _ in range(6))
     pos = np.empty(size - 1, dtype=np.int64)
-    P._refresh(route, pos, 0, size - 1, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd)
-    return pos, (ft, fw, fd, fb, sw, se, sl, sd)
+    P._refresh(route, pos, 0, size - 1, D, ready, late, ft, fw, fd, fb, sw, sl)
+    return pos, (ft, fw, fd, fb, sw, sl)
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,7 @@ def test_prefix_and_suffix_agree_on_the_warp_and_on_feasibility(wide):
     rng = np.random.default_rng(0)
     for _ in range(20):
         route = random_route(rng, wide)
-        _, (ft, fw, fd, fb, sw, se, sl, sd) = state(route, D, ready, late)
+        _, (ft, fw, fd, fb, sw, sl) = state(route, D, ready, late)
         expected = warp_from_scratch(route, D, ready, late)
         assert expected > 0
         assert fw[-1] == pytest.approx(expected, rel=1e-12)
@@ -72,10 +72,9 @@ def test_every_move_prices_the_warp_of_the_tour_it_makes(wide):
     D, ready, late = arrays(wide)
     rng = np.random.default_rng(1)
     last = wide.num_nodes
-    checked = 0
     for _ in range(300):
         route = random_route(rng, wide)
-        _, (ft, fw, fd, fb, sw, se, sl, sd) = state(route, D, ready, late)
+        _, (ft, fw, fd, fb, sw, sl) = state(route, D, ready, late)
         i, j = sorted(rng.choice(np.arange(1, last), size=2, replace=False))
         moved = route.copy()
         moved[i], moved[j] = moved[j], moved[i]
@@ -101,8 +100,6 @@ def test_every_move_prices_the_warp_of_the_tour_it_makes(wide):
         P._apply_block_move(block_moved, start, length, target)
         assert sorted(block_moved) == sorted(route)
         assert warp == pytest.approx(warp_from_scratch(block_moved, D, ready, late), rel=1e-9)
-        checked += 1
-    assert checked == 300
 
 
 def test_ruin_and_recreate_keeps_a_permutation_and_its_bookkeeping(wide):
@@ -115,10 +112,10 @@ def test_ruin_and_recreate_keeps_a_permutation_and_its_bookkeeping(wide):
     P.seed(np.uint32(3))
     for removed in (1, 5, 15):
         route = random_route(rng, wide)
-        pos, (ft, fw, fd, fb, sw, se, sl, sd) = state(route, D, ready, late)
+        pos, (ft, fw, fd, fb, sw, sl) = state(route, D, ready, late)
         active = np.zeros(wide.num_nodes, dtype=np.bool_)
         P.ruin_recreate(route, pos, removed, neighbours, 1.0, D, ready, late, ft, fw, fd, fb, sw,
-                        se, sl, sd, active)  # fmt: skip
+                        sl, active)  # fmt: skip
         assert route[0] == 0 and route[-1] == 0
         assert sorted(route[1:-1]) == list(range(1, wide.num_nodes))
         assert np.all(pos[route[1:-1]] == np.arange(1, wide.num_nodes))

@@ -91,30 +91,22 @@ def _prefix(r, p0, D, ready, late, ft, fw, fd, fb):  # pragma: no cover - compil
 
 
 @numba.njit(cache=True)
-def _suffix(r, p1, D, ready, late, sw, se, sl, sd):  # pragma: no cover - compiled
-    """Time-warp segment data (warp, earliest and latest start, duration) of every suffix
-    r[p..end], for p from p1 down to 0 (Vidal et al. 2013's concatenation). Pricing a move
-    needs only the warp and the latest start; the earliest start and the duration complete
-    the data (what a route-duration limit would be priced with)."""
+def _suffix(r, p1, D, ready, late, sw, sl):  # pragma: no cover - compiled
+    """Time warp and latest start of every suffix r[p..end], for p from p1 down to 0 (the
+    part of Vidal et al. 2013's segment data that prices a move: the earliest start and the
+    duration matter only to a route-duration limit, which the TSPTW has not)."""
     last = r.shape[0] - 1
     if p1 >= last:
-        v = r[last]
         sw[last] = 0.0
-        se[last] = ready[v]
-        sl[last] = late[v]
-        sd[last] = 0.0
+        sl[last] = late[r[last]]
         p1 = last - 1
     for p in range(p1, -1, -1):
         v = r[p]
         c = D[v, r[p + 1]]
         # node v (duration 0, warp 0, window [ready, late]) joined to the suffix after it
-        delta = c
-        wait = max(se[p + 1] - delta - late[v], 0.0)
-        warp = max(ready[v] + delta - sl[p + 1], 0.0)
-        sd[p] = sd[p + 1] + c + wait
+        warp = max(ready[v] + c - sl[p + 1], 0.0)
         sw[p] = sw[p + 1] + warp
-        se[p] = max(se[p + 1] - delta, ready[v]) - wait
-        sl[p] = min(sl[p + 1] - delta, late[v]) + warp
+        sl[p] = min(sl[p + 1] - c, late[v]) + warp
 
 
 @numba.njit(cache=True)
@@ -136,11 +128,11 @@ def _join(t, w, prev, b, r, D, sw, sl):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _refresh(r, pos, lo, hi, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd):  # pragma: no cover
+def _refresh(r, pos, lo, hi, D, ready, late, ft, fw, fd, fb, sw, sl):  # pragma: no cover
     for p in range(lo, hi + 1):
         pos[r[p]] = p
     _prefix(r, lo, D, ready, late, ft, fw, fd, fb)
-    _suffix(r, hi, D, ready, late, sw, se, sl, sd)
+    _suffix(r, hi, D, ready, late, sw, sl)
 
 
 @numba.njit(cache=True)
@@ -245,7 +237,7 @@ def _best_insertion(r, m, u, penalty, D, ready, late, ft, fw, fd, sw, sl):  # pr
 
 
 @numba.njit(cache=True)
-def ruin_recreate(r, pos, n_remove, neigh, penalty, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd,
+def ruin_recreate(r, pos, n_remove, neigh, penalty, D, ready, late, ft, fw, fd, fb, sw, sl,
                   active):  # fmt: skip  # pragma: no cover - compiled
     """Remove a random customer and its ``n_remove - 1`` nearest neighbours, then put each
     back, in random order, where it costs least; marks them active."""
@@ -271,7 +263,7 @@ def ruin_recreate(r, pos, n_remove, neigh, penalty, D, ready, late, ft, fw, fd, 
     m -= 1  # r[0..m] is the reduced route, r[m] the closing depot
     np.random.shuffle(removed[:k])
     _prefix(r[: m + 1], 0, D, ready, late, ft, fw, fd, fb)
-    _suffix(r[: m + 1], m, D, ready, late, sw, se, sl, sd)
+    _suffix(r[: m + 1], m, D, ready, late, sw, sl)
     for q in range(k):
         u = removed[q]
         p = _best_insertion(r, m, u, penalty, D, ready, late, ft, fw, fd, sw, sl)
@@ -279,20 +271,18 @@ def ruin_recreate(r, pos, n_remove, neigh, penalty, D, ready, late, ft, fw, fd, 
             r[s + 1] = r[s]
         r[p + 1] = u
         # The suffixes after u are unchanged, one place further along.
-        for arr in (sw, se, sl, sd):
+        for arr in (sw, sl):
             arr[p + 2 : m + 2] = arr[p + 1 : m + 1].copy()
         m += 1
         _prefix(r[: m + 1], p + 1, D, ready, late, ft, fw, fd, fb)
-        _suffix(r[: m + 1], p + 1, D, ready, late, sw, se, sl, sd)
+        _suffix(r[: m + 1], p + 1, D, ready, late, sw, sl)
         active[u] = True
     for p in range(last + 1):
         pos[r[p]] = p
 
 
 @numba.njit(cache=True)
-def local_search(
-    r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd, deadline
-):
+def local_search(r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, sl, deadline):
     # pragma: no cover - compiled
     """First-improvement descent on length + penalty x warp over the active customers:
     relocating blocks of 1-3 customers next to a granular neighbour, swapping with one,
@@ -309,7 +299,7 @@ def local_search(
                 continue
             active[u] = False
             moved = _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb,
-                                      sw, se, sl, sd, active)  # fmt: skip
+                                      sw, sl, active)  # fmt: skip
             if moved:
                 improved_any = True
 
@@ -327,7 +317,7 @@ def _activate(active, a, b, c, d, e, f):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd,
+def _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb, sw, sl,
                       active):  # fmt: skip  # pragma: no cover - compiled
     last = r.shape[0] - 1
     warp_now = fw[last]
@@ -352,7 +342,7 @@ def _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb,
                 if delta + penalty * (w - warp_now) < -EPS:
                     _activate(active, r[i - 1], first, tail, r[i + length], r[j], r[j + 1])
                     lo, hi = _apply_block_move(r, i, length, j)
-                    _refresh(r, pos, lo, hi, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd)
+                    _refresh(r, pos, lo, hi, D, ready, late, ft, fw, fd, fb, sw, sl)
                     return True
         # Swap u and v.
         a, b = (i, jv) if i < jv else (jv, i)
@@ -365,7 +355,7 @@ def _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb,
                 x = r[a]
                 r[a] = r[b]
                 r[b] = x
-                _refresh(r, pos, a, b, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd)
+                _refresh(r, pos, a, b, D, ready, late, ft, fw, fd, fb, sw, sl)
                 return True
         # 2-opt making u -> v an arc (v after u) or v -> u (v before u).
         if jv > i + 1:
@@ -381,7 +371,7 @@ def _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb,
             if delta + penalty * (w - warp_now) < -EPS:
                 _activate(active, r[a - 1], r[a], r[a], r[b], r[b], r[b + 1])
                 r[a : b + 1] = r[a : b + 1][::-1].copy()
-                _refresh(r, pos, a, b, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd)
+                _refresh(r, pos, a, b, D, ready, late, ft, fw, fd, fb, sw, sl)
                 return True
     return False
 
@@ -414,12 +404,12 @@ def penalised_ils(
     n = last - 1
     size = last + 1
     ft, fw, fd, fb = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
-    sw, se, sl, sd = np.empty(size), np.empty(size), np.empty(size), np.empty(size)
+    sw, sl = np.empty(size), np.empty(size)
     pos = np.empty(last, dtype=np.int64)
     active = np.zeros(last, dtype=np.bool_)
     cur = route.copy()
     cand = route.copy()
-    _refresh(cur, pos, 0, last, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd)
+    _refresh(cur, pos, 0, last, D, ready, late, ft, fw, fd, fb, sw, sl)
     cur_d, cur_w = fd[last], fw[last]
     best_d = cur_d if cur_w <= FEASIBLE_WARP else np.inf
     penalty = penalty_start
@@ -431,7 +421,7 @@ def penalised_ils(
     hist_at = 0
     feas_count = 0
     registered = 0
-    since_best = 0
+    since_improvement = 0
     patience = restart_after
     iters = 0
     max_remove = max(1, min(max_remove, n - 1))
@@ -439,24 +429,24 @@ def penalised_ils(
         if now() > deadline:
             break
         iters += 1
-        if since_best >= patience:
+        if since_improvement >= patience:
             # Stuck in one basin (on Gendreau n80w200.001 half the seeds reach 490 in 0.1 s,
             # the others stay at 491-492 for 100 000 iterations): start over from a random
             # tour, each time more patient.
             cur[1:last] = np.random.permutation(n) + 1
-            _refresh(cur, pos, 0, last, D, ready, late, ft, fw, fd, fb, sw, se, sl, sd)
+            _refresh(cur, pos, 0, last, D, ready, late, ft, fw, fd, fb, sw, sl)
             cur_d, cur_w = fd[last], fw[last]
             init_d = cur_d + penalty * cur_w
             patience = int(patience * 1.5)
             run_best = np.inf
             hist_ok[:] = False
             hist_at = 0
-            since_best = 0
+            since_improvement = 0
         cand[:] = cur
         ruin_recreate(cand, pos, np.random.randint(1, max_remove + 1), neigh, penalty, D, ready,
-                      late, ft, fw, fd, fb, sw, se, sl, sd, active)  # fmt: skip
-        local_search(cand, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, se, sl,
-                     sd, deadline)  # fmt: skip
+                      late, ft, fw, fd, fb, sw, sl, active)  # fmt: skip
+        local_search(cand, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, sl,
+                     deadline)  # fmt: skip
         cand_d, cand_w = fd[last], fw[last]
         feasible = cand_w <= FEASIBLE_WARP
         feas_count += feasible
@@ -469,19 +459,19 @@ def penalised_ils(
                 penalty = max(penalty * 0.9, 0.1)
             feas_count = 0
             registered = 0
-        since_best += 1
+        since_improvement += 1
         if feasible and cand_d < run_best - EPS:
             run_best = cand_d
-            since_best = 0
+            since_improvement = 0
         if feasible and cand_d < best_d - EPS:
             route[:] = cand
             best_d = cand_d
-            since_best = 0
+            since_improvement = 0
             # A new best: a full descent from it may improve it further, or trade length for
             # lateness (then the candidate goes on, infeasible, as in PyVRP).
             active[:] = True
             local_search(cand, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb,
-                         sw, se, sl, sd, deadline)  # fmt: skip
+                         sw, sl, deadline)  # fmt: skip
             cand_d, cand_w = fd[last], fw[last]
             if cand_w <= FEASIBLE_WARP and cand_d < best_d - EPS:
                 route[:] = cand

@@ -52,7 +52,10 @@ def solve(
         return Result(plan, time.perf_counter() - started, "forehand-gvns", seed, 1, history)
     from . import _optimisation as kernels  # compiled on first use, cached on disk
 
-    _load_kernels(kernels, params)
+    # Only a timed run with one window per node uses the penalised ILS.
+    use_ils = params.ils_after is not None and time_limit is not None
+    use_ils = use_ils and not data.has_multiple_windows
+    _load_kernels(kernels, params, use_ils)
     loaded = time.perf_counter()  # the time limit counts from here: the load is reported apart
     warm = np.empty(0, dtype=np.int64)
     if initial_tour is not None:
@@ -68,8 +71,6 @@ def solve(
                               load_seconds=loaded - started)  # fmt: skip
     t0 = kernels.now()
     deadline = t0 + (time_limit if time_limit is not None else 1e18)
-    use_ils = params.ils_after is not None and time_limit is not None
-    use_ils = use_ils and not data.has_multiple_windows
     gvns_deadline = t0 + time_limit * params.ils_after if use_ils else deadline
     route, n_hist, starts, hist_t, hist_c = _search(kernels, data, params, warm, gvns_deadline,
                                                    target_cost, seed)  # fmt: skip
@@ -176,24 +177,30 @@ def _penalised_search(data: ProblemData, params: GVNSParams, route: np.ndarray, 
 
 
 _LOADED = False
+_ILS_LOADED = False
 
 
-def _load_kernels(kernels, params: GVNSParams) -> None:
+def _load_kernels(kernels, params: GVNSParams, with_ils: bool) -> None:
     """Load (the first time ever: compile) the search kernels now, with one search on a
     two-customer instance through the same call, so a time limit bounds the search and not
-    numba's start-up (about 0.4 s from the cache, 15-30 s to compile), which
-    ``Result.load_seconds`` reports."""
-    global _LOADED
-    if _LOADED:
+    numba's start-up (about 0.5 s from the cache, 20-30 s to compile), which
+    ``Result.load_seconds`` reports. ``with_ils``: the penalised ILS's kernels too, loaded
+    by the first run that uses them (about 10 s of the compile)."""
+    global _LOADED, _ILS_LOADED
+    if _LOADED and (_ILS_LOADED or not with_ils):  # a replan's hot path: nothing to do
         return
     durations = np.array([[0.0, 1.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 0.0]])
     tiny = ProblemData.from_windows(durations, [0.0] * 3, [100.0] * 3)
+    if with_ils and not _ILS_LOADED:  # (DynamicVNS and the planners never load these)
+        hist = np.zeros(4)
+        route = np.array([0, 2, 1, 0], dtype=np.int64)
+        _penalised_search(tiny, params, route, kernels.now() + 0.001, 2.0, 0, kernels.now(),
+                          hist, hist.copy(), 0)  # fmt: skip
+        _ILS_LOADED = True
+    if _LOADED:
+        return
     for warm in (np.empty(0, dtype=np.int64), np.array([0, 1, 2, 0], dtype=np.int64)):
         _search(kernels, tiny, params.with_(num_starts=1), warm, kernels.now() + 1.0, None, 0)
-    hist = np.zeros(4)
-    route = np.array([0, 2, 1, 0], dtype=np.int64)
-    _penalised_search(tiny, params, route, kernels.now() + 0.001, 2.0, 0, kernels.now(), hist,
-                      hist.copy(), 0)  # fmt: skip
     # What a solve and a warm start's repair call from Python load on their first call, too
     # (the repair's insertion took 7 ms in a first dynamic cycle).
     _timed_plan(tiny, np.array([0, 1, 2, 0], dtype=np.int64))
