@@ -31,7 +31,13 @@ from ._timing import EPS, now
 
 FEASIBLE_WARP = 1e-9  # time warp below this is rounding, not lateness (checked exactly after)
 FEASIBLE_SHARE = 0.65  # PyVRP's target share of feasible local optima (+-5 %)
-PENALTY_START = 1.0  # per unit of time warp: a late minute costs a minute of travel
+# Per unit of time warp, at the start. The search starts from the GVNS's feasible local optimum:
+# a lenient start lets late acceptance drift from it into late tours while the penalty manager
+# climbs (from 1.0 the first better tour of da Silva-Urrutia n200w300.001 came after 0.7-0.9 s,
+# from 100 after 0.01-0.04 s; tried 1, 10, 30, 100, 300, 1000 on 9-35 shared instances). The
+# manager then brings it down to the instance's level (measured 1-3 on Gendreau and Dumas,
+# 20-90 on da Silva-Urrutia).
+PENALTY_START = 100.0
 
 
 @numba.njit(cache=True)

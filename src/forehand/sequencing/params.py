@@ -79,15 +79,19 @@ class GVNSParams:
         """Settings for a run bounded by a time limit rather than a number of starts.
 
         Unlimited starts, 15 levels, and each start 1.5x more patient than the one before (up to
-        8n failures per level) for the first 5 % of the limit: early starts are as short as the
+        8n failures per level) for the first 1 % of the limit: early starts are as short as the
         paper's, so easy instances finish at once (on the tight sets in milliseconds). The rest
         of the limit goes to the penalised ILS from the best tour (``ils_after``): on the
         wide-window tail (da Silva-Urrutia w300-w500, Gendreau w200, Ohlmann-Thomas) the
         GVNS's tours are local optima of every feasible move, and a search through late tours
-        leaves them (benchmarks/results/tsptw_vs_pyvrp_*.md has the full-set numbers).
+        leaves them (benchmarks/results/tsptw_vs_pyvrp_*.md has the full-set numbers). 1 %, not
+        5 %: on 35 shared instances (5 s, seed 0: the 26 slowest of the other sets and 9 da
+        Silva-Urrutia w200-w400) the median time to the best-known cost was 0.42 s at 1 %,
+        0.71 s at 5 %, 0.61 s at 0.2 % and 0.71 s at 0 (the ILS from the GVNS's first feasible
+        tour), 31, 31, 31 and 30 of 35 reached.
         """
         values = dict(num_starts=None, level_max=15, tries_per_level=30, tries_growth=1.5,
-                      ils_after=0.05)  # fmt: skip
+                      ils_after=0.01)  # fmt: skip
         values.update(changes)
         # TOML has no null: the string "none" stands for None (e.g. num_starts = "none").
         return cls(**{k: None if v == "none" else v for k, v in values.items()})
