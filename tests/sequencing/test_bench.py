@@ -6,9 +6,12 @@ from pathlib import Path
 import pytest
 
 from forehand.sequencing.bench.dynamic import (
+    DynamicRow,
     build_sequences,
     format_table2,
+    ratio_interval,
     read_best_tours,
+    row_ratios,
     run_table2,
 )
 from forehand.sequencing.bench.tsptw import (
@@ -134,6 +137,35 @@ def test_table2_protocol_reaches_reference_costs():
     assert {r.method for r in rows} == {"dynamicvns", "gvns"}
     assert all(r.reached_reference for r in rows)
     assert "ready" in format_table2(rows)
+
+
+def _table2_rows(times: dict[str, tuple[list[float], list[float]]]) -> list[DynamicRow]:
+    """Rows of one init from {sequence: (DynamicVNS times, GVNS times)}."""
+    return [
+        DynamicRow("random", method, seq, rep, t, t, True)
+        for seq, (dyn, cold) in times.items()
+        for method, ts in (("dynamicvns", dyn), ("gvns", cold))
+        for rep, t in enumerate(ts)
+    ]
+
+
+def test_ratio_interval_resamples_sequences_not_repeats():
+    """Sequences that all run 3x faster warm give exactly [3, 3]; one sequence whose warm
+    repeats are trapped (as on Gendreau n40w200.003) pulls the point ratio below 1 while the
+    interval, over sequences, reaches well above it; an init without both methods is refused."""
+    steady = {f"s{k}": ([1.0 + k, 1.0 + k], [3.0 + 3 * k, 3.0 + 3 * k]) for k in range(6)}
+    rows = _table2_rows(steady)
+    assert row_ratios(rows)["random"] == pytest.approx(3.0)
+    assert ratio_interval(rows, "random") == pytest.approx((3.0, 3.0))
+    trapped = {f"s{k}": ([1.0], [3.0]) for k in range(15)} | {"trap": ([80.0, 80.0], [30.0, 30.0])}
+    rows = _table2_rows(trapped)
+    lo, hi = ratio_interval(rows, "random")
+    assert row_ratios(rows)["random"] < 1.0 < hi
+    assert lo < row_ratios(rows)["random"]
+    assert hi > 2.5  # the resamples without the trapped sequence
+    with pytest.raises(ValueError, match="'due'"):
+        ratio_interval(rows, "due")
+    assert "95 % CI" in format_table2(rows)
 
 
 def test_paired_comparison_counts_wins_ties_and_losses_run_for_run():

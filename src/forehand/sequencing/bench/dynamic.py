@@ -18,6 +18,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ..dynamic import DynamicInstance
 from ..dynamic_vns import DynamicVNSParams, solve_dynamic
 from ..params import INIT_STRATEGIES, GVNSParams
@@ -126,11 +128,39 @@ def row_ratios(rows: Sequence[DynamicRow]) -> dict[str, float]:
     return out
 
 
+def ratio_interval(rows: Sequence[DynamicRow], init: str, level: float = 0.95,
+                   resamples: int = 2000, seed: int = 0) -> tuple[float, float]:  # fmt: skip
+    """Bootstrap interval of an init's 'ratio', resampling *sequences* (a sequence's repeats
+    share its cycles, so they are not independent draws). On 16 wide-window sequences one
+    basin-trapped repeat moved the mean by 2x (Gendreau n40w200.003: 24-243 ms over 5 repeats),
+    so the point ratio alone says little about a row."""
+    per_sequence: dict[str, dict[str, list[float]]] = {}
+    for r in rows:
+        if r.init == init:
+            per_sequence.setdefault(r.sequence, {}).setdefault(r.method, []).append(
+                r.warm_cycles_time
+            )
+    pairs = [
+        (statistics.fmean(m["gvns"]), statistics.fmean(m["dynamicvns"]))
+        for m in per_sequence.values()
+        if m.get("gvns") and m.get("dynamicvns")
+    ]
+    if not pairs:
+        raise ValueError(f"no sequence has runs of both methods for init {init!r}")
+    cold, dyn = np.array(pairs).T
+    picks = np.random.default_rng(seed).integers(0, len(pairs), size=(resamples, len(pairs)))
+    ratios = cold[picks].sum(axis=1) / np.maximum(dyn[picks].sum(axis=1), 1e-12)
+    tail = 100 * (1 - level) / 2
+    lo, hi = np.percentile(ratios, [tail, 100 - tail])
+    return float(lo), float(hi)
+
+
 def format_table2(rows: Sequence[DynamicRow]) -> str:
-    """One line per init; 'at ref' = the share of each method's runs that ended at the
-    reference cost in every cycle (a run that did not stopped at the time cap)."""
+    """One line per init; '95 % CI' = :func:`ratio_interval`; 'at ref' = the share of each
+    method's runs that ended at the reference cost in every cycle (a run that did not stopped
+    at the time cap)."""
     lines = [
-        f"{'init':7s} {'DynamicVNS s':>13s} {'GVNS s':>10s} {'ratio':>7s} "
+        f"{'init':7s} {'DynamicVNS s':>13s} {'GVNS s':>10s} {'ratio':>7s} {'95 % CI':>12s} "
         f"{'DynVNS all s':>13s} {'GVNS all s':>11s} {'ratio all':>9s} "
         f"{'DynVNS at ref':>13s} {'GVNS at ref':>11s}",
     ]
@@ -145,8 +175,9 @@ def format_table2(rows: Sequence[DynamicRow]) -> str:
         c_all = statistics.fmean(r.total_time for r in cold)
         d_ref = 100 * sum(r.reached_reference for r in dyn) / len(dyn)
         c_ref = 100 * sum(r.reached_reference for r in cold) / len(cold)
+        lo, hi = ratio_interval(rows, init)
         lines.append(
-            f"{init:7s} {d_warm:13.5f} {c_warm:10.5f} {ratio:6.1f}x "
+            f"{init:7s} {d_warm:13.5f} {c_warm:10.5f} {ratio:6.1f}x {f'{lo:.1f}-{hi:.1f}x':>12s} "
             f"{d_all:13.5f} {c_all:11.5f} {c_all / d_all:8.1f}x {d_ref:12.1f}% {c_ref:10.1f}%"
         )
     return "\n".join(lines)
