@@ -67,6 +67,10 @@ class ProblemData:
         object.__setattr__(self, "tw_start", _frozen(np.array(starts, dtype=np.float64)))
         object.__setattr__(self, "tw_end", _frozen(np.array(ends, dtype=np.float64)))
         object.__setattr__(self, "tw_ptr", _frozen(ptr))
+        # Kept, not recomputed per access: a 20-customer warm replan read them ~10 times
+        # (about 5 us of fancy indexing each, a tenth of the replan).
+        object.__setattr__(self, "_ready", _frozen(self.tw_start[ptr[:-1]]))
+        object.__setattr__(self, "_due", _frozen(self.tw_end[ptr[1:] - 1]))
 
     @classmethod
     def _prevalidated(
@@ -106,13 +110,13 @@ class ProblemData:
 
     @property
     def ready(self) -> np.ndarray:
-        """Earliest start of each node's first window."""
-        return self.tw_start[self.tw_ptr[:-1]]
+        """Earliest start of each node's first window (read-only)."""
+        return self._ready
 
     @property
     def due(self) -> np.ndarray:
-        """Latest end of each node's last window."""
-        return self.tw_end[self.tw_ptr[1:] - 1]
+        """Latest end of each node's last window (read-only)."""
+        return self._due
 
     @property
     def has_multiple_windows(self) -> bool:
