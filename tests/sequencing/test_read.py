@@ -89,6 +89,23 @@ def test_best_known_tours_are_feasible_at_listed_cost(set_name, best_known, inst
             assert round(plan.cost, 4) == listed, name
 
 
+IMPROVED_TOURS = Path(__file__).parent / "data" / "improved_tours.txt"
+
+
+def test_improved_tours_are_feasible_and_below_the_listed_best_known(best_known, instances):
+    """Tours forehand found below the shared best-known costs (LKH-3's, for da Silva-Urrutia)
+    evaluate feasible, to exactly the cost their file gives, and below the listed value."""
+    lines = [line.split() for line in IMPROVED_TOURS.read_text().splitlines()]
+    entries = [line for line in lines if line and not line[0].startswith("#")]
+    assert entries
+    for set_name, name, written, *tour in entries:
+        data = instances[(set_name, name)]
+        plan = evaluate(data, tuple(int(c) for c in tour))
+        assert plan.feasible, (name, plan.late_nodes)
+        assert plan.cost == float(written), name
+        assert plan.cost < float(best_known[(set_name, name)]["best_known_cost"]), name
+
+
 def _raw_floor_problem(path: Path) -> ProblemData:
     """A da Silva instance with floor(euclid) distances and no triangle pass."""
     table = np.loadtxt(path, comments="#")
