@@ -67,6 +67,17 @@ def test_arrays_are_read_only():
         data.durations[0, 1] = 5.0
 
 
+def test_ready_and_due_are_first_and_last_window_ends_and_read_only():
+    """With two windows a node is ready at its first window's start and due at its last
+    window's end; the kept arrays cannot be changed in place (they are shared by every call)."""
+    data = ProblemData(THREE, (((0.0, 50.0),), ((2.0, 4.0), (7.0, 9.0)), ((1.0, 6.0),)))
+    assert data.ready.tolist() == [0.0, 2.0, 1.0]
+    assert data.due.tolist() == [50.0, 9.0, 6.0]
+    for array in (data.ready, data.due):
+        with pytest.raises(ValueError):
+            array[1] = 0.0
+
+
 def test_depot_only_instance_evaluates_to_empty_feasible_plan():
     """N = 1: the empty tour costs 0, is feasible, and returns at the depot's ready time."""
     data = ProblemData(np.zeros((1, 1)), (((3.0, 10.0),),))

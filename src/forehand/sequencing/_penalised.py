@@ -34,7 +34,7 @@ FEASIBLE_SHARE = 0.65  # PyVRP's target share of feasible local optima (+-5 %)
 # Per unit of time warp, at the start. The search starts from the GVNS's feasible local optimum:
 # a lenient start lets late acceptance drift from it into late tours while the penalty manager
 # climbs (from 1.0 the first better tour of da Silva-Urrutia n200w300.001 came after 0.7-0.9 s,
-# from 100 after 0.01-0.04 s; tried 1, 10, 30, 100, 300, 1000 on 9-35 shared instances). The
+# from 100 after 0.004-0.04 s; tried 1, 10, 30, 100, 300, 1000 on 9-35 shared instances). The
 # manager then brings it down to the instance's level (measured 1-3 on Gendreau and Dumas,
 # 20-90 on da Silva-Urrutia).
 PENALTY_START = 100.0

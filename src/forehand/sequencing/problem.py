@@ -67,8 +67,8 @@ class ProblemData:
         object.__setattr__(self, "tw_start", _frozen(np.array(starts, dtype=np.float64)))
         object.__setattr__(self, "tw_end", _frozen(np.array(ends, dtype=np.float64)))
         object.__setattr__(self, "tw_ptr", _frozen(ptr))
-        # Kept, not recomputed per access: a 20-customer warm replan read them ~10 times
-        # (about 5 us of fancy indexing each, a tenth of the replan).
+        # Kept, not recomputed per access: a warm 20-customer replan reads them several times
+        # (the repair, the search's set-up, the timing), about 5 us of fancy indexing each.
         object.__setattr__(self, "_ready", _frozen(self.tw_start[ptr[:-1]]))
         object.__setattr__(self, "_due", _frozen(self.tw_end[ptr[1:] - 1]))
 
