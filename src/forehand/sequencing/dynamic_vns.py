@@ -105,11 +105,10 @@ def repair(previous: Sequence[int], data: ProblemData, nodes: Sequence[int]) -> 
     route = np.array([0, *kept, 0], dtype=np.int64)
     present = set(kept)
     new = [k for k in range(1, len(nodes)) if k not in present]
-    due = data.due
-    new.sort(key=lambda k: due[k])
+    new.sort(key=lambda k: data.due[k])
     for k in new:
         route = cheapest_insertion(
-            route, k, data.durations, data.tw_start, data.tw_end, data.tw_ptr, due
+            route, k, data.durations, data.tw_start, data.tw_end, data.tw_ptr, data.due
         )
     return route[1:-1].tolist()
 

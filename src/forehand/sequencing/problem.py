@@ -41,6 +41,11 @@ class ProblemData:
     tw_start: np.ndarray = field(init=False, repr=False)
     tw_end: np.ndarray = field(init=False, repr=False)
     tw_ptr: np.ndarray = field(init=False, repr=False)
+    # Each node's first ready and last due time, kept rather than indexed out per access: a warm
+    # 20-customer replan reads them several times (the repair, the search's set-up, the timing),
+    # about 5 us of fancy indexing each.
+    _ready: np.ndarray = field(init=False, repr=False)
+    _due: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         where = f"instance {self.name!r}: " if self.name else ""
@@ -67,8 +72,6 @@ class ProblemData:
         object.__setattr__(self, "tw_start", _frozen(np.array(starts, dtype=np.float64)))
         object.__setattr__(self, "tw_end", _frozen(np.array(ends, dtype=np.float64)))
         object.__setattr__(self, "tw_ptr", _frozen(ptr))
-        # Kept, not recomputed per access: a warm 20-customer replan reads them several times
-        # (the repair, the search's set-up, the timing), about 5 us of fancy indexing each.
         object.__setattr__(self, "_ready", _frozen(self.tw_start[ptr[:-1]]))
         object.__setattr__(self, "_due", _frozen(self.tw_end[ptr[1:] - 1]))
 
