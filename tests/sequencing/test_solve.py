@@ -97,6 +97,44 @@ def test_kernel_cost_matches_exact_evaluation_on_asymmetric():
     assert cost == pytest.approx(evaluate(data, route[1:-1]).cost, abs=1e-9)
 
 
+def test_the_kernels_clock_is_perf_counters():
+    """Deadlines are set from Python and read in compiled code: one clock, to the microsecond."""
+    import time
+
+    from forehand.sequencing._timing import now
+
+    now()  # (loaded before timing)
+    before = time.perf_counter()
+    t = now()
+    after = time.perf_counter()
+    assert before - 1e-6 <= t <= after + 1e-6
+
+
+def test_a_shake_reports_the_moves_it_applied():
+    """A shake that applies no move leaves the route (and its times) as they were, which is
+    what lets the GVNS skip its descent; one that applies some changes the route."""
+    from forehand.sequencing import _optimisation as k
+    from forehand.sequencing._timing import init_schedule
+
+    data = read(SHARED / "Dumas" / "n100w20.001.txt")
+    route = np.array([0, *solve(data, seed=0, params=GVNSParams(num_starts=1)).plan.tour, 0])
+    arr, dep = np.empty(route.shape[0]), np.empty(route.shape[0])
+    init_schedule(route, arr, dep, data.durations, data.tw_start, data.tw_end, data.tw_ptr)
+    counts = []
+    for level in range(1, 200):
+        x, x_arr, x_dep = route.copy(), arr.copy(), dep.copy()
+        pos = np.empty(route.shape[0] - 1, dtype=np.int64)
+        pos[x[:-1]] = np.arange(route.shape[0] - 1)
+        applied = k.perturb(x, pos, x_arr, x_dep, 1 + level % 15, data.durations, data.tw_start,
+                            data.tw_end, data.tw_ptr, data.due)  # fmt: skip
+        counts.append(applied)
+        if applied == 0:
+            assert np.array_equal(x, route) and np.array_equal(x_dep, dep)
+        assert evaluate(data, tuple(x[1:-1])).feasible  # every applied move kept it feasible
+        assert np.all(pos[x[:-1]] == np.arange(route.shape[0] - 1))
+    assert 0 in counts and max(counts) > 0  # both kinds happen on tight windows
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_gvns_matches_brute_force_on_random_small(seed):
     """Random asymmetric instances with one or two windows per node: GVNS = brute force."""

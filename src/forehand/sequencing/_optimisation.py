@@ -33,24 +33,13 @@ def shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):  # pragma: no c
 
 
 @numba.njit(cache=True)
-def shift_delta(r, i, j, D):  # pragma: no cover - compiled
-    u = r[i]
-    prev = r[i - 1]
-    nxt = r[i + 1]
-    delta = D[prev, nxt] - D[prev, u] - D[u, nxt]
-    if j < i:
-        a = r[j - 1]
-        b = r[j]
-    else:
-        a = r[j]
-        b = r[j + 1]
-    return delta + D[a, u] + D[u, b] - D[a, b]
-
-
-@numba.njit(cache=True)
 def local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc, deadline):  # pragma: no cover
     """First-improvement 1-shift over customers in random order; returns the total gain.
-    Stops after the pass under way once ``deadline`` has passed."""
+    Stops after the pass under way once ``deadline`` has passed.
+
+    The cost of moving u from i to between a and b is its removal's (constant over the scan,
+    so read once per customer) plus D[a, u] + D[u, b] - D[a, b]: on 30 wide-window customers
+    a shake's descent evaluates about 3 000 of these and checks the time of 50."""
     last = r.shape[0] - 1
     n = last - 1
     gain = 0.0
@@ -62,11 +51,14 @@ def local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc, deadline):  # prag
         order = np.random.permutation(n) + 1
         for u in order:
             i = pos[u]
+            removal = D[r[i - 1], r[i + 1]] - D[r[i - 1], u] - D[u, r[i + 1]]
             moved = False
-            for j in range(i - 1, 0, -1):
-                if inc[u, r[j]]:
+            for j in range(i - 1, 0, -1):  # u goes between r[j - 1] and r[j]
+                b = r[j]
+                if inc[u, b]:
                     break
-                delta = shift_delta(r, i, j, D)
+                a = r[j - 1]
+                delta = removal + D[a, u] + D[u, b] - D[a, b]
                 if delta < -EPS and shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):
                     apply_shift(r, pos, i, j)
                     retime(r, arr, dep, j, D, tws, twe, twp)
@@ -74,10 +66,12 @@ def local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc, deadline):  # prag
                     moved = True
                     break
             if not moved:
-                for j in range(i + 1, last):
-                    if inc[r[j], u]:
+                for j in range(i + 1, last):  # u goes between r[j] and r[j + 1]
+                    a = r[j]
+                    if inc[a, u]:
                         break
-                    delta = shift_delta(r, i, j, D)
+                    b = r[j + 1]
+                    delta = removal + D[a, u] + D[u, b] - D[a, b]
                     if delta < -EPS and shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):
                         apply_shift(r, pos, i, j)
                         retime(r, arr, dep, i, D, tws, twe, twp)
@@ -269,10 +263,12 @@ def vnd(
 
 @numba.njit(cache=True)
 def perturb(r, pos, arr, dep, level, D, tws, twe, twp, due):  # pragma: no cover - compiled
-    """``2 * level`` attempts at a random 1-shift, each applied only if it stays feasible."""
+    """``2 * level`` attempts at a random 1-shift, each applied only if it stays feasible;
+    returns how many were applied."""
     n = r.shape[0] - 2
+    applied = 0
     if n < 2:
-        return
+        return applied
     for _ in range(2 * level):
         i = np.random.randint(1, n + 1)
         j = np.random.randint(1, n)
@@ -281,6 +277,8 @@ def perturb(r, pos, arr, dep, level, D, tws, twe, twp, due):  # pragma: no cover
         if shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):
             apply_shift(r, pos, i, j)
             retime(r, arr, dep, min(i, j), D, tws, twe, twp)
+            applied += 1
+    return applied
 
 
 @numba.njit(cache=True)
@@ -333,9 +331,14 @@ def gvns(
         x_arr[:] = arr
         x_dep[:] = dep
         x_pos[:] = pos
-        perturb(x, x_pos, x_arr, x_dep, level, D, tws, twe, twp, due)
-        vnd(x, x_pos, x_arr, x_dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc, deadline)
-        new = route_cost(x, D)
+        # A shake that applied no move left the local optimum as it was: its descent would
+        # find nothing, so it fails without one (on tight windows most random shifts are
+        # infeasible: da Silva-Urrutia n200w300 applied none in most shakes).
+        if perturb(x, x_pos, x_arr, x_dep, level, D, tws, twe, twp, due) > 0:
+            vnd(x, x_pos, x_arr, x_dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc, deadline)
+            new = route_cost(x, D)
+        else:
+            new = cost
         if new < cost - EPS:
             r[:] = x
             arr[:] = x_arr

@@ -8,20 +8,59 @@ in :class:`ProblemData`: node v owns ``tws[twp[v]:twp[v + 1]]`` / ``twe[...]``.
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 TOL = 1e-7  # same as problem.FEASIBILITY_TOLERANCE
 EPS = 1e-9  # a move must gain more than this to count as an improvement
 
+_CLOCK_MONOTONIC = 1  # Linux's id; time.perf_counter reads the same clock there
 
-@numba.njit(cache=True)
-def now() -> float:  # pragma: no cover - compiled
-    with numba.objmode(t="float64"):
-        t = time.perf_counter()
-    return t
+
+@intrinsic
+def _clock_monotonic(typingctx):  # pragma: no cover - compiled
+    """clock_gettime(CLOCK_MONOTONIC) called from compiled code, in seconds.
+
+    The symbol is linked by name, so the kernels stay cacheable (a ctypes pointer would not)."""
+
+    def codegen(context, builder, signature, args):
+        i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
+        timespec = ir.ArrayType(i64, 2)  # {tv_sec, tv_nsec} on 64-bit Linux
+        fnty = ir.FunctionType(i32, [i32, timespec.as_pointer()])
+        clock_gettime = cgutils.get_or_insert_function(builder.module, fnty, "clock_gettime")
+        ts = cgutils.alloca_once(builder, timespec)
+        builder.call(clock_gettime, [ir.Constant(i32, _CLOCK_MONOTONIC), ts])
+        zero = ir.Constant(i32, 0)
+        sec = builder.sitofp(builder.load(builder.gep(ts, [zero, zero])), f64)
+        nsec = builder.sitofp(builder.load(builder.gep(ts, [zero, ir.Constant(i32, 1)])), f64)
+        return builder.fadd(sec, builder.fmul(nsec, ir.Constant(f64, 1e-9)))
+
+    return types.float64(), codegen
+
+
+# (Under NUMBA_DISABLE_JIT the kernels run as Python, where an intrinsic cannot.)
+if sys.platform.startswith("linux") and sys.maxsize > 2**32 and not numba.config.DISABLE_JIT:
+
+    @numba.njit(cache=True)
+    def now() -> float:  # pragma: no cover - compiled
+        """Seconds on time.perf_counter's clock, read without leaving compiled code: 37 ns
+        here against 0.83 us through objmode, which was a fifth of a 25 us shake-and-descend
+        on 30 customers (the searches read the clock every pass)."""
+        return _clock_monotonic()
+
+else:  # elsewhere perf_counter's clock differs from CLOCK_MONOTONIC (macOS) or has no such call
+
+    @numba.njit(cache=True)
+    def now() -> float:  # pragma: no cover - compiled
+        with numba.objmode(t="float64"):
+            t = time.perf_counter()
+        return t
 
 
 @numba.njit(cache=True)
