@@ -190,3 +190,56 @@ def test_a_warm_start_at_the_target_returns_after_its_check():
     again = solve(data, initial_tour=best.tour, target_cost=726)
     assert again.tour == best.tour and again.num_starts == 1 and len(again.history) == 1
     np.testing.assert_array_equal(again.plan.start, evaluate(data, best.tour).start)
+
+
+def _reference_repair(previous, data, nodes):
+    """repair's rule in plain Python: present nodes in their old order, then each new node
+    (earliest due time first, ties by id) at its cheapest insertion."""
+    from forehand.sequencing._construction import cheapest_insertion
+
+    local = {v: k for k, v in enumerate(nodes)}
+    route = np.array([0, *[local[v] for v in previous if v in local and v != 0], 0])
+    new = sorted(
+        (k for k in range(1, len(nodes)) if k not in set(route)), key=lambda k: data.due[k]
+    )
+    for k in new:
+        route = cheapest_insertion(route, k, data.durations, data.tw_start, data.tw_end,
+                                   data.tw_ptr, data.due)  # fmt: skip
+    return route[1:-1].tolist()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_repair_follows_the_rule(seed):
+    """On sequences of Dumas n40 (nodes leaving, arriving and windows moving), the compiled
+    repair gives the tour the rule gives, and a DynamicVNS cycle starts from it."""
+    data = read(SHARED / "Dumas" / "n40w100.002.txt")
+    inst = make_sequence(data, TOURS["n40w100.002.txt"], seed=seed)
+    cold = solve_dynamic(inst, params=DynamicVNSParams(warm_start=False), seed=seed)
+    for k in range(1, inst.num_cycles):
+        cycle, problem = inst.cycles[k], inst.cycle_problem(k)
+        previous = cold.tours[k - 1]
+        assert repair(previous, problem, cycle.nodes) == _reference_repair(previous, problem,
+                                                                            cycle.nodes)  # fmt: skip
+
+
+def test_a_repaired_plan_at_the_target_ends_its_cycle():
+    """When the previous plan, repaired, is feasible and at the cycle's target, the cycle's
+    result is that tour after one start, timed as evaluate times it, its time counted."""
+    data = read(SHARED / "Dumas" / "n40w100.002.txt")
+    inst = make_sequence(data, TOURS["n40w100.002.txt"], seed=1)
+    first = solve_dynamic(inst, params=DynamicVNSParams(warm_start=False)).tours[0]
+    # A target every feasible tour meets: each warm cycle ends at its repair when feasible.
+    warm = solve_dynamic(inst, params=DynamicVNSParams(exact_up_to=0), initial_tour=first,
+                         target_costs=[1e9] * inst.num_cycles)  # fmt: skip
+    ended = 0
+    for k, cycle in enumerate(warm.cycles):
+        problem = inst.cycle_problem(k)
+        previous = first if k == 0 else warm.tours[k - 1]
+        expected = repair(previous, problem, inst.cycles[k].nodes)
+        if evaluate(problem, expected).feasible:
+            assert list(cycle.result.tour) == expected and cycle.result.num_starts == 1
+            np.testing.assert_array_equal(cycle.plan.start, evaluate(problem, expected).start)
+            assert cycle.result.runtime > 0 and cycle.repair_seconds > 0
+            ended += 1
+        assert cycle.result.is_feasible()
+    assert ended >= 3

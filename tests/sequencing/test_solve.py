@@ -220,6 +220,12 @@ def test_bad_arguments():
         solve(data, time_limit=0)
     with pytest.raises(ValueError, match="visits node 1 twice"):
         solve(data, initial_tour=[1] * 20)
+    with pytest.raises(ValueError, match="visits node 25, customers are 1..20"):
+        solve(data, initial_tour=[*range(1, 20), 25])
+    with pytest.raises(ValueError, match="has 20"):
+        solve(data, initial_tour=np.arange(1, 20))
+    with pytest.raises(ValueError, match="as integers, got float64"):
+        solve(data, initial_tour=[float(c) for c in range(1, 21)])
     with pytest.raises(ValueError, match="init must be one of"):
         solve(data, init="sideways")
     with pytest.raises(ValueError, match="needs a time_limit"):

@@ -22,6 +22,7 @@ from ._timing import (
     positions,
     retime,
     start_at,
+    timed_route,
 )
 
 INIT_RANDOM = 0
@@ -251,3 +252,49 @@ def cheapest_insertion(r, u, D, tws, twe, twp, due):  # pragma: no cover - compi
     out[best_p] = u
     out[best_p + 1 :] = r[best_p:]
     return out
+
+
+@numba.njit(cache=True)
+def repair_route(previous, nodes, D, tws, twe, twp, due):  # pragma: no cover - compiled
+    """The previous tour (node ids of the dynamic instance, depot omitted) as a route of the
+    cycle whose node ``k`` is ``nodes[k]``: absent nodes are dropped, the cycle's other
+    customers inserted one by one by :func:`cheapest_insertion`, earliest due time first
+    (ties by id)."""
+    n_nodes = D.shape[0]
+    size = 1
+    for v in nodes:
+        size = max(size, v + 1)
+    local = np.full(size, -1, dtype=np.int64)  # the dynamic instance's id -> the cycle's
+    for k in range(nodes.shape[0]):
+        local[nodes[k]] = k
+    present = np.zeros(n_nodes, dtype=np.bool_)
+    kept = np.empty(previous.shape[0], dtype=np.int64)
+    k = 0
+    for v in previous:
+        c = local[v] if 0 <= v < local.shape[0] else -1
+        if c > 0 and not present[c]:  # (local[0] = 0: the depot is never a stop)
+            present[c] = True
+            kept[k] = c
+            k += 1
+    route = np.zeros(k + 2, dtype=np.int64)
+    route[1 : k + 1] = kept[:k]
+    new = np.empty(n_nodes - 1 - k, dtype=np.int64)
+    m = 0
+    for c in range(1, n_nodes):
+        if not present[c]:
+            new[m] = c
+            m += 1
+    for c in new[np.argsort(due[new], kind="mergesort")]:
+        route = cheapest_insertion(route, c, D, tws, twe, twp, due)
+    return route
+
+
+@numba.njit(cache=True)
+def repaired_and_timed(previous, nodes, D, tws, twe, twp, due):  # pragma: no cover - compiled
+    """:func:`repair_route` and its (arrival, start, lateness, cost, most lateness) in one call:
+    a DynamicVNS cycle whose repaired plan is already at the target ends with it (on 20
+    customers, seven in ten cycles; in separate calls with numpy between them this was
+    35 us of Python against 6 us of work)."""
+    route = repair_route(previous, nodes, D, tws, twe, twp, due)
+    arr, dep, late, cost = timed_route(route, D, tws, twe, twp, due)
+    return route, arr, dep, late, cost, late.max()

@@ -96,6 +96,35 @@ def route_cost(r, D):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def is_tour(r):  # pragma: no cover - compiled
+    """Whether the route visits each customer 1..len(r) - 2 exactly once between depots."""
+    n = r.shape[0] - 2
+    if n < 0 or r[0] != 0 or r[n + 1] != 0:
+        return False
+    seen = np.zeros(n + 1, dtype=np.bool_)
+    for p in range(1, n + 1):
+        c = r[p]
+        if c < 1 or c > n or seen[c]:
+            return False
+        seen[c] = True
+    return True
+
+
+@numba.njit(cache=True)
+def timed_route(r, D, tws, twe, twp, due):  # pragma: no cover - compiled
+    """The route's (arrival, start, lateness, cost) in one call: a warm-started replan of 20
+    customers spent 6.5 us timing its start through four calls and numpy's indexing."""
+    arr = np.empty(r.shape[0])
+    dep = np.empty(r.shape[0])
+    init_schedule(r, arr, dep, D, tws, twe, twp)
+    late = np.empty(r.shape[0])
+    for p in range(r.shape[0]):
+        over = arr[p] - due[r[p]]
+        late[p] = over if over > 0.0 else 0.0
+    return arr, dep, late, route_cost(r, D)
+
+
+@numba.njit(cache=True)
 def cumulative_lateness(r, arr, due, cum):  # pragma: no cover - compiled
     """cum[p] = total lateness of positions 1..p; returns the route's total."""
     cum[0] = 0.0

@@ -21,7 +21,7 @@ from .params import GVNSParams
 from .plan import Plan
 from .problem import ProblemData
 from .result import Result
-from .solve import solve
+from .solve import _checked_params, solve
 
 
 def _real_time_warm() -> GVNSParams:
@@ -97,20 +97,40 @@ class DynamicResult:
 
 def repair(previous: Sequence[int], data: ProblemData, nodes: Sequence[int]) -> list[int]:
     """The previous cycle's tour (global ids) made a tour of this cycle's customers (local ids):
-    absent nodes dropped, new ones inserted one by one, earliest due time first."""
-    from ._construction import cheapest_insertion
+    absent nodes dropped, new ones inserted one by one, earliest due time first.
 
-    local = {v: k for k, v in enumerate(nodes)}
-    kept = [local[v] for v in previous if v in local and v != 0]
-    route = np.array([0, *kept, 0], dtype=np.int64)
-    present = set(kept)
-    new = [k for k in range(1, len(nodes)) if k not in present]
-    new.sort(key=lambda k: data.due[k])
-    for k in new:
-        route = cheapest_insertion(
-            route, k, data.durations, data.tw_start, data.tw_end, data.tw_ptr, data.due
-        )
+    Compiled (``_construction.repair_route``): in Python the dictionaries and one insertion
+    call per new node took 18 us of a 20-customer replan."""
+    from ._construction import repair_route
+
+    route = repair_route(np.asarray(previous, dtype=np.int64).reshape(-1),
+                         np.asarray(nodes, dtype=np.int64), data.durations, data.tw_start,
+                         data.tw_end, data.tw_ptr, data.due)  # fmt: skip
     return route[1:-1].tolist()
+
+
+def _warm_cycle(previous: Sequence[int], data: ProblemData, nodes: Sequence[int],
+                params: GVNSParams, time_limit: float | None, seed: int,
+                target: float | None) -> tuple[Result, float]:  # fmt: skip
+    """One warm-started cycle: (its result, the seconds spent repairing the previous plan and
+    checking it against the target). A repaired plan already at the target is the result."""
+    from . import _optimisation as kernels
+    from ._construction import repaired_and_timed
+    from .solve import _load_kernels, _solve, at_target
+
+    _load_kernels(kernels, params, False)  # (a no-op once loaded; a warm cycle 0 loads them)
+    tic = time.perf_counter()
+    route, *timing = repaired_and_timed(np.asarray(previous, dtype=np.int64),
+                                        np.asarray(nodes, dtype=np.int64), data.durations,
+                                        data.tw_start, data.tw_end, data.tw_ptr, data.due)  # fmt: skip
+    repaired = time.perf_counter()
+    if target is not None:
+        result = at_target(route, *timing, target, seed, repaired)
+        if result is not None:
+            return result, repaired - tic
+    repair_seconds = time.perf_counter() - tic  # the failed check counted with the repair
+    result = _solve(data, time_limit, seed, params, route[1:-1], target, check_warm=False)
+    return result, repair_seconds
 
 
 def solve_dynamic(
@@ -130,8 +150,8 @@ def solve_dynamic(
     benchmark uses it to time both methods to the same final cost.
     """
     params = params or DynamicVNSParams()
-    gvns = params.gvns if init is None else params.gvns.with_(init=init)
-    warm_gvns = params.warm if init is None else params.warm.with_(init=init)
+    gvns = _checked_params(params.gvns, init, time_limit_per_cycle)
+    warm_gvns = _checked_params(params.warm, init, time_limit_per_cycle)
     if target_costs is not None and len(target_costs) != instance.num_cycles:
         raise ValueError(f"{len(target_costs)} target costs for {instance.num_cycles} cycles")
     started = time.perf_counter()
@@ -146,19 +166,13 @@ def solve_dynamic(
 
             result = solve_exact(data)
         else:
-            initial = None
+            target = None if target_costs is None else target_costs[k]
             if warm:
-                tic = time.perf_counter()
-                initial = repair(previous, data, cycle.nodes)
-                repair_seconds = time.perf_counter() - tic
-            result = solve(
-                data,
-                time_limit=time_limit_per_cycle,
-                seed=seed + k,
-                params=warm_gvns if warm else gvns,
-                initial_tour=initial,
-                target_cost=None if target_costs is None else target_costs[k],
-            )
+                result, repair_seconds = _warm_cycle(previous, data, cycle.nodes, warm_gvns,
+                                                     time_limit_per_cycle, seed + k, target)  # fmt: skip
+            else:
+                result = solve(data, time_limit=time_limit_per_cycle, seed=seed + k, params=gvns,
+                               target_cost=target)  # fmt: skip
         plan = CyclePlan(k, cycle.nodes, result, repair_seconds)
         plans.append(plan)
         previous = plan.tour

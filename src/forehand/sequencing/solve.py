@@ -38,13 +38,25 @@ def solve(
     When no feasible tour is found the result's plan is the least-late tour, so
     ``result.plan.late_nodes`` says what could not be met.
     """
-    params = params or GVNSParams()
+    params = _checked_params(params or GVNSParams(), init, time_limit)
+    return _solve(data, time_limit, seed, params, initial_tour, target_cost)
+
+
+def _checked_params(params: GVNSParams, init: str | None, time_limit: float | None) -> GVNSParams:
     if init is not None:
         params = params.with_(init=init)
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be positive, got {time_limit}")
     if params.num_starts is None and time_limit is None:
         raise ValueError("num_starts=None (no limit on starts) needs a time_limit")
+    return params
+
+
+def _solve(data: ProblemData, time_limit: float | None, seed: int, params: GVNSParams,
+           initial_tour: Sequence[int] | None, target_cost: float | None,
+           check_warm: bool = True) -> Result:  # fmt: skip
+    """:func:`solve` once its arguments are checked; ``check_warm=False``: the caller has
+    already found the initial tour short of the target (DynamicVNS, whose repair times it)."""
     started = time.perf_counter()
     if data.num_customers <= 1:  # nothing to order
         plan = evaluate(data, tuple(range(1, data.num_nodes)))
@@ -59,16 +71,18 @@ def solve(
     loaded = time.perf_counter()  # the time limit counts from here: the load is reported apart
     warm = np.empty(0, dtype=np.int64)
     if initial_tour is not None:
-        check_permutation(data, tuple(initial_tour))  # (not a whole evaluation: a warm
-        warm = np.array([0, *initial_tour, 0], dtype=np.int64)  # start must be cheap)
-        if target_cost is not None:
+        warm = _warm_route(data, initial_tour)
+        if target_cost is not None and check_warm:
             # A warm start already feasible at the target costs its check and nothing more:
             # no search set-up (on 20 customers that set-up is most of a replan).
-            plan = _timed_plan(data, warm)
-            if plan.feasible and plan.cost <= target_cost + _TARGET_EPS:
-                runtime = time.perf_counter() - loaded
-                return Result(plan, runtime, "forehand-gvns", seed, 1, ((runtime, plan.cost),),
-                              load_seconds=loaded - started)  # fmt: skip
+            from ._timing import timed_route
+
+            timing = timed_route(warm, data.durations, data.tw_start, data.tw_end, data.tw_ptr,
+                                 data.due)  # fmt: skip
+            result = at_target(warm, *timing, timing[2].max(), target_cost, seed, loaded,
+                               loaded - started)  # fmt: skip
+            if result is not None:
+                return result
     t0 = kernels.now()
     deadline = t0 + (time_limit if time_limit is not None else 1e18)
     gvns_deadline = t0 + time_limit * params.ils_after if use_ils else deadline
@@ -93,19 +107,49 @@ def solve(
                   load_seconds=loaded - started)  # fmt: skip
 
 
+def at_target(route: np.ndarray, arrival: np.ndarray, start: np.ndarray, lateness: np.ndarray,
+              cost: float, most_late: float, target_cost: float, seed: int, since: float,
+              load_seconds: float = 0.0) -> Result | None:  # fmt: skip
+    """The timed route as a one-start result when it is feasible (``most_late``: the largest
+    of ``lateness``) and at ``target_cost``, its runtime counted from ``since`` (a
+    perf_counter reading); None otherwise."""
+    from ._timing import TOL
+
+    if most_late > TOL or cost > target_cost + _TARGET_EPS:
+        return None
+    plan = Plan(tuple(route[1:-1].tolist()), arrival, start, lateness, float(cost))
+    runtime = time.perf_counter() - since
+    return Result(plan, runtime, "forehand-gvns", seed, 1, ((runtime, plan.cost),),
+                  load_seconds=load_seconds)  # fmt: skip
+
+
+def _warm_route(data: ProblemData, initial_tour: Sequence[int]) -> np.ndarray:
+    """The initial tour as a route (depot at both ends), checked to be a permutation of the
+    customers (not evaluated: a warm start must be cheap)."""
+    from ._timing import is_tour
+
+    n = data.num_customers
+    tour = np.asarray(initial_tour)
+    warm = np.zeros(n + 2, dtype=np.int64)
+    if tour.shape == (n,) and tour.dtype.kind in "iu":
+        warm[1:-1] = tour
+        if is_tour(warm):  # compiled: the check in Python took 3 us of a 20-customer replan
+            return warm
+    if tour.dtype.kind not in "iu":
+        raise ValueError(f"initial tour must list customer ids as integers, got {tour.dtype}")
+    check_permutation(data, tuple(initial_tour))  # raises, naming the offending node
+    raise ValueError(f"initial tour {initial_tour!r} is not a tour of the customers")
+
+
 def _timed_plan(data: ProblemData, route: np.ndarray) -> Plan:
     """The search's route timed by the compiled schedule, the same rules as :func:`evaluate`
     (tested equal): the Python evaluation cost 19 us of a 50 us warm-started 20-customer
     replan, and the route is a permutation by construction."""
-    from . import _timing
+    from ._timing import timed_route
 
-    arrival = np.empty(route.shape[0])
-    start = np.empty(route.shape[0])
-    _timing.init_schedule(route, arrival, start, data.durations, data.tw_start, data.tw_end,
-                          data.tw_ptr)  # fmt: skip
-    lateness = np.maximum(arrival - data.due[route], 0.0)
-    cost = float(_timing.route_cost(route, data.durations))
-    return Plan(tuple(route[1:-1].tolist()), arrival, start, lateness, cost)
+    arrival, start, lateness, cost = timed_route(route, data.durations, data.tw_start,
+                                                 data.tw_end, data.tw_ptr, data.due)  # fmt: skip
+    return Plan(tuple(route[1:-1].tolist()), arrival, start, lateness, float(cost))
 
 
 def _search(kernels, data: ProblemData, params: GVNSParams, warm: np.ndarray, deadline: float,
@@ -202,10 +246,10 @@ def _load_kernels(kernels, params: GVNSParams, with_ils: bool) -> None:
     for warm in (np.empty(0, dtype=np.int64), np.array([0, 1, 2, 0], dtype=np.int64)):
         _search(kernels, tiny, params.with_(num_starts=1), warm, kernels.now() + 1.0, None, 0)
     # What a solve and a warm start's repair call from Python load on their first call, too
-    # (the repair's insertion took 7 ms in a first dynamic cycle).
-    _timed_plan(tiny, np.array([0, 1, 2, 0], dtype=np.int64))
-    from ._construction import cheapest_insertion
+    # (the repair took 7 ms in a first dynamic cycle).
+    _timed_plan(tiny, _warm_route(tiny, [1, 2]))
+    from ._construction import repaired_and_timed
 
-    cheapest_insertion(np.array([0, 1, 0], dtype=np.int64), 2, tiny.durations, tiny.tw_start,
-                       tiny.tw_end, tiny.tw_ptr, tiny.due)  # fmt: skip
+    repaired_and_timed(np.array([2], dtype=np.int64), np.array([0, 2, 1], dtype=np.int64),
+                       tiny.durations, tiny.tw_start, tiny.tw_end, tiny.tw_ptr, tiny.due)  # fmt: skip
     _LOADED = True
