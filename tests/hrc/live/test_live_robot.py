@@ -114,10 +114,18 @@ def test_ctrl_c_stops_the_arm_then_closes_the_recording(tmp_path):
     from forehand.hrc.live.runtime import warm_up
 
     warm_up(Workcell(), "reactive")
+
+    def as_from_a_shell():
+        # A child inherits its parent's signal mask and ignored signals: in a clean clone's
+        # full suite the run ignored the SIGINT (exit 0 after its 30 s) though it takes it
+        # when the test runs alone. A terminal's Ctrl-C reaches a process with neither.
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     process = subprocess.Popen(
         [sys.executable, "-m", "forehand.cli.main", "run", "--camera", long, "--robot", "sim",
          "--planner", "reactive", "--seconds", "30", "--record", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=as_from_a_shell,
     )  # fmt: skip
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and process.poll() is None:

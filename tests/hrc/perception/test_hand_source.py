@@ -308,9 +308,11 @@ def test_process_and_read_from_two_threads():
         done.set()
 
     def reader():
-        while not done.is_set():
-            now = 300 / FPS
-            seen.append(source.read(now).time)
+        while True:  # at least one read, however fast the capture finishes
+            finished = done.is_set()
+            seen.append(source.read(300 / FPS).time)
+            if finished:
+                break
 
     threads = [threading.Thread(target=capture), threading.Thread(target=reader)]
     for thread in threads:
