@@ -291,10 +291,9 @@ def repair_route(previous, nodes, D, tws, twe, twp, due):  # pragma: no cover - 
 
 @numba.njit(cache=True)
 def repaired_and_timed(previous, nodes, D, tws, twe, twp, due):  # pragma: no cover - compiled
-    """:func:`repair_route` and its (arrival, start, lateness, cost, most lateness) in one call:
-    a DynamicVNS cycle whose repaired plan is already at the target ends with it (on 20
-    customers, seven in ten cycles; in separate calls with numpy between them this was
-    35 us of Python against 6 us of work)."""
+    """:func:`repair_route` and its :func:`timed_route` in one call: a DynamicVNS cycle whose
+    repaired plan is already at the target ends with it (on 20 customers, seven in ten
+    cycles; in separate calls with numpy between them this was 35 us of Python against 6 us
+    of work)."""
     route = repair_route(previous, nodes, D, tws, twe, twp, due)
-    arr, dep, late, cost = timed_route(route, D, tws, twe, twp, due)
-    return route, arr, dep, late, cost, late.max()
+    return (route,) + timed_route(route, D, tws, twe, twp, due)

@@ -112,16 +112,19 @@ def is_tour(r):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def timed_route(r, D, tws, twe, twp, due):  # pragma: no cover - compiled
-    """The route's (arrival, start, lateness, cost) in one call: a warm-started replan of 20
-    customers spent 6.5 us timing its start through four calls and numpy's indexing."""
+    """The route's (arrival, start, lateness, cost, largest lateness) in one call: a
+    warm-started replan of 20 customers spent 6.5 us timing its start through four calls and
+    numpy's indexing, and numpy's max over 20 latenesses cost another 2-6 us."""
     arr = np.empty(r.shape[0])
     dep = np.empty(r.shape[0])
     init_schedule(r, arr, dep, D, tws, twe, twp)
     late = np.empty(r.shape[0])
+    most = 0.0
     for p in range(r.shape[0]):
         over = arr[p] - due[r[p]]
         late[p] = over if over > 0.0 else 0.0
-    return arr, dep, late, route_cost(r, D)
+        most = max(most, late[p])
+    return arr, dep, late, route_cost(r, D), most
 
 
 @numba.njit(cache=True)

@@ -79,8 +79,7 @@ def _solve(data: ProblemData, time_limit: float | None, seed: int, params: GVNSP
 
             timing = timed_route(warm, data.durations, data.tw_start, data.tw_end, data.tw_ptr,
                                  data.due)  # fmt: skip
-            result = at_target(warm, *timing, timing[2].max(), target_cost, seed, loaded,
-                               loaded - started)  # fmt: skip
+            result = at_target(warm, *timing, target_cost, seed, loaded, loaded - started)
             if result is not None:
                 return result
     t0 = kernels.now()
@@ -135,7 +134,7 @@ def _warm_route(data: ProblemData, initial_tour: Sequence[int]) -> np.ndarray:
         warm[1:-1] = tour
         if is_tour(warm):  # compiled: the check in Python took 3 us of a 20-customer replan
             return warm
-    if tour.dtype.kind not in "iu":
+    if tour.size and tour.dtype.kind not in "iu":  # ([] is float to numpy: a length error)
         raise ValueError(f"initial tour must list customer ids as integers, got {tour.dtype}")
     check_permutation(data, tuple(initial_tour))  # raises, naming the offending node
     raise ValueError(f"initial tour {initial_tour!r} is not a tour of the customers")
@@ -147,8 +146,8 @@ def _timed_plan(data: ProblemData, route: np.ndarray) -> Plan:
     replan, and the route is a permutation by construction."""
     from ._timing import timed_route
 
-    arrival, start, lateness, cost = timed_route(route, data.durations, data.tw_start,
-                                                 data.tw_end, data.tw_ptr, data.due)  # fmt: skip
+    arrival, start, lateness, cost, _ = timed_route(route, data.durations, data.tw_start,
+                                                    data.tw_end, data.tw_ptr, data.due)  # fmt: skip
     return Plan(tuple(route[1:-1].tolist()), arrival, start, lateness, float(cost))
 
 
