@@ -267,7 +267,9 @@ def test_a_time_limit_is_kept_within_two_percent_and_50_ms(path):
     """On the largest instances (where one descent from a new route outlasts the allowance)
     the search returns within 2 % + 50 ms of its limit; the kernels' load is reported apart."""
     data = read(SHARED / path)
-    limit = 0.4
+    # 1 s, not 0.4: Ohlmann-Thomas n200w140.003's first feasible tour comes at 0.29-0.39 s,
+    # so at 0.4 s one run in ten (more under load) ended without one (a clean clone did).
+    limit = 1.0
     result = solve(data, time_limit=limit, params=GVNSParams.anytime())
     assert result.runtime <= limit * 1.02 + 0.05
     assert result.runtime >= limit * 0.95  # anytime: it used the time it was given
