@@ -127,12 +127,19 @@ def test_ctrl_c_stops_the_arm_then_closes_the_recording(tmp_path):
          "--planner", "reactive", "--seconds", "30", "--record", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=as_from_a_shell,
     )  # fmt: skip
+    # Interrupt once the recording in progress holds 10 frames (read back as a crash would
+    # leave it, up to its last flushed chunk), not after a fixed wait: a loaded CI machine
+    # recorded 9 frames in the 2 s this test used to sleep.
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and process.poll() is None:
-        if any(p.name.endswith(".tmp.mcap") for p in tmp_path.iterdir()):
-            break  # the recording is open: the run is under way
+    recorded = 0
+    while time.monotonic() < deadline and process.poll() is None and recorded < 10:
         time.sleep(0.2)
-    time.sleep(2.0)
+        for partial in tmp_path.glob("*.tmp.mcap"):
+            try:
+                recorded = SessionReader(partial).frame_count
+            except (ValueError, OSError):
+                pass  # the header is not written yet: look again
+    assert recorded >= 10, f"the run recorded {recorded} frames in 60 s"
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr.decode()[-2000:]
