@@ -300,10 +300,10 @@ def test_a_killed_recorder_leaves_only_a_readable_temporary_file(tmp_path):
     child = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(path)],
                              stdout=subprocess.PIPE, text=True)  # fmt: skip
     temporary = Path(child.stdout.readline().strip())
-    # Kill once 60 frames have reached the file (a loaded machine may flush later than a fixed
-    # wait): what the kill must not lose is what was flushed before it.
+    # Kill once 60 hand reports (each written after its frame) have reached the file, not after
+    # a fixed wait (a loaded machine may flush later): the kill must not lose what was flushed.
     deadline = time.monotonic() + 30
-    while SessionReader(temporary).frame_count < 60 and time.monotonic() < deadline:
+    while len(SessionReader(temporary).hands()) < 60 and time.monotonic() < deadline:
         time.sleep(0.05)
     child.kill()
     child.wait(timeout=30)
