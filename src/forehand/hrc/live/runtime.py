@@ -203,6 +203,13 @@ def warm_up(workcell: Workcell, planner: str, forecaster=None) -> float:
     home = np.asarray(workcell.robot.home_joints, dtype=np.float64)
     throwaway.plan(PlanningState(0.0, 0, tuple(range(len(workcell.workpieces))),
                                  np.full((2, 3), np.nan), robot_q=home))  # fmt: skip
+    from forehand.hrc.planning.proactive import ProactivePlanner
+
+    rolls_out = isinstance(throwaway, ProactivePlanner) and throwaway.settings.use_rollout
+    if rolls_out and throwaway.clearance is not None:
+        from forehand.hrc.planning.rollout import load_steps
+
+        load_steps(workcell)  # its rollouts: a plan without a predicted hand never runs them
     return _time.perf_counter() - tic
 
 

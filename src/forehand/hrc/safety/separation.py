@@ -45,7 +45,8 @@ from forehand.hrc.arm.stopping import stopping_time  # noqa: F401  (the separati
 SLIDER_STEPS = (1.0, 0.8, 0.6, 0.45, 0.35, 0.25, 0.18, 0.12, 0.08)
 MIN_FRACTION = SLIDER_STEPS[-1]
 # The settings slowest first, after a 0 for "stop": slider_settings looks them up.
-_SETTINGS = np.concatenate([[0.0], np.sort(np.asarray(SLIDER_STEPS, dtype=np.float64))])
+SLIDER_SETTINGS = np.concatenate([[0.0], np.sort(np.asarray(SLIDER_STEPS, dtype=np.float64))])
+SLIDER_SETTINGS.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -111,8 +112,8 @@ def slider_settings(fraction: np.ndarray) -> np.ndarray:
     """(...) the fastest of ``SLIDER_STEPS`` at or below each ``fraction`` (...); 0 below the
     slowest (the arm must stop)."""
     fraction = np.asarray(fraction, dtype=np.float64)
-    count = np.searchsorted(_SETTINGS[1:], fraction + 1e-12, side="right")
-    return _SETTINGS[count]
+    count = np.searchsorted(SLIDER_SETTINGS[1:], fraction + 1e-12, side="right")
+    return SLIDER_SETTINGS[count]
 
 
 def protective_fraction(
