@@ -62,9 +62,13 @@ def speed_only(args) -> None:
     """The forecast and replan times alone, on an otherwise idle machine."""
     from forehand.hrc.loop.collab import split_seeds
     from forehand.hrc.loop.shift import track_checkpoint
+    from forehand.hrc.tracks.record import record_dataset
 
     meta = provenance()
     checkpoint = track_checkpoint(args.checkpoint)
+    if not list(Path(args.data).glob("shift_*.npz")):  # the forecast is timed on one shift
+        print(f"{args.data}: no recorded shifts; recording the first held-out shift there")
+        record_dataset(args.data, split_seeds("heldout", 1), routine=True)
     seconds = forecast_seconds(checkpoint, args.data)
     replans = replan_seconds(checkpoint, split_seeds("heldout", 3))
     body = (f"Checkpoint `{Path(checkpoint).name}`, nothing else running. One forecast: median "
