@@ -8,8 +8,8 @@ or twenty rows: 0.4 ms a step, 28 steps a rollout). This kernel runs the same ru
 row: the arithmetic of :func:`~forehand.hrc.planning.move_profiles.path_progress` and
 ``movej_profiles``, :meth:`PathChains.at`, :meth:`ArmClearance.protective_fractions`,
 :func:`~forehand.hrc.safety.separation.protective_fraction` and ``slider_settings``, in the
-same order of operations (``tests/hrc/planning/test_rollout_steps.py`` holds the numpy
-reference and checks the two agree).
+same order of operations (``tests/hrc/planning/rollout_reference.py`` keeps the numpy steps
+this replaced, and ``test_rollout_steps.py`` checks that the two agree).
 """
 
 from __future__ import annotations
