@@ -56,3 +56,22 @@ def test_a_hand_at_the_neighbour_blocks_a_service_only_robot_aware(cell):
 def test_serving_rejects_an_unknown_workpiece(cell):
     with pytest.raises(ValueError, match="workpiece 7"):
         ArmClearance(cell).serving(7, np.zeros((1, 2)))
+
+
+def test_serving_all_is_serving_for_every_workpiece_and_skips_unseen_points(cell):
+    """The compiled all-workpiece margins equal :meth:`serving` one workpiece at a time (the
+    supervisor's ``hand_arm_distance`` in numpy) to 1e-12 m on 500 points over and under the
+    arm, some of them NaN (no hand: NaN margins, as the target check gives; never a stop)."""
+    clearance = ArmClearance(cell)
+    rng = np.random.default_rng(3)
+    points = np.column_stack([rng.uniform(-0.8, 0.8, 500), rng.uniform(-0.5, 0.5, 500)])
+    points[::17] = np.nan
+    points[5::23, 1] = np.nan  # one coordinate only
+    every = clearance.serving_all(points)
+    assert every.shape == (len(cell.workpieces), len(points))
+    for w in range(len(cell.workpieces)):
+        np.testing.assert_allclose(every[w], clearance.serving(w, points), rtol=0, atol=1e-12)
+    unseen = np.isnan(points).any(axis=1)
+    assert np.isnan(every[:, unseen]).all() and np.isfinite(every[:, ~unseen]).all()
+    assert (every[:, ~unseen] < 0).any() and (every[:, ~unseen] > 0).any()
+    assert clearance.serving_all(np.empty((0, 2))).shape == (len(cell.workpieces), 0)

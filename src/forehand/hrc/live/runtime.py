@@ -203,13 +203,17 @@ def warm_up(workcell: Workcell, planner: str, forecaster=None) -> float:
     home = np.asarray(workcell.robot.home_joints, dtype=np.float64)
     throwaway.plan(PlanningState(0.0, 0, tuple(range(len(workcell.workpieces))),
                                  np.full((2, 3), np.nan), robot_q=home))  # fmt: skip
+    # Kernels that a plan without a hand in sight never reaches: the clearance of hand points
+    # (occupancy, the reactive planner) and a proactive planner's rollout steps.
     from forehand.hrc.planning.proactive import ProactivePlanner
+    from forehand.hrc.safety.clearance import ArmClearance
 
+    ArmClearance(workcell).serving_all(np.zeros((1, 2)))
     rolls_out = isinstance(throwaway, ProactivePlanner) and throwaway.settings.use_rollout
     if rolls_out and throwaway.clearance is not None:
         from forehand.hrc.planning.rollout import load_steps
 
-        load_steps(workcell)  # its rollouts: a plan without a predicted hand never runs them
+        load_steps(workcell)
     return _time.perf_counter() - tic
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from forehand.hrc.arm.ik import inspection_joints
 from forehand.hrc.arm.ur10e import LINK_RADII, base_transform, forward_kinematics, link_frames
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.safety._capsule_gaps import nearest_capsule_gaps
 from forehand.hrc.safety.separation import (  # noqa: F401  (slider_settings: the rollout's)
     SeparationConfig,
     protective_fraction,
@@ -38,6 +39,7 @@ from forehand.hrc.safety.supervisor import (
     TOOL_LENGTH,
     TOOL_RADIUS,
     SafetyConfig,
+    arm_segments,
     footprint_distance,
     hand_arm_distance,
 )
@@ -70,6 +72,9 @@ class ArmClearance:
         self._footprints = [piece.footprint() for piece in workcell.workpieces]
         self._base = base_transform(workcell.robot)
         self.inspection_tips = self._tool_tips(self.inspection_q)  # (n, 3)
+        # The arm's capsules at the inspection poses, for serving_all (the poses do not change).
+        starts, ends, _ = arm_segments(self.inspection_q, self._base)
+        self._inspection_capsules = np.ascontiguousarray(starts), np.ascontiguousarray(ends)
 
     def lift(self, points_xy: np.ndarray) -> np.ndarray:
         """(..., 3) table-plane points (..., 2) at ``hand_height``."""
@@ -190,9 +195,9 @@ class ArmClearance:
     def serving_all(self, points_xy: np.ndarray) -> np.ndarray:
         """(n, m) :meth:`serving` margins of points (m, 2) for every workpiece at once."""
         points_xy = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
-        hands = self.lift(points_xy)[:, None, :]  # (m, 1, 3): one hand per query
-        gap = hand_arm_distance(self.inspection_q[:, None, :], hands, self.workcell,
-                                self.safety.hand_radius)  # fmt: skip
+        starts, ends = self._inspection_capsules
+        gap = nearest_capsule_gaps(starts, ends, self.radii, self.lift(points_xy),
+                                   float(self.safety.hand_radius))  # fmt: skip
         arm = gap - self.safety.distance  # (n, m)
         target = np.stack([self.target(w, points_xy) for w in range(len(self._footprints))])
         return np.minimum(arm, target)
