@@ -108,8 +108,8 @@ def test_ctrl_c_stops_the_arm_then_closes_the_recording(tmp_path):
     long = _empty_video(tmp_path / "long.mp4", 300)  # 30 s: longer than the test waits
     out = tmp_path / "cut.mcap"
     # Compile the planner's kernels here first (numba caches them on disk): the run's warm-up
-    # then loads them in well under the 2 s the test waits, so the interrupt lands in the loop
-    # and not in a first compile (a clean clone failed here when the hrc tests came first).
+    # then loads them in well under a second, so the test's 60 s are the loop's, not a first
+    # compile's (a clean clone failed here when the hrc tests came first).
     from forehand.hrc.cell.workcell import Workcell
     from forehand.hrc.live.runtime import warm_up
 

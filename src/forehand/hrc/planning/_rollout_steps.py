@@ -19,6 +19,9 @@ import math
 import numba
 import numpy as np
 
+# (numba caches this module on its own mtime: after editing _capsule_gaps, clear __pycache__)
+from forehand.hrc.safety._capsule_gaps import nearest_on_segment
+
 WAIT, MOVE, SERVE = 0, 1, 2
 
 
@@ -127,6 +130,7 @@ def run_steps(
     paused = np.zeros(count)
     slowed = np.zeros(count)
     hand = np.empty((hand_count, 3))
+    reaction = np.empty(hand_count)
     point = np.empty((points_per_chain, 3))
     velocity = np.empty((points_per_chain, 3))
     q_stop = np.empty(q0.shape[1])
@@ -175,6 +179,8 @@ def run_steps(
                 for x in range(3):
                     value = hands[i, h, x]
                     hand[h, x] = value if math.isfinite(value) else far
+                # an older report adds its age beyond the perception latency to the reaction
+                reaction[h] = reaction_time + max(0.0, ages[i, h] - perception_latency)
         # -- decide as the supervisor would ---------------------------------------------------
         for r in range(count):
             danger, allowed, s, nominal = False, 1.0, 0.0, 0.0
@@ -201,29 +207,18 @@ def run_steps(
                 # The supervisor's arm checks (ArmClearance.protective_fractions).
                 gap_min, fraction_min = math.inf, math.inf
                 for h in range(hand_count):
-                    reaction = reaction_time + max(0.0, ages[i, h] - perception_latency)
                     for c in range(points_per_chain - 1):
-                        d0 = point[c + 1, 0] - point[c, 0]
-                        d1 = point[c + 1, 1] - point[c, 1]
-                        d2 = point[c + 1, 2] - point[c, 2]
-                        length2 = max(d0 * d0 + d1 * d1 + d2 * d2, 1e-18)
-                        e0, e1, e2 = (
-                            hand[h, 0] - point[c, 0],
-                            hand[h, 1] - point[c, 1],
-                            hand[h, 2] - point[c, 2],
+                        a, b = point[c], point[c + 1]
+                        u, o0, o1, o2, dist = nearest_on_segment(
+                            hand[h, 0], hand[h, 1], hand[h, 2], a[0], a[1], a[2], b[0], b[1], b[2]
                         )
-                        u = min(max((e0 * d0 + e1 * d1 + e2 * d2) / length2, 0.0), 1.0)
-                        o0 = hand[h, 0] - (point[c, 0] + u * d0)
-                        o1 = hand[h, 1] - (point[c, 1] + u * d1)
-                        o2 = hand[h, 2] - (point[c, 2] + u * d2)
-                        dist = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
                         gap = dist - radii[c] - hand_radius - margin
                         v0 = velocity[c, 0] + u * (velocity[c + 1, 0] - velocity[c, 0])
                         v1 = velocity[c, 1] + u * (velocity[c + 1, 1] - velocity[c, 1])
                         v2 = velocity[c, 2] + u * (velocity[c + 1, 2] - velocity[c, 2])
                         toward = (v0 * o0 + v1 * o1 + v2 * o2) / max(dist, 1e-9)
                         f = _protective_fraction(gap, toward, stop_time, human_speed, constant,
-                                                 reaction)  # fmt: skip
+                                                 reaction[h])  # fmt: skip
                         fraction_min = min(fraction_min, f)
                         if not gap > far / 2:
                             gap_min = min(gap_min, gap)

@@ -15,6 +15,19 @@ import numpy as np
 
 
 @numba.njit(cache=True, error_model="numpy")
+def nearest_on_segment(p0, p1, p2, a0, a1, a2, b0, b1, b2):  # pragma: no cover - compiled
+    """The point of segment ``a -> b`` nearest ``p``: its coordinate ``t`` in [0, 1] along the
+    segment, the offset ``p`` minus that point (3 floats) and the distance (the arithmetic of
+    the supervisor's ``hand_arm_distance``, one point and one capsule axis)."""
+    d0, d1, d2 = b0 - a0, b1 - a1, b2 - a2
+    length2 = max(d0 * d0 + d1 * d1 + d2 * d2, 1e-18)
+    t = ((p0 - a0) * d0 + (p1 - a1) * d1 + (p2 - a2) * d2) / length2
+    t = min(max(t, 0.0), 1.0)
+    o0, o1, o2 = p0 - (a0 + t * d0), p1 - (a1 + t * d1), p2 - (a2 + t * d2)
+    return t, o0, o1, o2, math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def nearest_capsule_gaps(starts, ends, radii, hands, hand_radius):  # pragma: no cover - compiled
     """(n, m) surface gap (m) from hand ``hands[j]`` (m, 3) to the nearest capsule of pose ``i``
     (capsule ``s`` from ``starts[i, s]`` to ``ends[i, s]``, (n, S, 3), radius ``radii[s]``),
@@ -24,16 +37,12 @@ def nearest_capsule_gaps(starts, ends, radii, hands, hand_radius):  # pragma: no
     gaps = np.empty((n, m))
     for i in range(n):
         for j in range(m):
-            p0, p1, p2 = hands[j, 0], hands[j, 1], hands[j, 2]
             best = math.inf
             for s in range(segments):
-                a0, a1, a2 = starts[i, s, 0], starts[i, s, 1], starts[i, s, 2]
-                d0, d1, d2 = ends[i, s, 0] - a0, ends[i, s, 1] - a1, ends[i, s, 2] - a2
-                length2 = max(d0 * d0 + d1 * d1 + d2 * d2, 1e-18)
-                t = ((p0 - a0) * d0 + (p1 - a1) * d1 + (p2 - a2) * d2) / length2
-                t = min(max(t, 0.0), 1.0)
-                o0, o1, o2 = p0 - (a0 + t * d0), p1 - (a1 + t * d1), p2 - (a2 + t * d2)
-                gap = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2) - radii[s] - hand_radius
+                a, b = starts[i, s], ends[i, s]
+                distance = nearest_on_segment(hands[j, 0], hands[j, 1], hands[j, 2],
+                                              a[0], a[1], a[2], b[0], b[1], b[2])[4]  # fmt: skip
+                gap = distance - radii[s] - hand_radius
                 if gap < best:  # (a NaN gap is never less: the hand counts as none)
                     best = gap
             gaps[i, j] = best
