@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, calibrate, demo, fhp, models, robot, run, sim, solve, tracks
+from . import bench, calibrate, demo, fhp, hands, models, recording, robot, run, sim, solve, tracks, warmup
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -25,6 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate.add_parser(commands)
     models.add_parser(commands)
     robot.add_parser(commands)
+    hands.add_parser(commands)
+    recording.add_parser(commands)
+    warmup.add_parser(commands)
     return parser
 
 

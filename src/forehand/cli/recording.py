@@ -1,0 +1,10 @@
+"""``forehand recording``: being built this session (issue 25/26); the owner replaces this module."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(commands: argparse._SubParsersAction) -> None:
+    p = commands.add_parser("recording", help="(being built)")
+    p.set_defaults(run=lambda args: 2)
