@@ -207,6 +207,18 @@ class SessionReader:
         """The payloads of a (non-camera) channel, in file order."""
         return list(self._messages.get(topic, []))
 
+    def messages(self, topics: set[str] | frozenset[str]) -> Iterator[tuple[str, int, bytes]]:
+        """(topic, MCAP log time in ns, payload) of every message on ``topics``, camera frames
+        included, in file order, read lazily (a conversion that needs the file's own times)."""
+        from mcap.records import Channel, Message
+
+        wanted: dict[int, str] = {}
+        for record in self._records():
+            if isinstance(record, Channel) and record.topic in topics:
+                wanted[record.id] = record.topic
+            elif isinstance(record, Message) and record.channel_id in wanted:
+                yield wanted[record.channel_id], record.log_time, record.data
+
     # -- reading ---------------------------------------------------------------------------
 
     def _json(self, topic: str) -> list[dict]:
