@@ -5,7 +5,8 @@ ship only inside the ``mediapipe`` 0.10.21 wheel (later wheels drop them, and me
 pins numpy < 2, which this project cannot install), so :func:`install_models` downloads that wheel
 with pip (``--no-deps``: nothing of it is installed), takes the two ``.tflite`` files and the
 licence out of the zip, checks each against the SHA-256 recorded here and writes it atomically
-into the models folder. Installing again finds the verified files and does nothing.
+into the models folder (:mod:`~forehand.hrc.perception.pinned_wheel` does the download and the
+checks). Installing again finds the verified files and does nothing.
 
 The runtime never downloads: :func:`model_path` names ``forehand models install`` when a file
 is missing and refuses a file whose checksum does not match.
@@ -13,31 +14,26 @@ is missing and refuses a file whose checksum does not match.
 
 from __future__ import annotations
 
-import hashlib
 import os
-import subprocess
-import sys
-import tempfile
-import zipfile
-from dataclasses import dataclass
 from pathlib import Path
 
-from forehand.atomic import write_atomic
+from forehand.hrc.perception.pinned_wheel import (
+    FileStatus,
+    InstallResult,
+    PinnedWheel,
+    install_members,
+    member_status,
+    sha256_of,
+)
+from forehand.hrc.perception.pinned_wheel import WheelMember as ModelFile
 
 MEDIAPIPE_VERSION = "0.10.21"
 WHEEL_NAME = f"mediapipe-{MEDIAPIPE_VERSION}-cp311-cp311-manylinux_2_28_x86_64.whl"
+MEDIAPIPE_WHEEL = PinnedWheel(
+    "mediapipe", MEDIAPIPE_VERSION, WHEEL_NAME, "manylinux_2_28_x86_64", "3.11"
+)
 INSTALL_COMMAND = "forehand models install"
 MODELS_ENV = "FOREHAND_MODELS"
-
-
-@dataclass(frozen=True)
-class ModelFile:
-    """One file taken out of the wheel: its name here, its member in the zip, its SHA-256."""
-
-    name: str
-    member: str
-    sha256: str
-
 
 PALM_DETECTION = ModelFile(
     "palm_detection_full.tflite",
@@ -65,38 +61,10 @@ def default_models_dir() -> Path:
     return Path.home() / ".cache" / "forehand" / "models" / f"mediapipe-{MEDIAPIPE_VERSION}"
 
 
-def sha256_of(path: str | os.PathLike[str]) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-@dataclass(frozen=True)
-class FileStatus:
-    """Where one model file is and whether it is there and verifies."""
-
-    file: ModelFile
-    path: Path
-    present: bool
-    verified: bool
-
-    def describe(self) -> str:
-        state = "ok" if self.verified else ("checksum mismatch" if self.present else "missing")
-        return f"{self.file.name}: {state} ({self.path})"
-
-
 def model_status(folder: str | os.PathLike[str] | None = None) -> list[FileStatus]:
     """The state of every model file in ``folder`` (default: :func:`default_models_dir`)."""
     folder = Path(folder) if folder is not None else default_models_dir()
-    statuses = []
-    for file in MODEL_FILES:
-        path = folder / file.name
-        present = path.is_file()
-        verified = present and sha256_of(path) == file.sha256
-        statuses.append(FileStatus(file, path, present, verified))
-    return statuses
+    return member_status(folder, MODEL_FILES)
 
 
 def model_path(file: ModelFile, folder: str | os.PathLike[str] | None = None) -> Path:
@@ -116,14 +84,6 @@ def model_path(file: ModelFile, folder: str | os.PathLike[str] | None = None) ->
     return path
 
 
-@dataclass(frozen=True)
-class InstallResult:
-    folder: Path
-    written: tuple[str, ...]  # names written by this call (empty: all were already installed)
-    wheel: Path | None  # the wheel they came from (None when nothing was needed)
-    downloaded: bool = False  # pip downloaded that wheel (into a folder since removed)
-
-
 def install_models(
     folder: str | os.PathLike[str] | None = None,
     wheel: str | os.PathLike[str] | None = None,
@@ -135,67 +95,5 @@ def install_models(
     does not verify is replaced only with ``overwrite`` (it may be someone's own model).
     """
     folder = Path(folder) if folder is not None else default_models_dir()
-    statuses = model_status(folder)
-    corrupt = [s for s in statuses if s.present and not s.verified]
-    if corrupt and not overwrite:
-        names = ", ".join(str(s.path) for s in corrupt)
-        raise FileExistsError(
-            f"{names}: exists but does not match the recorded SHA-256; pass --overwrite to "
-            f"replace it with the file from mediapipe {MEDIAPIPE_VERSION}"
-        )
-    needed = [s.file for s in statuses if not s.verified]
-    if not needed:
-        return InstallResult(folder, (), None)
-    folder.mkdir(parents=True, exist_ok=True)
-    if wheel is not None:
-        _extract(Path(wheel), needed, folder)
-        return InstallResult(folder, tuple(f.name for f in needed), Path(wheel))
-    with tempfile.TemporaryDirectory(prefix="forehand-mediapipe-") as scratch:
-        downloaded = download_wheel(Path(scratch))
-        _extract(downloaded, needed, folder)
-    return InstallResult(folder, tuple(f.name for f in needed), downloaded, downloaded=True)
+    return install_members(MEDIAPIPE_WHEEL, MODEL_FILES, folder, wheel, overwrite)
 
-
-def download_wheel(into: Path) -> Path:
-    """``pip download`` the mediapipe wheel (no dependencies, nothing installed) into ``into``."""
-    command = [
-        sys.executable, "-m", "pip", "download", f"mediapipe=={MEDIAPIPE_VERSION}",
-        "--no-deps", "--only-binary", ":all:", "--platform", "manylinux_2_28_x86_64",
-        "--python-version", "3.11", "--disable-pip-version-check", "-d", str(into),
-    ]  # fmt: skip
-    completed = subprocess.run(command, capture_output=True, text=True)
-    wheel = into / WHEEL_NAME
-    if completed.returncode != 0 or not wheel.is_file():
-        tail = (completed.stderr or completed.stdout).strip().splitlines()[-3:]
-        raise FileNotFoundError(
-            f"pip could not download mediapipe {MEDIAPIPE_VERSION} ({' / '.join(tail)}); "
-            f"download {WHEEL_NAME} elsewhere and pass it with --wheel"
-        )
-    return wheel
-
-
-def _extract(wheel: Path, files: list[ModelFile], folder: Path) -> None:
-    """Check every file's checksum first, then write them: a bad wheel leaves nothing behind."""
-    if not wheel.is_file():
-        raise FileNotFoundError(f"{wheel}: no such wheel")
-    try:
-        archive = zipfile.ZipFile(wheel)
-    except zipfile.BadZipFile:
-        raise ValueError(f"{wheel}: not a wheel (not a zip file)") from None
-    contents = {}
-    with archive:
-        members = set(archive.namelist())
-        for file in files:
-            if file.member not in members:
-                raise ValueError(
-                    f"{wheel}: has no {file.member} (is it the mediapipe {MEDIAPIPE_VERSION} "
-                    f"wheel?)"
-                )
-            data = archive.read(file.member)
-            if hashlib.sha256(data).hexdigest() != file.sha256:
-                raise ValueError(
-                    f"{wheel}: {file.member} does not match the recorded SHA-256 {file.sha256}"
-                )
-            contents[file.name] = data
-    for name, data in contents.items():
-        write_atomic(folder / name, data)
