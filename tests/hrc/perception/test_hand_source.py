@@ -36,12 +36,25 @@ class StubDetector:
         return self.script.pop(0) if self.script else []
 
 
-def detection_at(camera: Camera, world_xy, label="Left", score=0.5, presence=0.9, height=0.03):
-    """A hand whose palm centre projects from the world point (x, y, height)."""
-    pixel = camera.project(np.array([*world_xy, height]))
+# A flat palm pointing +y (the person's side is -y): wrist, then the index to pinky knuckles
+# 6 cm across (CameraHandsConfig's knuckle_span), midway between them the palm centre.
+PALM = np.array([[0.0, -0.05], [-0.03, 0.05], [-0.01, 0.05], [0.01, 0.05], [0.03, 0.05]])
+
+
+def detection_at(camera: Camera, world_xy, label="Left", score=0.5, presence=0.9, height=0.03,
+                 span=0.06):  # fmt: skip
+    """A hand whose flat palm (knuckle span ``span``) is centred on the world point (x, y,
+    height): its landmarks are the palm's points projected (the others on the palm centre)."""
+    centre = np.array([*world_xy, height], dtype=np.float64)
+    points = np.tile(centre, (5, 1))
+    points[:, :2] += PALM * [span / 0.06, 1.0]
+    pixel = camera.project(centre)
     landmarks = np.tile(pixel, (21, 1))
-    spread = np.array([[4.0, 0.0], [-4.0, 0.0], [0.0, 5.0], [0.0, -5.0], [0.0, 0.0]])
-    landmarks[[0, 5, 9, 13, 17]] += spread  # mean of the palm landmarks stays on `pixel`
+    landmarks[[0, 5, 9, 13, 17]] = camera.project(points)
+    # the projection of the centre is not quite the centre of the projections (perspective,
+    # distortion): the wrist moved by that fraction of a pixel, the palm centre lands on it
+    # exactly and the knuckles stay exact projections
+    landmarks[0] = 2 * pixel - landmarks[[5, 9, 13, 17]].mean(axis=0)
     return HandDetection(landmarks, label, score, presence)
 
 

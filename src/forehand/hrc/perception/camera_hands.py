@@ -7,9 +7,14 @@ report captured at or before ``now``.
 
 Per frame, a detector (:class:`HandDetector`: MediaPipe's two stages, or a stub in tests) gives
 :class:`HandDetection`s: 21 landmarks in pixels, MediaPipe's handedness label and a presence
-score. Each detection at or above ``min_confidence`` becomes a palm centre (the mean of the
-wrist and the four finger MCPs, landmarks 0, 5, 9, 13, 17) on the plane ``palm_height`` above
-the table, through the workcell's camera (intrinsics and distortion included).
+score. Each detection at or above ``min_confidence`` becomes a palm centre (midway between the
+wrist, landmark 0, and the mean of the four finger knuckles, 5, 9, 13, 17) put at its height
+by :func:`locate_hand` (:mod:`~forehand.hrc.perception.hand_height`: the knuckle span in the
+image against the person's own, learned over the session; never below ``palm_height``, a
+resting palm's centre), through the workcell's camera (intrinsics and distortion included),
+with a bound on its error that the report carries to the safety supervisor. With
+``estimate_height = false`` every palm is on the plane ``palm_height`` above the table, as
+before (a hand lifted 15 cm then lands 4-8 cm off on the table).
 
 Which of the person's hands a palm is (row 0 their left, row 1 their right) is decided from
 evidence gathered over time, not from one frame, in two separate steps:
@@ -46,7 +51,15 @@ evidence gathered over time, not from one frame, in two separate steps:
   again beyond its gate, and is dropped. With ``switch_margin`` above twice ``side_weight``
   the side of the body alone never changes an identity once given (a hand reaching across the
   centre line stays itself), while labels that agree for a fraction of a second undo a wrong
-  assignment: one frame's label can never lock an identity in.
+  assignment: one frame's label can never lock an identity in. That holds whatever the time
+  between frames: a frame counts ``1 - exp(-interval / evidence_time)`` of the smoothed
+  evidence, but never more than ``frame_weight`` (default 0.2: at 30 fps a frame counts 0.125,
+  from 20 fps down and after a stall 0.2), which keeps one frame's evidence (at most
+  ``label_weight + side_weight``) from taking a lone track that agrees with its row past half
+  the margin, or a pair past the margin (:class:`CameraHandsConfig` refuses settings where it
+  could). Before, frame intervals were capped at 0.2 s instead, so the first frame after a
+  stall counted 0.55: one certain wrong label took a lone hand's evidence from +0.42 to -0.34,
+  flipped it and deleted the other hand's remembered track.
 
 On renders of the simulated cell (``benchmarks/live.py``, 3 episodes of 20 s) this gives 1.0 %
 of the reports to the wrong hand at 320x240 and 0.3 % at 640x480, where a per-frame cheapest
@@ -67,13 +80,21 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from forehand.hrc.perception.hand_height import (
+    HandLocation,
+    SpanLearner,
+    locate,
+    resting_span,
+    span_on_table,
+)
 from forehand.hrc.perception.hands import NUM_HANDS, HandReport
 
 if TYPE_CHECKING:
     from forehand.hrc.cell.camera import Camera
     from forehand.hrc.cell.workcell import Workcell
 
-PALM_LANDMARKS = (0, 5, 9, 13, 17)  # wrist, index, middle, ring and pinky MCP
+WRIST = 0
+KNUCKLES = (5, 9, 13, 17)  # index, middle, ring and pinky MCP
 LEFT, RIGHT = 0, 1
 
 
@@ -108,8 +129,10 @@ class HandDetection:
 
     @property
     def palm_centre(self) -> np.ndarray:
-        """(2,) pixels: the mean of the wrist and the four finger MCPs."""
-        return self.landmarks[list(PALM_LANDMARKS)].mean(axis=0)
+        """(2,) pixels: midway between the wrist and the mean of the four finger knuckles (the
+        palm's middle; the mean of all five, used before, lies 2.6 cm towards the fingers on
+        the simulated hand)."""
+        return (self.landmarks[WRIST] + self.landmarks[list(KNUCKLES)].mean(axis=0)) / 2
 
 
 class HandDetector(Protocol):
@@ -122,7 +145,15 @@ class HandDetector(Protocol):
 class CameraHandsConfig:
     """How detections become reports (distances in metres, times in seconds)."""
 
-    palm_height: float = 0.03  # the palm centre's height above the table top
+    palm_height: float = 0.03  # a resting palm centre's height above the table: the floor
+    estimate_height: bool = True  # palms at their height (hand_height); false: all on the floor
+    knuckle_span: float = 0.06  # index to pinky knuckle (m): the prior for a person's hand
+    prior_span_error: float = 0.12  # its relative error (1 sigma) until the span is learned
+    learned_span_error: float = 0.02  # ... once learned over the session
+    span_noise: float = 0.035  # one frame's relative error of the span (measured on renders)
+    lateral_uncertainty: float = 0.03  # bound on the palm's error across its ray (m)
+    max_height: float = 0.6  # highest a palm is put above the table (m)
+    span_samples: int = 60  # resting spans seen before the learned span replaces the prior
     min_confidence: float = 0.5  # presence from which a hand is reported as seen
     image_mirrored: bool = False  # the frames are mirrored (selfie-style); see the docstring
     label_weight: float = 1.0  # evidence of a certain label (an even one: none)
@@ -130,6 +161,7 @@ class CameraHandsConfig:
     side_scale: float = 0.15  # distance from body_x at which the side evidence is full
     body_x: float = 0.0  # the person's centre line (world x)
     evidence_time: float = 0.25  # time constant of a track's smoothed left-hand evidence
+    frame_weight: float = 0.2  # the most one frame counts in it, whatever the interval
     switch_margin: float = 0.5  # more left-evidence the right-hand row needs to take the left
     min_hand_separation: float = 0.06  # palms nearer than this are one hand found twice
     gate: float = 0.25  # farthest a palm may be from a track's predicted path to continue it
@@ -140,9 +172,9 @@ class CameraHandsConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "image_mirrored":
+            if f.name in ("image_mirrored", "estimate_height"):
                 if not isinstance(value, bool):
-                    raise ValueError(f"camera_hands.image_mirrored must be true or false, got "
+                    raise ValueError(f"camera_hands.{f.name} must be true or false, got "
                                      f"{value!r}")  # fmt: skip
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float):
@@ -155,12 +187,28 @@ class CameraHandsConfig:
             raise ValueError(
                 f"camera_hands.min_confidence must be in [0, 1], got {self.min_confidence}"
             )
-        for name in ("side_scale", "evidence_time", "gate"):
+        for name in ("side_scale", "evidence_time", "gate", "knuckle_span", "frame_weight"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"camera_hands.{name} must be positive, got {getattr(self, name)}")
-        if not isinstance(self.history, int) or self.history < 1:
+        for name in ("history", "span_samples"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"camera_hands.{name} must be a positive integer, got {value!r}")
+        if not self.max_height > self.palm_height:
             raise ValueError(
-                f"camera_hands.history must be a positive integer, got {self.history!r}"
+                f"camera_hands.max_height ({self.max_height}) must be above palm_height "
+                f"({self.palm_height})"
+            )
+        # One frame moves a track's evidence by at most frame_weight * (label + side weight):
+        # at most half the switch margin, it cannot flip a lone track its evidence agreed with,
+        # nor swap a pair (module docstring).
+        strongest = self.frame_weight * (self.label_weight + self.side_weight)
+        if self.frame_weight > 1 or strongest > self.switch_margin / 2 + 1e-12:
+            raise ValueError(
+                f"camera_hands.frame_weight ({self.frame_weight}) times label_weight + "
+                f"side_weight ({self.label_weight + self.side_weight}) must be at most half "
+                f"switch_margin ({self.switch_margin}), and frame_weight at most 1: one frame's "
+                f"label could flip an identity"
             )
 
 
@@ -185,11 +233,6 @@ class _Track:
         return float(np.linalg.norm(point[:2] - start - along * step))
 
 
-# Frames further apart than this weigh as if this far apart in the smoothed evidence: a gap in
-# the stream (or the first frame, which has no interval) is not evidence.
-LONGEST_FRAME_INTERVAL = 0.2
-
-
 class CameraHandSource:
     """A :class:`~forehand.hrc.perception.hands.HandSource` fed with frames by a capture thread."""
 
@@ -204,6 +247,7 @@ class CameraHandSource:
         self._tracks: list[_Track] = []  # at most NUM_HANDS
         self._last_frame: float | None = None  # capture time of the last frame processed
         self._reports: deque[HandReport] = deque(maxlen=self.config.history)
+        self.span = span_learner(self.config)  # the person's knuckle span, learned as we go
         self._processing = threading.Lock()  # one frame at a time through detector and tracks
         self._publishing = threading.Lock()  # short: appending / reading finished reports
 
@@ -246,19 +290,26 @@ class CameraHandSource:
         c = self.config
         self._tracks = [t for t in self._tracks if time - t.time <= c.memory]  # lost too long
         seen = [d for d in detections if d.presence >= c.min_confidence]
+        if c.estimate_height:  # learn from every hand seen, then put each at its height
+            for detection in seen:
+                self.span.add(resting_span(span_on_table(detection.landmarks, self.camera),
+                                           self.camera, c.palm_height))  # fmt: skip
         kept: list[tuple[HandDetection, np.ndarray]] = []
+        bounds: list[tuple[float, float]] = []
         for detection in sorted(seen, key=lambda d: -d.presence):  # most confident first
-            position = self._on_table(detection)
+            where = locate_hand(detection, self.camera, c, self.span.span, self.span.error)
+            position = where.position_m
             near = [np.linalg.norm(position[:2] - p[:2]) for _, p in kept]
             # a palm nearer than min_hand_separation to a kept one is that hand found twice
             if len(kept) < NUM_HANDS and np.isfinite(position).all():
                 if all(distance >= c.min_hand_separation for distance in near):
                     kept.append((detection, position))
-        interval = LONGEST_FRAME_INTERVAL
-        if self._last_frame is not None:
-            interval = min(time - self._last_frame, LONGEST_FRAME_INTERVAL)
+                    bounds.append((where.uncertainty_m, where.height_uncertainty_m))
+        # A gap in the stream (or the first frame, which has no interval) is no more evidence
+        # than one frame: the weight is bounded (module docstring).
+        interval = math.inf if self._last_frame is None else time - self._last_frame
         self._last_frame = time
-        weight = 1.0 - math.exp(-interval / c.evidence_time)
+        weight = min(1.0 - math.exp(-interval / c.evidence_time), c.frame_weight)
         tracks = self._associate([p for _, p in kept], time)
         for (detection, position), track in zip(kept, tracks):
             track.evidence += weight * (self._left_evidence(detection, position) - track.evidence)
@@ -266,13 +317,15 @@ class CameraHandSource:
         out_positions = np.full((NUM_HANDS, 3), np.nan)
         visible = np.zeros(NUM_HANDS, dtype=bool)
         confidence = np.zeros(NUM_HANDS)
-        for (detection, position), track in zip(kept, tracks):
+        uncertainty, height_uncertainty = np.full(NUM_HANDS, np.nan), np.full(NUM_HANDS, np.nan)
+        for (detection, position), track, bound in zip(kept, tracks, bounds):
             out_positions[track.row], visible[track.row] = position, True
             confidence[track.row] = detection.presence
-        return HandReport(time, out_positions, visible, confidence)
-
-    def _on_table(self, detection: HandDetection) -> np.ndarray:
-        return self.camera.pixel_to_plane(detection.palm_centre, self.config.palm_height)
+            uncertainty[track.row], height_uncertainty[track.row] = bound
+        if not c.estimate_height:  # the fixed plane: no stated bound, the supervisor's own
+            return HandReport(time, out_positions, visible, confidence)
+        return HandReport(time, out_positions, visible, confidence, uncertainty,
+                          height_uncertainty)  # fmt: skip
 
     def _associate(self, positions: list[np.ndarray], time: float) -> list[_Track]:
         """The track of each palm, in order, by continuity alone: the most palms continuing a
@@ -343,6 +396,40 @@ class CameraHandSource:
         person_left = left if c.image_mirrored else 1.0 - left  # unmirrored: labels swap
         side = float(np.clip((position[0] - c.body_x) / c.side_scale, -1.0, 1.0))
         return c.label_weight * (2 * person_left - 1) - c.side_weight * side
+
+
+def locate_hand(
+    detection: HandDetection,
+    camera: Camera,
+    config: CameraHandsConfig | None = None,
+    knuckle_span: float | None = None,
+    span_error: float | None = None,
+) -> HandLocation:
+    """Where a detected hand's palm is: its 3D position (world metres), height above the table
+    and the bounds on their errors (:mod:`~forehand.hrc.perception.hand_height`), for a person
+    whose knuckle span is ``knuckle_span`` (m; None: ``config.knuckle_span``, an adult's) known
+    to ``span_error`` (relative, one sigma; None: the config's prior or learned error, as
+    ``knuckle_span`` is given or not). ``camera`` is the workcell's (calibrated, distorted).
+    With ``config.estimate_height`` false: on the plane ``palm_height``, height bound 0."""
+    c = config or CameraHandsConfig()
+    palm = detection.palm_centre
+    if not c.estimate_height:
+        position = camera.pixel_to_plane(palm, c.palm_height)
+        return HandLocation(position, c.palm_height, 0.0, c.lateral_uncertainty)
+    if span_error is None:
+        span_error = c.prior_span_error if knuckle_span is None else c.learned_span_error
+    span = c.knuckle_span if knuckle_span is None else float(knuckle_span)
+    return locate(
+        palm, span_on_table(detection.landmarks, camera), camera, span, span_error,
+        floor=c.palm_height, ceiling=c.max_height, span_noise=c.span_noise,
+        lateral_uncertainty=c.lateral_uncertainty,
+    )  # fmt: skip
+
+
+def span_learner(config: CameraHandsConfig) -> SpanLearner:
+    """A session's learner of the person's knuckle span, with the config's prior."""
+    return SpanLearner(config.knuckle_span, config.prior_span_error, config.learned_span_error,
+                       min_samples=config.span_samples)  # fmt: skip
 
 
 def table_region(workcell: Workcell, margin: float = 0.15) -> tuple[int, int, int, int]:

@@ -1,8 +1,9 @@
 """Hands as perception reports them: the `HandSource` contract and the simulated tracker.
 
 A :class:`HandReport` is what a camera-based hand tracker delivers: per hand (0 left, 1 right) a
-palm centre in the world frame (metres, on or above the table), whether it is seen, the
-tracker's confidence, and the time stamp of the *capture* (older than the time it is read: the
+palm centre in the world frame (metres, on or above the table: its z is its height above the
+table top), whether it is seen, the tracker's confidence, where the tracker states one a bound
+on its position error, and the time stamp of the *capture* (older than the time it is read: the
 perception latency). The loop, the supervisor and the planners see hands only through reports.
 
 :class:`SimulatedHandSource` turns a simulated episode's truth into such reports, with the
@@ -32,12 +33,18 @@ NUM_HANDS = 2
 @dataclass(frozen=True, eq=False)
 class HandReport:
     """One tracker output. ``positions_m`` (2, 3) world metres, NaN rows where not seen;
-    ``visible`` (2,) bool; ``confidence`` (2,) in [0, 1]; ``time``: capture time stamp (s)."""
+    ``visible`` (2,) bool; ``confidence`` (2,) in [0, 1]; ``time``: capture time stamp (s);
+    ``uncertainty_m`` (2,) or None: a bound (3 sigma) on each seen hand's 3D position error,
+    NaN where not seen (None: the tracker states none, and the safety supervisor assumes its
+    configured ``position_uncertainty``); ``height_uncertainty_m`` likewise for the height
+    (:attr:`heights_m`) alone."""
 
     time: float
     positions_m: np.ndarray
     visible: np.ndarray
     confidence: np.ndarray
+    uncertainty_m: np.ndarray | None = None
+    height_uncertainty_m: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         positions = np.asarray(self.positions_m, dtype=np.float64)
@@ -58,6 +65,21 @@ class HandReport:
         object.__setattr__(self, "positions_m", positions)
         object.__setattr__(self, "visible", visible)
         object.__setattr__(self, "confidence", np.where(visible, confidence, 0.0))
+        for name in ("uncertainty_m", "height_uncertainty_m"):
+            bound = getattr(self, name)
+            if bound is None:
+                continue
+            bound = np.asarray(bound, dtype=np.float64)
+            if bound.shape != (NUM_HANDS,):
+                raise ValueError(f"HandReport.{name} must be (2,), got {bound.shape}")
+            if np.any(visible & ~(np.isfinite(bound) & (bound >= 0))):
+                raise ValueError(f"HandReport.{name} of a visible hand must be finite and >= 0")
+            object.__setattr__(self, name, np.where(visible, bound, np.nan))
+
+    @property
+    def heights_m(self) -> np.ndarray:
+        """(2,) each hand's height above the table top (m; NaN where not seen)."""
+        return self.positions_m[:, 2].copy()
 
     @classmethod
     def unseen(cls, time: float) -> HandReport:

@@ -95,17 +95,19 @@ def protective_distance(
     stop_seconds: np.ndarray | float,
     config: SeparationConfig,
     reaction_left: np.ndarray | float | None = None,
+    constant: np.ndarray | float | None = None,
 ) -> np.ndarray:
     """S_p (m) for an arm approaching at ``toward_speed`` (m/s, clipped at 0) that needs
     ``stop_seconds`` to stop; ``reaction_left`` (s) replaces T_r once the reaction is under way
-    (0 after the stop was commanded)."""
+    (0 after the stop was commanded); ``constant`` (m, broadcast) replaces C + Z_d + Z_r (a
+    hand whose report states its own Z_d)."""
     v_r = np.maximum(np.asarray(toward_speed, dtype=np.float64), 0.0)
     t_s = np.maximum(np.asarray(stop_seconds, dtype=np.float64), 0.0)
     t_r = config.reaction_time if reaction_left is None else np.maximum(reaction_left, 0.0)
     s_h = config.human_speed * (t_r + t_s)
     s_r = v_r * t_r
     s_s = 0.5 * v_r * t_s
-    return s_h + s_r + s_s + config.constant
+    return s_h + s_r + s_s + (config.constant if constant is None else constant)
 
 
 def slider_settings(fraction: np.ndarray) -> np.ndarray:
@@ -122,18 +124,20 @@ def protective_fraction(
     stop_time: np.ndarray,
     separation: SeparationConfig,
     reaction_time: float | np.ndarray | None = None,
+    constant: float | np.ndarray | None = None,
 ) -> np.ndarray:
     """(...) the largest slider fraction ``k`` in [0, 1] at which a capsule ``gap`` m from a
     hand (surface to surface), whose nearest point comes toward it at ``toward`` m/s and which
     needs ``stop_time`` s to stop at full slider, keeps the protective separation distance
     S_p(k) = v_h (T_r + k T_s) + k v T_r + k^2 v T_s / 2 + C + Z_d + Z_r (broadcast): the speed
     toward the hand and the stopping time both scale with ``k``. 0 when even at rest it would
-    not."""
+    not. ``constant`` (m, broadcast) replaces C + Z_d + Z_r."""
     t_r = separation.reaction_time if reaction_time is None else reaction_time
     v, t_s = np.maximum(toward, 0.0), stop_time
     qa = 0.5 * v * t_s
     qb = separation.human_speed * t_s + v * t_r
-    qc = separation.human_speed * t_r + separation.constant - gap
+    qc = separation.human_speed * t_r - gap
+    qc = qc + (separation.constant if constant is None else constant)
     disc = np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))
     with np.errstate(divide="ignore", invalid="ignore"):
         root = np.where(qa > 1e-12, (-qb + disc) / np.maximum(2 * qa, 1e-12),

@@ -35,6 +35,12 @@ it was forgotten after 1 s, and the arm started its move a few centimetres from 
 table-shadow rule, the remaining ones were all hands last seen within ``EDGE_MARGIN`` of the
 person's edge, under the tool, forgotten the same way: shifts 1000001-1000012.)
 
+``Z_d``, the hand's position uncertainty, is the settings' ``position_uncertainty`` (4 cm) for
+a hand whose report states none (the simulated tracker); a report from the camera
+(:class:`~forehand.hrc.perception.camera_hands.CameraHandSource`) states each hand's own bound,
+mostly its height's (:mod:`~forehand.hrc.perception.hand_height`), and that is used instead; a
+lost hand keeps the bound it was last seen with.
+
 Pure functions for the rollouts: :func:`ssm_separation` (the settings as a
 :class:`~forehand.hrc.safety.separation.SeparationConfig`), :func:`reaction_times` and
 :func:`hand_fractions` (per hand the fastest slider fraction that keeps ``S_p``).
@@ -49,7 +55,7 @@ import numpy as np
 from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.safety_mode import SsmSettings
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.perception.hands import segment_distance
+from forehand.hrc.perception.hands import HandReport, segment_distance
 from forehand.hrc.safety.base import ModeSupervisor
 from forehand.hrc.safety.causes import DISTANCE, FUNCTIONAL, LOST_HAND, NONE, REDUCED_SPEED
 from forehand.hrc.safety.limits import frame_bound_qd, stop_time_fraction
@@ -162,10 +168,12 @@ def hand_fractions(
     separation: SeparationConfig,
     deceleration: float,
     hand_radius: float = 0.05,
+    position_uncertainty: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per hand (H,): the largest slider fraction in [0, 1] at which the arm at ``q`` moving
     with ``k qd`` keeps S_p to every capsule (1 for unseen, NaN, hands; 0: not even at rest),
-    and the S_p (m) it needs at the binding capsule at that fraction."""
+    and the S_p (m) it needs at the binding capsule at that fraction. ``position_uncertainty``
+    (H,): each hand's Z_d (m; NaN: the separation's ``position_uncertainty``)."""
     hands = np.asarray(hands, dtype=np.float64).reshape(-1, 3)
     qd = np.asarray(qd, dtype=np.float64)
     base = base_transform(workcell.robot)
@@ -180,13 +188,18 @@ def hand_fractions(
     gap = distance - radii - hand_radius
     stop = float(stopping_time(qd, deceleration))
     t_r = np.asarray(reaction, dtype=np.float64)[:, None]
-    k = protective_fraction(gap, toward, stop, separation, t_r)  # (H, S)
+    z_d = np.full(len(hands), separation.position_uncertainty)
+    if position_uncertainty is not None:
+        stated = np.asarray(position_uncertainty, dtype=np.float64).reshape(-1)
+        z_d = np.where(np.isfinite(stated), stated, z_d)
+    constant = separation.constant - separation.position_uncertainty + z_d  # (H,)
+    k = protective_fraction(gap, toward, stop, separation, t_r, constant[:, None])  # (H, S)
     binding = np.argmin(k, axis=1)
     rows = np.arange(len(hands))
     best = np.where(seen, k[rows, binding], 1.0)
     kk = np.clip(best, 0.0, 1.0)
     required = protective_distance(kk * toward[rows, binding], kk * stop, separation,
-                                   t_r[:, 0])  # fmt: skip
+                                   t_r[:, 0], constant)  # fmt: skip
     return best, np.where(seen, required, 0.0)
 
 
@@ -201,6 +214,7 @@ class SsmSupervisor(ModeSupervisor):
         self.separation = ssm_separation(self.settings.ssm, self.check_period)
         self._last_seen = np.full((2, 3), np.nan)
         self._last_seen_time = np.full(2, -math.inf)
+        self._last_seen_bound = np.full(2, np.nan)  # its Z_d as its report stated (NaN: none)
         self._last_hidden_time = np.full(2, -math.inf)  # the arm could hide it, last at
         self._camera = np.asarray(workcell.camera.position, dtype=np.float64)
         self._held_qd: np.ndarray | None = None  # the move interrupted by the current pause
@@ -214,13 +228,15 @@ class SsmSupervisor(ModeSupervisor):
         self._held_qd = None
 
     def _remembered(
-        self, seen_time: float, hands: np.ndarray, q: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+        self, seen_time: float, hands: np.ndarray, q: np.ndarray, bounds: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The hands with lost ones at their last position (module docstring: while the arm
-        could hide them, then ``lost_seconds``), and the extra age (s) of each since it was
-        last seen."""
+        could hide them, then ``lost_seconds``), the extra age (s) of each since it was last
+        seen, and each one's Z_d as stated (``bounds`` (2,) now; a lost one's when last seen;
+        NaN: none stated)."""
         seen = np.isfinite(hands).all(axis=1)
         self._last_seen[seen] = hands[seen]
+        self._last_seen_bound[seen] = bounds[seen]
         self._last_seen_time[seen] = seen_time
         self._last_hidden_time[seen] = seen_time
         age = seen_time - self._last_seen_time
@@ -254,7 +270,7 @@ class SsmSupervisor(ModeSupervisor):
         out = hands.copy()
         out[lost] = self._last_seen[lost]
         self.lost_hands = lost
-        return out, np.where(lost, age, 0.0)
+        return out, np.where(lost, age, 0.0), np.where(lost, self._last_seen_bound, bounds)
 
     def update(
         self,
@@ -274,8 +290,11 @@ class SsmSupervisor(ModeSupervisor):
         age, hands = self._report(time, hands_m, self.separation.perception_latency)
         q = np.asarray(q, dtype=np.float64)
         seen_hands = hands
+        bounds = np.full(len(hands), np.nan)  # Z_d stated per hand (NaN: the settings')
+        if isinstance(hands_m, HandReport) and hands_m.uncertainty_m is not None:
+            bounds = np.asarray(hands_m.uncertainty_m, dtype=np.float64)
         if hands.shape == (2, 3):
-            hands, lost_for = self._remembered(time - age, hands, q)
+            hands, lost_for, bounds = self._remembered(time - age, hands, q, bounds)
         else:
             lost_for = np.zeros(len(hands))
         self._observe_distance(q, seen_hands)
@@ -300,6 +319,7 @@ class SsmSupervisor(ModeSupervisor):
             fractions, required = hand_fractions(
                 q, nominal, hands, reaction_times(age + lost_for, self.separation),
                 self.workcell, self.separation, self.stop_deceleration, self.config.hand_radius,
+                bounds,
             )  # fmt: skip
             i = int(np.argmin(fractions))
             allowed = float(slider_settings(min(float(fractions[i]), limit)))
