@@ -185,6 +185,46 @@ def test_the_bag_is_one_humble_reads(bag):
     assert "[[workpieces]]" in info["custom_data"]["forehand.workcell"]
     assert sorted(p.name for p in report.path.iterdir()) == sorted(
         ["metadata.yaml", f"bag.{'db3' if report.storage == 'sqlite3' else 'mcap'}"])
+    if report.storage == "sqlite3":  # the queries Humble's sqlite3 plugin reads a bag with
+        import sqlite3
+
+        with sqlite3.connect(report.path / "bag.db3") as db:
+            rows = db.execute("SELECT name, type, serialization_format, offered_qos_profiles "
+                              "FROM topics ORDER BY id").fetchall()  # fmt: skip
+            assert {name for name, *_ in rows} == set(report.messages)
+            count = db.execute("SELECT COUNT(*) FROM messages JOIN topics ON "
+                               "messages.topic_id = topics.id").fetchone()[0]  # fmt: skip
+            assert count == sum(report.messages.values())
+
+
+def test_each_frame_gets_the_camera_info_of_its_own_size(tmp_path):
+    """Frames of two sizes in turn (a downscaling recorder): each frame's CameraInfo is the
+    calibration of its size, read from its JPEG header, not the last one recorded."""
+    from forehand.hrc.cell.workcell import Workcell
+    from forehand.hrc.recording.writer import SessionRecorder
+
+    path = tmp_path / "sizes.mcap"
+    sizes = [(120, 160), (240, 320), (120, 160), (240, 320), (240, 320)]
+    with SessionRecorder(path, Workcell()) as recorder:
+        for k, size in enumerate(sizes):
+            recorder.frame(k / 10, np.zeros((*size, 3), np.uint8))
+    report = rb.export_ros2_bag(path, tmp_path / "bag")
+    assert report.messages[rb.CAMERA_INFO] == len(sizes)
+    with Reader(report.path) as reader:
+        infos = [TYPESTORE.deserialize_cdr(data, c.msgtype) for c, _, data in reader.messages()
+                 if c.topic == rb.CAMERA_INFO]  # fmt: skip
+    assert [(i.height, i.width) for i in infos] == sizes
+    assert infos[1].k[0] == 2 * infos[0].k[0]  # fx scales with the width
+
+
+@pytest.mark.parametrize("size", [(120, 160), (481, 641), (1, 1)])
+def test_jpeg_size_reads_the_frame_header(size):
+    """(height, width) from the SOF marker equals the encoded image's; not a JPEG is refused."""
+    from forehand.hrc.recording.images import encode_jpeg
+
+    assert rb.jpeg_size(encode_jpeg(np.zeros((*size, 3), np.uint8))) == size
+    with pytest.raises(ValueError, match="not a JPEG"):
+        rb.jpeg_size(b"\x89PNG\r\n\x1a\n")
 
 
 # -- bad input ---------------------------------------------------------------------------------
