@@ -34,3 +34,9 @@ if ! forehand models install; then
     echo "warning: the hand models could not be installed; forehand run needs them:" \
          "run forehand models install when PyPI is reachable" >&2
 fi
+
+# numba compiles the sequencer's and the planners' kernels the first time they run (about a
+# minute on 2 cores); compile and cache them now so that no command does it at first use.
+if ! forehand warmup; then
+    echo "warning: forehand warmup failed (above); commands compile their kernels on first use" >&2
+fi

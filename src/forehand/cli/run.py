@@ -47,6 +47,10 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    help="a file or recording as fast as it decodes, on its own times, with the "
                         "simulated robot (reproducible)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--foxglove", metavar="[HOST:]PORT",
+                   help="serve the session's channels live over the Foxglove WebSocket protocol "
+                        "(host default 127.0.0.1; 0.0.0.0:PORT for other machines); layout: "
+                        "configs/foxglove_layout.json")  # fmt: skip
     p.set_defaults(run=_run)
 
 
@@ -66,6 +70,10 @@ def _run(args: argparse.Namespace) -> int:
     if args.record is not None and args.record.exists() and not args.overwrite:
         raise FileExistsError(f"{args.record}: a recording is already there (--overwrite "
                               "replaces it)")  # fmt: skip
+    if args.foxglove is not None:
+        from forehand.hrc.live.foxglove_view import parse_address
+
+        address = parse_address(args.foxglove)  # a bad HOST:PORT before anything opens
     camera = str(args.camera)
     is_recording = camera.lower().endswith(".mcap")
     hands_kind = args.hands or ("recorded" if is_recording else "mediapipe")
@@ -93,22 +101,40 @@ def _run(args: argparse.Namespace) -> int:
     except BaseException:
         frames.close()
         raise
+    view = None
+    if args.foxglove is not None:  # before the recording: a port in use leaves nothing behind
+        from forehand.hrc.live.foxglove_view import start_view
+
+        view = start_view(address, on_error=frames.close)
     recorder = None
     if args.record is not None:
         from forehand.hrc.recording.writer import SessionRecorder
 
-        recorder = SessionRecorder(
-            args.record, workcell, overwrite=args.overwrite,
-            metadata={"camera": camera, "robot": args.robot, "planner": args.planner,
-                      "hands": hands_kind, "fast": str(bool(args.fast)),
-                      "dry_run": str(bool(args.dry_run)), "fps": repr(float(frames.fps))},
-        )  # fmt: skip
+        try:
+            recorder = SessionRecorder(
+                args.record, workcell, overwrite=args.overwrite,
+                metadata={"camera": camera, "robot": args.robot, "planner": args.planner,
+                          "hands": hands_kind, "fast": str(bool(args.fast)),
+                          "dry_run": str(bool(args.dry_run)), "fps": repr(float(frames.fps))},
+            )  # fmt: skip
+        except BaseException:
+            if view is not None:
+                view.close()
+            raise
+    if view is not None:
+        from forehand.hrc.live.foxglove_view import publish_to
+
+        recorder = publish_to(view, recorder, workcell)
+        print(f"live view: {view.url} (Foxglove: open connection, Foxglove WebSocket)",
+              file=sys.stderr)  # fmt: skip
     print(f"forehand run: {args.planner} on {camera} ({frames.fps:.1f} fps), robot "
           f"{args.robot}{' (dry run)' if args.dry_run else ''}; Ctrl-C stops the arm",
           file=sys.stderr)  # fmt: skip
     run = run_live(workcell, frames, hands, robot, args.planner, config, recorder=recorder,
                    clock=clock, say=lambda text: print(text, file=sys.stderr))  # fmt: skip
     summary = _summary(run, args)
+    if view is not None:
+        summary["live_view"] = {"url": view.url, **view.counts.summary()}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -182,4 +208,8 @@ def _text(summary: dict, run) -> str:
     ]
     if summary["record"]:
         lines += ["", f"recorded: {summary['record']}"]
+    if summary.get("live_view"):
+        view = summary["live_view"]
+        lines += [f"live view: {view['sent']} messages sent to {view['clients']} client(s), "
+                  f"{view['dropped']} dropped"]  # fmt: skip
     return "\n".join(lines)

@@ -13,13 +13,14 @@ first, as everywhere: a feasible tour beats an infeasible one, then the lower ob
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from forehand.jit import njit
 
 from ._timing import EPS, TOL, start_at
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def weighted_cost(r, D, tws, twe, twp, due, w, service):  # pragma: no cover - compiled
     """(total lateness, objective) of route ``r``: travel plus ``w[v] * (start_v + service[v])``
     over the customers, timed as :func:`forehand.sequencing.plan.evaluate` times a tour."""
@@ -40,14 +41,14 @@ def weighted_cost(r, D, tws, twe, twp, due, w, service):  # pragma: no cover - c
     return late, cost
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _better(late, cost, best_late, best_cost):  # pragma: no cover - compiled
     if late < best_late - TOL:
         return True
     return late <= best_late + TOL and cost < best_cost - EPS
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _descend(r, trial, D, tws, twe, twp, due, w, service):  # pragma: no cover - compiled
     """First-improvement descent over shifts and swaps; ``r`` is improved in place."""
     n = r.shape[0] - 2
@@ -88,7 +89,7 @@ def _descend(r, trial, D, tws, twe, twp, due, w, service):  # pragma: no cover -
     return late, cost
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def weighted_search(route, D, tws, twe, twp, due, w, service, kicks, seed):  # pragma: no cover
     """The best route found from ``route`` (depot at both ends) for the weighted objective:
     a descent, then ``kicks`` times a descent from the incumbent with 2 random shifts.

@@ -8,8 +8,9 @@ feasibility quickly on tight instances (shared/reference/gvns.md).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from forehand.jit import njit
 
 from ._timing import (
     EPS,
@@ -30,7 +31,7 @@ INIT_DUE = 1
 INIT_READY = 2
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def shifted_lateness(r, i, j, arr, dep, cum, bound, D, tws, twe, twp, due):  # pragma: no cover
     """Total lateness after moving position i to j; stops early once it reaches ``bound``."""
     last = r.shape[0] - 1
@@ -55,7 +56,7 @@ def shifted_lateness(r, i, j, arr, dep, cum, bound, D, tws, twe, twp, due):  # p
     return acc
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _try_moves(
     r, pos, i, backward, arr, dep, cum, total, D, tws, twe, twp, due, inc
 ):  # pragma: no cover
@@ -83,7 +84,7 @@ def _try_moves(
     return total
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def local_shift_lateness(
     r, pos, arr, dep, cum, D, tws, twe, twp, due, inc, deadline
 ):  # pragma: no cover
@@ -119,7 +120,7 @@ def local_shift_lateness(
     return total
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def random_shift(r, pos):  # pragma: no cover - compiled
     """Move a random customer to a random other position (no feasibility check)."""
     n = r.shape[0] - 2
@@ -132,7 +133,7 @@ def random_shift(r, pos):  # pragma: no cover - compiled
     apply_shift(r, pos, i, j)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def new_solution(r, kind, ready, due):  # pragma: no cover - compiled
     """Initial path: random (identity with n/2 random swaps), by due time, or by ready time."""
     n = r.shape[0] - 2
@@ -151,7 +152,7 @@ def new_solution(r, kind, ready, due):  # pragma: no cover - compiled
     r[1 : n + 1] = customers
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def construct(
     r, arr, dep, kind, warm, level_max, max_restarts, deadline, D, tws, twe, twp, ready, due, inc
 ):  # pragma: no cover
@@ -204,7 +205,7 @@ def construct(
     return best_total if best_total > TOL else 0.0
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def cheapest_insertion(r, u, D, tws, twe, twp, due):  # pragma: no cover - compiled
     """Insert u into the route r (depot at both ends) where it adds the least lateness, ties
     broken by the least added cost. Returns the new route."""
@@ -254,7 +255,7 @@ def cheapest_insertion(r, u, D, tws, twe, twp, due):  # pragma: no cover - compi
     return out
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def repair_route(previous, nodes, D, tws, twe, twp, due):  # pragma: no cover - compiled
     """The previous tour (node ids of the dynamic instance, depot omitted) as a route of the
     cycle whose node ``k`` is ``nodes[k]``: absent nodes are dropped, the cycle's other
@@ -289,7 +290,7 @@ def repair_route(previous, nodes, D, tws, twe, twp, due):  # pragma: no cover - 
     return route
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def repaired_and_timed(previous, nodes, D, tws, twe, twp, due):  # pragma: no cover - compiled
     """:func:`repair_route` and its :func:`timed_route` in one call: a DynamicVNS cycle whose
     repaired plan is already at the target ends with it (on 20 customers, seven in ten

@@ -9,8 +9,9 @@ schedule: nothing after it can get later.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from forehand.jit import njit
 
 from ._construction import construct, random_shift
 from ._timing import (
@@ -25,14 +26,14 @@ from ._timing import (
 )
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def shift_is_feasible(r, i, j, arr, dep, D, tws, twe, twp, due):  # pragma: no cover - compiled
     """Whether moving the customer at i to position j keeps the route feasible."""
     # A 1-shift is a block move of length 1: forward after position j, backward after j - 1.
     return segment_move_is_feasible(r, i, 1, j if j > i else j - 1, arr, dep, D, tws, twe, twp, due)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc, deadline):  # pragma: no cover
     """First-improvement 1-shift over customers in random order; returns the total gain.
     Stops after the pass under way once ``deadline`` has passed.
@@ -83,7 +84,7 @@ def local_shift(r, pos, arr, dep, D, tws, twe, twp, due, inc, deadline):  # prag
     return gain
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _node_after_segment_move(r, i, length, j, p):  # pragma: no cover - compiled
     """Node at position p once the block r[i:i+length] has moved to just after position j
     (j >= i + length: forward; j < i - 1: backward)."""
@@ -100,7 +101,7 @@ def _node_after_segment_move(r, i, length, j, p):  # pragma: no cover - compiled
     return r[p - length]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due):  # pragma: no cover
     """Re-time from the first changed position; stop with "feasible" once a node past the
     changed block starts no later than now (nothing after it can get later)."""
@@ -120,7 +121,7 @@ def segment_move_is_feasible(r, i, length, j, arr, dep, D, tws, twe, twp, due): 
     return True
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def apply_segment_move(r, pos, i, length, j):  # pragma: no cover - compiled
     lo = i if j >= i else j + 1
     hi = j if j >= i else i + length - 1
@@ -133,7 +134,7 @@ def apply_segment_move(r, pos, i, length, j):  # pragma: no cover - compiled
     return lo
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def local_or_opt(r, pos, arr, dep, length, D, tws, twe, twp, due, inc):  # pragma: no cover
     """First-improvement Or-opt: move blocks of ``length`` consecutive customers, order kept."""
     last = r.shape[0] - 1
@@ -174,7 +175,7 @@ def local_or_opt(r, pos, arr, dep, length, D, tws, twe, twp, due, inc):  # pragm
     return gain
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def arc_prefix_sums(r, D, fwd, bwd):  # pragma: no cover - compiled
     fwd[0] = 0.0
     bwd[0] = 0.0
@@ -183,7 +184,7 @@ def arc_prefix_sums(r, D, fwd, bwd):  # pragma: no cover - compiled
         bwd[p + 1] = bwd[p] + D[r[p + 1], r[p]]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def reversal_check(r, i, j, arr, dep, D, tws, twe, twp, due):  # pragma: no cover - compiled
     """0: feasible; 1: late inside the reversed block; 2: late after it."""
     t = dep[i - 1]
@@ -207,7 +208,7 @@ def reversal_check(r, i, j, arr, dep, D, tws, twe, twp, due):  # pragma: no cove
     return 0
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def local_two_opt(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc):  # pragma: no cover
     """First-improvement 2-opt (reverse r[i..j]); returns the total gain."""
     last = r.shape[0] - 1
@@ -240,7 +241,7 @@ def local_two_opt(r, pos, arr, dep, fwd, bwd, D, tws, twe, twp, due, inc):  # pr
     return gain
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def vnd(
     r, pos, arr, dep, fwd, bwd, or_opt, D, tws, twe, twp, due, inc, deadline
 ):  # pragma: no cover - compiled
@@ -261,7 +262,7 @@ def vnd(
             return
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def perturb(r, pos, arr, dep, level, D, tws, twe, twp, due):  # pragma: no cover - compiled
     """``2 * level`` attempts at a random 1-shift, each applied only if it stays feasible;
     returns how many were applied."""
@@ -281,7 +282,7 @@ def perturb(r, pos, arr, dep, level, D, tws, twe, twp, due):  # pragma: no cover
     return applied
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def gvns(
     r,
     arr,
@@ -362,7 +363,7 @@ def gvns(
     return cost, n_hist
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def multistart(
     D,
     tws,

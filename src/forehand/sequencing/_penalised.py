@@ -24,8 +24,9 @@ feasibility tolerance, so a tour with zero time warp is feasible under the same 
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from forehand.jit import njit
 
 from ._timing import EPS, now
 
@@ -40,7 +41,7 @@ FEASIBLE_SHARE = 0.65  # PyVRP's target share of feasible local optima (+-5 %)
 PENALTY_START = 100.0
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def granular_neighbours(D, ready, late, k):  # pragma: no cover - compiled
     """The k customers nearest to each customer by PyVRP's proximity: the arc length plus
     0.2 x the wait it forces plus 1.0 x the time warp it forces, the smaller of both
@@ -70,7 +71,7 @@ def granular_neighbours(D, ready, late, k):  # pragma: no cover - compiled
     return neigh
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _prefix(r, p0, D, ready, late, ft, fw, fd, fb):  # pragma: no cover - compiled
     """Start time, time warp and length of every prefix r[0..p], from p0 on; ``fb`` the
     length of each prefix travelled backwards (what a reversal costs on asymmetric arcs)."""
@@ -96,7 +97,7 @@ def _prefix(r, p0, D, ready, late, ft, fw, fd, fb):  # pragma: no cover - compil
         fb[p] = fb[p - 1] + D[v, u]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _suffix(r, p1, D, ready, late, sw, sl):  # pragma: no cover - compiled
     """Time warp and latest start of every suffix r[p..end], for p from p1 down to 0 (the
     part of Vidal et al. 2013's segment data that prices a move: the earliest start and the
@@ -115,7 +116,7 @@ def _suffix(r, p1, D, ready, late, sw, sl):  # pragma: no cover - compiled
         sl[p] = min(sl[p + 1] - c, late[v]) + warp
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _walk(t, w, prev, v, D, ready, late):  # pragma: no cover - compiled
     t = t + D[prev, v]
     if t > late[v]:
@@ -126,14 +127,14 @@ def _walk(t, w, prev, v, D, ready, late):  # pragma: no cover - compiled
     return t, w
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _join(t, w, prev, b, r, D, sw, sl):  # pragma: no cover - compiled
     """Total time warp once the suffix from position b follows ``prev`` started at t."""
     a = t + D[prev, r[b]]
     return w + sw[b] + max(a - sl[b], 0.0)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _refresh(r, pos, lo, hi, D, ready, late, ft, fw, fd, fb, sw, sl):  # pragma: no cover
     for p in range(lo, hi + 1):
         pos[r[p]] = p
@@ -141,7 +142,7 @@ def _refresh(r, pos, lo, hi, D, ready, late, ft, fw, fd, fb, sw, sl):  # pragma:
     _suffix(r, hi, D, ready, late, sw, sl)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _block_move_warp(r, i, length, j, bound_w, D, ready, late, ft, fw, sw, sl):  # pragma: no cover
     """Time warp once r[i:i+length] moves to just after position j (outside the block);
     returns early, with a value >= bound_w, once the warp reaches bound_w."""
@@ -168,7 +169,7 @@ def _block_move_warp(r, i, length, j, bound_w, D, ready, late, ft, fw, sw, sl): 
     return _join(t, w, prev, i + length, r, D, sw, sl)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _apply_block_move(r, i, length, j):  # pragma: no cover - compiled
     """Move r[i:i+length] to just after position j; returns the changed range (lo, hi)."""
     block = r[i : i + length].copy()
@@ -183,7 +184,7 @@ def _apply_block_move(r, i, length, j):  # pragma: no cover - compiled
     return j + 1, i + length - 1
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _swap_warp(r, i, j, bound_w, D, ready, late, ft, fw, sw, sl):  # pragma: no cover - compiled
     """Time warp once the customers at positions i < j trade places."""
     t, w, prev = ft[i - 1], fw[i - 1], r[i - 1]
@@ -198,7 +199,7 @@ def _swap_warp(r, i, j, bound_w, D, ready, late, ft, fw, sw, sl):  # pragma: no 
     return _join(t, w, r[i], j + 1, r, D, sw, sl)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _swap_delta(r, i, j, D):  # pragma: no cover - compiled
     u, v = r[i], r[j]
     a, b = r[i - 1], r[j + 1]
@@ -208,7 +209,7 @@ def _swap_delta(r, i, j, D):  # pragma: no cover - compiled
     return D[a, v] + D[v, c] + D[d, u] + D[u, b] - D[a, u] - D[u, c] - D[d, v] - D[v, b]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _reversal_warp(r, i, j, bound_w, D, ready, late, ft, fw, sw, sl):  # pragma: no cover
     """Time warp once r[i..j] is reversed."""
     t, w, prev = ft[i - 1], fw[i - 1], r[i - 1]
@@ -220,13 +221,13 @@ def _reversal_warp(r, i, j, bound_w, D, ready, late, ft, fw, sw, sl):  # pragma:
     return _join(t, w, prev, j + 1, r, D, sw, sl)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _reversal_delta(r, i, j, D, fd, fb):  # pragma: no cover - compiled
     outer = D[r[i - 1], r[j]] + D[r[i], r[j + 1]] - D[r[i - 1], r[i]] - D[r[j], r[j + 1]]
     return outer + (fb[j] - fb[i]) - (fd[j] - fd[i])
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _best_insertion(r, m, u, penalty, D, ready, late, ft, fw, fd, sw, sl):  # pragma: no cover
     """Cheapest position (penalised) to insert u after, in the route r[0..m]."""
     best = np.inf
@@ -242,7 +243,7 @@ def _best_insertion(r, m, u, penalty, D, ready, late, ft, fw, fd, sw, sl):  # pr
     return best_p
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def ruin_recreate(r, pos, n_remove, neigh, penalty, D, ready, late, ft, fw, fd, fb, sw, sl,
                   active):  # fmt: skip  # pragma: no cover - compiled
     """Remove a random customer and its ``n_remove - 1`` nearest neighbours, then put each
@@ -287,7 +288,7 @@ def ruin_recreate(r, pos, n_remove, neigh, penalty, D, ready, late, ft, fw, fd, 
         pos[r[p]] = p
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def local_search(r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb, sw, sl, deadline):
     # pragma: no cover - compiled
     """First-improvement descent on length + penalty x warp over the active customers:
@@ -310,7 +311,7 @@ def local_search(r, pos, neigh, penalty, active, D, ready, late, ft, fw, fd, fb,
                 improved_any = True
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _activate(active, a, b, c, d, e, f):  # pragma: no cover - compiled
     """Mark the customers at the ends of the arcs a move changed (the depot is never one)."""
     active[a] = True
@@ -322,7 +323,7 @@ def _activate(active, a, b, c, d, e, f):  # pragma: no cover - compiled
     active[0] = False
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb, sw, sl,
                       active):  # fmt: skip  # pragma: no cover - compiled
     last = r.shape[0] - 1
@@ -382,7 +383,7 @@ def _improve_customer(r, pos, u, neigh, penalty, D, ready, late, ft, fw, fd, fb,
     return False
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def penalised_ils(
     route,
     D,
@@ -507,7 +508,7 @@ def penalised_ils(
     return best_d, n_hist, iters
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def seed(value):  # pragma: no cover - compiled
     """Seed numba's generator (separate from NumPy's) for a reproducible search."""
     np.random.seed(value)

@@ -17,6 +17,8 @@ from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from forehand.jit import njit
+
 TOL = 1e-7  # same as problem.FEASIBILITY_TOLERANCE
 EPS = 1e-9  # a move must gain more than this to count as an improvement
 
@@ -47,7 +49,7 @@ def _clock_monotonic(typingctx):  # pragma: no cover - compiled
 # (Under NUMBA_DISABLE_JIT the kernels run as Python, where an intrinsic cannot.)
 if sys.platform.startswith("linux") and sys.maxsize > 2**32 and not numba.config.DISABLE_JIT:
 
-    @numba.njit(cache=True)
+    @njit(cache=True)
     def now() -> float:  # pragma: no cover - compiled
         """Seconds on time.perf_counter's clock, read without leaving compiled code: 37 ns
         here against 0.83 us through objmode, which was a fifth of a 25 us shake-and-descend
@@ -56,14 +58,14 @@ if sys.platform.startswith("linux") and sys.maxsize > 2**32 and not numba.config
 
 else:  # elsewhere perf_counter's clock differs from CLOCK_MONOTONIC (macOS) or has no such call
 
-    @numba.njit(cache=True)
+    @njit(cache=True)
     def now() -> float:  # pragma: no cover - compiled
         with numba.objmode(t="float64"):
             t = time.perf_counter()
         return t
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def start_at(v, t, tws, twe, twp):  # pragma: no cover - compiled
     """Service start at node v reached at time t: wait for the next window still open."""
     for w in range(twp[v], twp[v + 1]):
@@ -72,7 +74,7 @@ def start_at(v, t, tws, twe, twp):  # pragma: no cover - compiled
     return t
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def retime(r, arr, dep, lo, D, tws, twe, twp):  # pragma: no cover - compiled
     """Recompute arrival and start times from position ``lo`` (>= 1) to the end."""
     for p in range(lo, r.shape[0]):
@@ -80,14 +82,14 @@ def retime(r, arr, dep, lo, D, tws, twe, twp):  # pragma: no cover - compiled
         dep[p] = start_at(r[p], arr[p], tws, twe, twp)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def init_schedule(r, arr, dep, D, tws, twe, twp):  # pragma: no cover - compiled
     arr[0] = tws[twp[0]]
     dep[0] = arr[0]
     retime(r, arr, dep, 1, D, tws, twe, twp)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def route_cost(r, D):  # pragma: no cover - compiled
     total = 0.0
     for p in range(r.shape[0] - 1):
@@ -95,7 +97,7 @@ def route_cost(r, D):  # pragma: no cover - compiled
     return total
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def is_tour(r):  # pragma: no cover - compiled
     """Whether the route visits each customer 1..len(r) - 2 exactly once between depots."""
     n = r.shape[0] - 2
@@ -110,7 +112,7 @@ def is_tour(r):  # pragma: no cover - compiled
     return True
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def timed_route(r, D, tws, twe, twp, due):  # pragma: no cover - compiled
     """The route's (arrival, start, lateness, cost, largest lateness) in one call: a
     warm-started replan of 20 customers spent 6.5 us timing its start through four calls and
@@ -127,7 +129,7 @@ def timed_route(r, D, tws, twe, twp, due):  # pragma: no cover - compiled
     return arr, dep, late, route_cost(r, D), most
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def cumulative_lateness(r, arr, due, cum):  # pragma: no cover - compiled
     """cum[p] = total lateness of positions 1..p; returns the route's total."""
     cum[0] = 0.0
@@ -137,7 +139,7 @@ def cumulative_lateness(r, arr, due, cum):  # pragma: no cover - compiled
     return cum[r.shape[0] - 1]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def incompatible_arcs(D, ready, due):  # pragma: no cover - compiled
     """inc[i, j]: j can never follow i (directly or not), since a_i + c_ij > b_j."""
     n = D.shape[0]
@@ -149,7 +151,7 @@ def incompatible_arcs(D, ready, due):  # pragma: no cover - compiled
     return inc
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def node_after_shift(r, i, j, p):  # pragma: no cover - compiled
     """Node at position p once the customer at position i has moved to position j."""
     if i < j:
@@ -165,7 +167,7 @@ def node_after_shift(r, i, j, p):  # pragma: no cover - compiled
     return r[p - 1]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def apply_shift(r, pos, i, j):  # pragma: no cover - compiled
     """Move the customer at position i to position j, keeping ``pos`` (node -> position)."""
     u = r[i]
@@ -181,7 +183,7 @@ def apply_shift(r, pos, i, j):  # pragma: no cover - compiled
     pos[u] = j
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def positions(r, pos):  # pragma: no cover - compiled
     for p in range(1, r.shape[0] - 1):
         pos[r[p]] = p

@@ -30,10 +30,11 @@ from __future__ import annotations
 import math
 import time
 
-import numba
 import numpy as np
 from numba import types
 from numba.typed import Dict
+
+from forehand.jit import njit
 
 from ._timing import start_at
 from .plan import evaluate
@@ -142,14 +143,14 @@ def _due_date_order(data: ProblemData) -> tuple[int, ...]:
     return tuple(sorted(customers, key=lambda j: (data.due[j], data.ready[j], j)))
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _grow(array, size):  # pragma: no cover - compiled
     bigger = np.empty(size, dtype=array.dtype)
     bigger[: array.shape[0]] = array
     return bigger
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _label_dp(
     c, d, tw_start, tw_end, tw_ptr, due, tol, slack, max_labels, weights, service
 ):  # pragma: no cover - compiled

@@ -10,8 +10,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numba
 import numpy as np
+
+from forehand.jit import njit
 
 from .problem import ProblemData
 
@@ -191,7 +192,7 @@ def dasilva_matrix(x: np.ndarray, y: np.ndarray, service: np.ndarray) -> np.ndar
     return _triangle_pass(matrix)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _triangle_pass(c: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     n = c.shape[0]
     for i in range(n):

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from forehand.jit import njit
 
 # (numba caches this module on its own mtime: after editing _capsule_gaps, clear __pycache__)
 from forehand.hrc.safety._capsule_gaps import nearest_on_segment
@@ -25,7 +26,7 @@ from forehand.hrc.safety._capsule_gaps import nearest_on_segment
 WAIT, MOVE, SERVE = 0, 1, 2
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _path_progress(t, duration, accel_time):  # pragma: no cover - compiled
     """(s, ds/dt) of a move ``t`` s in (``path_progress`` for one move)."""
     if not duration > 0:
@@ -42,7 +43,7 @@ def _path_progress(t, duration, accel_time):  # pragma: no cover - compiled
     return s, ds
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _movej_profile(q0, q1, speed, acceleration, velocity_limits):  # pragma: no cover
     """(duration, acceleration time) of the move ``q0 -> q1`` (``movej_profiles`` for one)."""
     largest = 0.0
@@ -61,7 +62,7 @@ def _movej_profile(q0, q1, speed, acceleration, velocity_limits):  # pragma: no 
     return duration, duration / 2
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _slider_setting(fraction, settings):  # pragma: no cover - compiled
     """The fastest of ``settings`` (ascending, after a 0) at or below ``fraction``."""
     count = 0
@@ -71,7 +72,7 @@ def _slider_setting(fraction, settings):  # pragma: no cover - compiled
     return settings[count]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _protective_fraction(
     gap, toward, stop_time, human_speed, constant, reaction
 ):  # pragma: no cover
@@ -91,7 +92,7 @@ def _protective_fraction(
     return min(root, 1.0)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def run_steps(
     kind_plan, node_plan, duration_plan, accel_plan, path_plan, later,
     start, delta, slope, bend, reach, q0, dq, intervals,

@@ -30,6 +30,10 @@ FORECAST_SCENE = "/forecast"  # foxglove.SceneUpdate: per hand its key points as
 ROBOT_JOINTS = "/robot/joints"  # foxglove.JointStates
 ROBOT_TOOL = "/robot/tool"  # foxglove.FrameTransform world -> flange
 LOG = "/log"  # foxglove.Log: the supervisor's events, for Foxglove's Log panel
+CAMERA_HANDS = "/camera/hands"  # foxglove.ImageAnnotations: a circle at each palm seen
+CAMERA_FORECAST = "/camera/forecast"  # foxglove.ImageAnnotations: per hand its key points
+CELL_SCENE = "/cell"  # foxglove.SceneUpdate: the table and the workpieces, at the start
+ROBOT_ARM = "/robot/arm"  # foxglove.SceneUpdate: the arm's capsules (the supervisor's)
 # not a channel: the attachment holding the workcell
 WORKCELL = "/workcell"
 WORKCELL_ATTACHMENT = "workcell.toml"

@@ -5,8 +5,10 @@ What Foxglove draws: the camera frame (``foxglove.CompressedImage``, JPEG) with 
 seen as spheres and each hand's forecast key points as a line strip on the table
 (``foxglove.SceneUpdate`` in the ``world`` frame: REP-103, metres), the arm's joints
 (``foxglove.JointStates``) and its flange pose (``foxglove.FrameTransform``), and the
-supervisor's events (``foxglove.Log``). These are for looking; replay reads the exact JSON
-channels.
+supervisor's events (``foxglove.Log``). For the Image panel the palms and the forecast key
+points drawn on the frame (``foxglove.ImageAnnotations``); for the 3D panel the table and the
+workpieces (``/cell``, once) and the arm as the supervisor's capsules (``/robot/arm``). These
+are for looking; replay reads the exact JSON channels.
 """
 
 from __future__ import annotations
@@ -18,9 +20,11 @@ from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
 from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PointsAnnotation_pb2 import PointsAnnotation
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from google.protobuf.timestamp_pb2 import Timestamp
 
@@ -156,3 +160,91 @@ def log(t: float, kind: str, text: str) -> Log:
     """A supervisor event for Foxglove's Log panel; errors and holds stand out by level."""
     level = next((lv for word, lv in LOG_LEVELS if word in kind.lower()), Log.INFO)
     return Log(timestamp=timestamp(t), level=level, message=text, name=kind)
+
+
+# -- drawn on the camera frame ------------------------------------------------------------------
+
+
+def palm_annotations(t: float, pixels: np.ndarray, visible: np.ndarray,
+                     diameter: float = 16.0) -> ImageAnnotations:
+    """A circle at each palm seen, at its pixel (2, 2) in the frame (empty when none is)."""
+    message = ImageAnnotations()
+    for h in range(2):
+        u, v = (float(x) for x in pixels[h])
+        if not (visible[h] and math.isfinite(u) and math.isfinite(v)):
+            continue
+        circle = message.circles.add(timestamp=timestamp(t), diameter=diameter, thickness=3.0,
+                                     outline_color=_colour(HAND_COLOURS[h]),
+                                     fill_color=_colour(HAND_COLOURS[h], 0.25))  # fmt: skip
+        circle.position.x, circle.position.y = u, v
+    return message
+
+
+def forecast_annotations(t: float, pixels: np.ndarray, existence: np.ndarray) -> ImageAnnotations:
+    """Per hand a line strip through its forecast key points (2, 5, 2) in the frame's pixels,
+    and the points themselves, as opaque as the hand's existence probability there."""
+    message = ImageAnnotations()
+    for h in range(2):
+        keep = np.isfinite(pixels[h]).all(axis=1)
+        if keep.sum() < 2:
+            continue
+        line = message.points.add(timestamp=timestamp(t), type=PointsAnnotation.LINE_STRIP,
+                                  thickness=2.0, outline_color=_colour(HAND_COLOURS[h]))  # fmt: skip
+        dots = message.points.add(timestamp=timestamp(t), type=PointsAnnotation.POINTS,
+                                  thickness=8.0, outline_color=_colour(HAND_COLOURS[h]))  # fmt: skip
+        for (u, v), p in zip(pixels[h][keep], existence[h][keep]):
+            line.points.add(x=float(u), y=float(v))
+            dots.points.add(x=float(u), y=float(v))
+            dots.outline_colors.append(_colour(HAND_COLOURS[h], float(np.clip(p, 0, 1))))
+    return message
+
+
+# -- the cell in 3D -----------------------------------------------------------------------------
+
+TABLE_COLOUR = (0.55, 0.45, 0.35)
+WORKPIECE_COLOUR = (0.95, 0.75, 0.1)
+ARM_COLOUR = (0.35, 0.55, 0.85)
+
+
+def cell_scene(t: float, workcell) -> SceneUpdate:
+    """One entity ``cell``: the table (its top at z = 0) and each workpiece with its name."""
+    update = SceneUpdate()
+    entity = update.entities.add(timestamp=timestamp(t), frame_id=WORLD_FRAME, id="cell")
+    table = workcell.table
+    top = entity.cubes.add(color=_colour(TABLE_COLOUR, 0.6))
+    top.pose.position.z = -table.height / 2
+    top.pose.orientation.w = 1.0
+    top.size.x, top.size.y, top.size.z = table.length, table.width, table.height
+    for piece in workcell.workpieces:
+        cube = entity.cubes.add(color=_colour(WORKPIECE_COLOUR, 0.9))
+        cube.pose.position.x, cube.pose.position.y = (float(v) for v in piece.position)
+        cube.pose.position.z = piece.height / 2
+        cube.pose.orientation.w = 1.0
+        cube.size.x = cube.size.y = piece.size
+        cube.size.z = piece.height
+        label = entity.texts.add(text=piece.name, font_size=0.04, billboard=True,
+                                 color=_colour((1.0, 1.0, 1.0)))  # fmt: skip
+        label.pose.position.x, label.pose.position.y = (float(v) for v in piece.position)
+        label.pose.position.z = piece.height + 0.04
+        label.pose.orientation.w = 1.0
+    return update
+
+
+def arm_scene(t: float, starts: np.ndarray, ends: np.ndarray, radii: np.ndarray) -> SceneUpdate:
+    """One entity ``arm``: each capsule (7, 3) -> (7, 3) of radius (7,) as a line as thick as
+    the capsule, with a sphere at each joint: what the supervisor measures distances to."""
+    update = SceneUpdate()
+    entity = update.entities.add(timestamp=timestamp(t), frame_id=WORLD_FRAME, id="arm")
+    for start, end, radius in zip(starts, ends, radii):
+        line = entity.lines.add(type=LinePrimitive.LINE_LIST, thickness=2 * float(radius),
+                                color=_colour(ARM_COLOUR, 0.8))  # fmt: skip
+        line.pose.orientation.w = 1.0
+        for point in (start, end):
+            line.points.add(x=float(point[0]), y=float(point[1]), z=float(point[2]))
+        joint = entity.spheres.add(color=_colour(ARM_COLOUR, 0.8))
+        joint.pose.position.x, joint.pose.position.y, joint.pose.position.z = (
+            float(v) for v in start
+        )
+        joint.pose.orientation.w = 1.0
+        joint.size.x = joint.size.y = joint.size.z = 2 * float(radius)
+    return update

@@ -78,6 +78,7 @@ class SessionReader:
         self._frame_times: list[float] = []
         self._attachments: dict[str, bytes] = {}
         self.metadata: dict[str, str] = {}
+        self.metadata_records: dict[str, dict[str, str]] = {}  # every metadata record, by name
         self._info: dict[str, list] = {}
         self._iterators: weakref.WeakSet = weakref.WeakSet()
         self.truncated = self._scan()
@@ -275,8 +276,10 @@ class SessionReader:
                 ]
             elif isinstance(record, Attachment):
                 self._attachments[record.name] = record.data
-            elif isinstance(record, Metadata) and record.name == ch.METADATA_NAME:
-                self.metadata = dict(record.metadata)
+            elif isinstance(record, Metadata):
+                self.metadata_records[record.name] = dict(record.metadata)
+                if record.name == ch.METADATA_NAME:
+                    self.metadata = dict(record.metadata)
         return self._cut
 
     def _stream(self, topic: str) -> Iterator[bytes]:

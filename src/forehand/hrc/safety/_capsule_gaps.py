@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from forehand.jit import njit
 
-@numba.njit(cache=True, error_model="numpy")
+
+@njit(cache=True, error_model="numpy")
 def nearest_on_segment(p0, p1, p2, a0, a1, a2, b0, b1, b2):  # pragma: no cover - compiled
     """The point of segment ``a -> b`` nearest ``p``: its coordinate ``t`` in [0, 1] along the
     segment, the offset ``p`` minus that point (3 floats) and the distance (the arithmetic of
@@ -27,7 +28,7 @@ def nearest_on_segment(p0, p1, p2, a0, a1, a2, b0, b1, b2):  # pragma: no cover 
     return t, o0, o1, o2, math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def nearest_capsule_gaps(starts, ends, radii, hands, hand_radius):  # pragma: no cover - compiled
     """(n, m) surface gap (m) from hand ``hands[j]`` (m, 3) to the nearest capsule of pose ``i``
     (capsule ``s`` from ``starts[i, s]`` to ``ends[i, s]``, (n, S, 3), radius ``radii[s]``),
