@@ -166,6 +166,7 @@ class _Bag:
 def _convert(reader: SessionReader, workcell, bag: _Bag) -> None:
     from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
     from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+    from google.protobuf.message import DecodeError
 
     calibrations: dict[tuple[int, int], CameraCalibration] = {}
     index: dict[str, int] = {}
@@ -199,7 +200,7 @@ def _convert(reader: SessionReader, workcell, bag: _Bag) -> None:
                 sample = json.loads(data)
                 seconds = codec.unnumber(sample["seconds"])
                 bag.write(DIAGNOSTICS, ns, rm.latency(ns, str(sample["stage"]), seconds))
-        except (ValueError, KeyError, TypeError, IndexError) as error:  # JSONDecodeError too
+        except (ValueError, KeyError, TypeError, IndexError, DecodeError) as error:
             raise ValueError(f"{reader.path}: {topic} message {i}: {error}") from None
 
 

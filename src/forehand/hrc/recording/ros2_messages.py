@@ -117,7 +117,9 @@ def marker(ns: int, namespace: str, marker_id: int, kind: int, **fields: Any) ->
         color=_colour((1.0, 1.0, 1.0)), frame_locked=False,
         lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
         points=[], colors=[], texture_resource="",
-        texture=compressed_image(ns, b"", ""), uv_coordinates=[], text="", mesh_resource="",
+        texture=T["sensor_msgs/msg/CompressedImage"](header=header(ns, ""), format="",
+                                                      data=np.zeros(0, np.uint8)),
+        uv_coordinates=[], text="", mesh_resource="",
         mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
         mesh_use_embedded_materials=False,
     )  # fmt: skip
