@@ -359,3 +359,144 @@ def test_palm_tiles_follow_the_hand_size_not_the_resolution(size):
 
     workcell = Workcell(camera=CameraConfig(width=size[0], height=size[1]))
     assert tiles_for(workcell, table_region(workcell)) == (3, 2)
+
+
+# --- identity across a stall in the stream --------------------------------------------------
+
+
+def stalled_lone_hand(gap, after, config=None):
+    """Both hands seen for 1 s, the right one then unseen while the left one (near the centre
+    line, x = -0.03, labelled 0.69 right: evidence +0.42) is seen alone for 0.5 s; the stream
+    stalls for ``gap`` s; then the left hand comes back labelled with certainty as the right
+    hand for ``after`` frames. The reports after the stall, and the source."""
+    camera = Camera(CONFIG)
+    source = CameraHandSource(StubDetector(), camera, config)
+    # unmirrored camera: MediaPipe's "Right" is the person's left hand
+    frames = [[detection_at(camera, (-0.03, 0.1), "Right", 0.69),
+               detection_at(camera, (0.3, 0.1), "Left", 0.69)]] * 30  # fmt: skip
+    frames += [[detection_at(camera, (-0.03, 0.1), "Right", 0.69)]] * 15
+    before = run(source, frames)
+    assert all(r.visible.tolist() == [True, False] for r in before[30:])
+    left = next(t for t in source._tracks if t.row == 0)
+    assert left.evidence == pytest.approx(0.42, abs=0.005)
+    wrong = [[detection_at(camera, (-0.03, 0.1), "Left", 1.0)]] * after
+    return run(source, wrong, start=(len(frames) - 1) / FPS + gap), source
+
+
+@pytest.mark.parametrize("gap", [0.3, 0.5, 2.0])
+def test_one_certain_wrong_label_after_a_stall_keeps_a_lone_hands_identity(gap):
+    """The reproduced case (before: frame intervals capped at 0.2 s, so the frame after a
+    stall counted 0.55, its certain wrong label took the evidence from +0.42 to -0.34, flipped
+    the hand and deleted the right hand's remembered track): the hand stays the left one and
+    the right hand's track is kept, whatever the gap (memory 3 s, so that a 2 s gap forgets
+    nothing); the evidence is now +0.42 * 0.8 - 0.96 * 0.2 = +0.14."""
+    reports, source = stalled_lone_hand(gap, 1, CameraHandsConfig(memory=3.0))
+    assert reports[0].visible.tolist() == [True, False]
+    assert sorted(t.row for t in source._tracks) == [0, 1]  # the lost right hand is remembered
+    left = next(t for t in source._tracks if t.row == 0)
+    assert left.evidence == pytest.approx(0.42 * 0.8 - 0.96 * 0.2, abs=0.005)
+
+
+@pytest.mark.parametrize("gap", [0.3, 0.5, 2.0])
+def test_consistent_labels_after_a_stall_still_change_the_identity(gap):
+    """Certain labels saying the other hand, frame after frame, do change it, within 0.25 s."""
+    reports, _ = stalled_lone_hand(gap, 15, CameraHandsConfig(memory=3.0))
+    flipped = next(i for i, r in enumerate(reports) if r.visible.tolist() == [False, True])
+    assert 1 <= flipped <= 0.25 * FPS
+    assert all(r.visible.tolist() == [False, True] for r in reports[flipped:])
+
+
+@pytest.mark.parametrize("gap", [0.5, 2.0])
+def test_one_frame_of_swapped_labels_after_a_stall_does_not_swap_a_pair(gap):
+    """Two hands seen for 1 s with weak right labels; after a stall of ``gap`` s one frame with
+    both labels certain and swapped leaves the rows; 10 such frames swap them."""
+    camera = Camera(CONFIG)
+    source = CameraHandSource(StubDetector(), camera, CameraHandsConfig(memory=3.0))
+    run(source, steady_pair(camera, [("Right", "Left", 0.6)] * 30))
+    swapped = steady_pair(camera, [("Left", "Right", 1.0)] * 10)
+    reports = run(source, swapped, start=29 / FPS + gap)
+    assert rows_of(reports[0], -0.3) == (0, 1)
+    assert rows_of(reports[-1], -0.3) == (1, 0)
+
+
+def test_a_frame_weight_that_could_flip_an_identity_is_refused():
+    """frame_weight * (label_weight + side_weight) above half the margin is an error naming it."""
+    with pytest.raises(ValueError, match="camera_hands.frame_weight .* half switch_margin"):
+        CameraHandsConfig(frame_weight=0.3)
+    with pytest.raises(ValueError, match="camera_hands.frame_weight"):
+        CameraHandsConfig(label_weight=2.0)
+    CameraHandsConfig(frame_weight=0.3, switch_margin=0.8)  # 0.36 <= 0.4
+
+
+# --- palms at their height --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("height", [0.03, 0.1, 0.25, 0.45])
+def test_a_lifted_palm_is_put_at_its_height_through_a_distorted_camera(height):
+    """A palm of the prior's knuckle span at a known height comes back at that 3D point (the
+    calibrated, tilted, distorted camera), across the table; the report bounds its error, the
+    bound growing with the prior's uncertainty, not below the lateral one."""
+    camera = Camera(CALIBRATED)
+    for point in [(0.21, -0.12), (-0.5, 0.25), (0.55, 0.2)]:
+        source = CameraHandSource(StubDetector(), camera)
+        report = run(source, [[detection_at(camera, point, height=height)]])[0]
+        hand = int(np.flatnonzero(report.visible)[0])
+        np.testing.assert_allclose(report.positions_m[hand], [*point, height], atol=1e-6)
+        assert report.heights_m[hand] == pytest.approx(height, abs=1e-6)
+        # 3 sigma of the prior's 12 % and one frame's 3.5 %, times the distance from the camera
+        expected = 3 * (1.25 - height) * np.hypot(0.12, 0.035)
+        assert report.height_uncertainty_m[hand] == pytest.approx(expected, rel=1e-6)
+        assert report.uncertainty_m[hand] > report.height_uncertainty_m[hand] > 0.03
+        assert np.isnan(report.uncertainty_m[1 - hand])
+
+
+def test_a_palm_measured_below_the_table_is_put_on_it():
+    """A hand whose span says it is 10 cm below the table top is at palm_height: the floor."""
+    camera = Camera(CALIBRATED)
+    small = detection_at(camera, (0.1, 0.0), height=0.03, span=0.06 * 1.15 / 1.22)
+    report = run(CameraHandSource(StubDetector(), camera), [[small]])[0]
+    assert report.positions_m[report.visible][0] == pytest.approx([0.1, 0.0, 0.03], abs=2e-3)
+    assert report.heights_m[report.visible][0] == 0.03
+
+
+def test_the_persons_span_is_learned_over_the_session():
+    """A person with a 7 cm span (the prior says 6 cm): until span_samples frames the prior
+    takes the hand for nearer the camera than it is, a lifted one 17 cm too high; after 2 s of the hands resting half the time it is put at
+    its height within 5 mm, the bound then shrunk to the learned error's."""
+    camera = Camera(CONFIG)
+    source = CameraHandSource(StubDetector(), camera, CameraHandsConfig(span_samples=30))
+    heights = np.where(np.arange(60) % 2 == 0, 0.03, np.linspace(0.1, 0.3, 60))
+    reports = run(source, [[detection_at(camera, (0.2, 0.0), height=h, span=0.07)]
+                           for h in heights])  # fmt: skip
+    assert reports[1].heights_m[1] > heights[1] + 0.15  # the prior's smaller hand: too high
+    assert source.span.learned and source.span.span == pytest.approx(0.07, rel=1e-6)
+    lifted = reports[-1]
+    assert lifted.heights_m[1] == pytest.approx(heights[-1], abs=0.005)
+    expected = 3 * (1.3 - heights[-1]) * np.hypot(0.02, 0.035)
+    assert lifted.height_uncertainty_m[1] == pytest.approx(expected, rel=0.02)
+
+
+def test_the_fixed_plane_is_a_setting_and_states_no_bound():
+    """estimate_height false: a lifted palm is read on the palm_height plane (as before) and
+    the report states no bound (the supervisor then uses its own Z_d)."""
+    camera = Camera(CONFIG)
+    source = CameraHandSource(StubDetector(), camera, CameraHandsConfig(estimate_height=False))
+    report = run(source, [[detection_at(camera, (0.3, 0.1), height=0.2)]])[0]
+    position = report.positions_m[report.visible][0]
+    assert position[2] == pytest.approx(0.03) and position[0] > 0.3 + 0.03  # out along its ray
+    assert report.uncertainty_m is None and report.height_uncertainty_m is None
+
+
+def test_locate_hand_is_the_one_function_for_a_detected_hand():
+    """locate_hand gives what the source reports, for one detection and the workcell's camera;
+    a span given as known uses the learned error."""
+    from forehand.hrc.perception.camera_hands import locate_hand
+
+    camera = Camera(CALIBRATED)
+    detection = detection_at(camera, (-0.2, 0.1), height=0.15, span=0.065)
+    prior = locate_hand(detection, camera)  # the 6 cm prior: a 6.5 cm hand looks nearer
+    assert prior.height_m > 0.15 + 0.05
+    known = locate_hand(detection, camera, knuckle_span=0.065)
+    np.testing.assert_allclose(known.position_m, [-0.2, 0.1, 0.15], atol=1e-6)
+    assert known.height_m == pytest.approx(0.15, abs=1e-6)
+    assert known.height_uncertainty_m < prior.height_uncertainty_m / 2

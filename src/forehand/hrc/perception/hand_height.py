@@ -102,6 +102,7 @@ def locate(
         height, relative = floor, math.inf
     height = float(min(max(height, floor), ceiling))
     position = camera.pixel_to_plane(np.asarray(palm, dtype=np.float64), height)
+    position[2] = height  # exactly (the ray's cut is off by rounding)
     # dh/dS = -C_z / table_span = -(C_z - h) / S: a relative span error moves the palm along its
     # ray by (C_z - h) times it in height, the ray's length per height 1 / cos(angle) in 3D.
     height_bound = min(BOUND_SIGMAS * (top - height) * relative, ceiling - floor)
