@@ -2,8 +2,19 @@
 # Everything forehand needs on a fresh Debian/Ubuntu machine, then the package itself.
 #   ./install.sh          the package with the forecaster and the simulator
 #   ./install.sh --test   the same plus the test tools and peer solvers
+#   ./install.sh --docs   the docs site's tools only (MkDocs, material, mkdocstrings: .[docs])
 set -euo pipefail
 cd "$(dirname "$0")"
+
+if [ "${1:-}" = "--docs" ]; then
+    # The site is read from the sources (mkdocstrings parses them, imports nothing): no EGL,
+    # no models, no kernels to compile.
+    python -m pip install -e ".[docs]"
+    echo "docs tools installed. The site (mkdocs.yml, pages in docs/):"
+    echo "  mkdocs serve             serves it at http://127.0.0.1:8000"
+    echo "  mkdocs build --strict    builds it into $(pwd)/site/"
+    exit 0
+fi
 
 # Headless MuJoCo rendering on the CPU goes through EGL and Mesa's software rasteriser.
 egl_packages="libegl1 libegl-mesa0 libgl1-mesa-dri"
