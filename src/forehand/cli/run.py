@@ -139,7 +139,10 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2))
     else:
         print(_text(summary, run))
-    return 130 if run.interrupted else 0
+    if run.interrupted:
+        return 130
+    # a camera (not a file) whose stream ended before the work was done: the run did not finish
+    return 1 if run.camera_ended and frames.live else 0
 
 
 def _hands(kind: str, camera: str, workcell):
@@ -190,6 +193,11 @@ def _summary(run, args) -> dict:
         "skipped_steps": None if log is None else int(log.skipped_steps),
         "late_steps": run.late_steps,
         "warm_up_seconds": run.warm_up_seconds,
+        "camera_ended": run.camera_ended,
+        "stalls": run.stalls,
+        "stalled_seconds": run.stalled_seconds,
+        "fallback": run.fallback or None,
+        "warnings": list(run.warnings),
         "latency_ms": run.latency.summary(),
         "record": None if args.record is None else str(args.record),
     }
@@ -203,9 +211,13 @@ def _text(summary: dict, run) -> str:
         f"{summary['forecasts']}   plans: {summary['plans']}   safety stops: "
         f"{summary['safety_stops']}   loop steps skipped: {summary['skipped_steps']}, late: "
         f"{summary['late_steps']}",
-        "",
-        run.latency.table(),
     ]
+    if summary["stalls"]:
+        lines.append(f"perception stalls: {summary['stalls']} (arm held "
+                     f"{summary['stalled_seconds']:.1f} s)")  # fmt: skip
+    if summary["fallback"]:
+        lines.append(f"fallback: {summary['fallback']}")
+    lines += ["", run.latency.table()]
     if summary["record"]:
         lines += ["", f"recorded: {summary['record']}"]
     if summary.get("live_view"):

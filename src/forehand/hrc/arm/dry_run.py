@@ -27,6 +27,7 @@ from forehand.hrc.arm.robot import (
     Command,
     MoveJ,
     NotConnectedError,
+    RobotConnectionLost,
     RobotObservation,
     SetSpeed,
     SimulatedUR10e,
@@ -223,8 +224,15 @@ class DryRunRobot:
         return q
 
     def observe(self) -> RobotObservation:
-        """The shadow arm's state (not the real arm's), events as the real adapter reports."""
-        return self._require("observe").observe()
+        """The shadow arm's state (not the real arm's), events as the real adapter reports;
+        :class:`~forehand.hrc.arm.robot.RobotConnectionLost` once the real controller's stream
+        ended (a dry run against a controller that went away is no dry run of that cell)."""
+        inner = self._require("observe")
+        connected = getattr(self._receive, "isConnected", None)
+        if connected is not None and not connected():
+            raise RobotConnectionLost(f"ur://{self.host}: lost the robot controller (its RTDE "
+                                      "connection closed; dry run: only the shadow arm moved)")  # fmt: skip
+        return inner.observe()
 
     def send(self, command: Command) -> None:
         """Run ``command`` on the shadow, logging each ur_rtde call it would make."""

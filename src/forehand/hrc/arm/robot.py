@@ -59,6 +59,7 @@ __all__ = [
     "Pause",
     "Resume",
     "Robot",
+    "RobotConnectionLost",
     "RobotEvent",
     "RobotObservation",
     "SetSpeed",
@@ -73,6 +74,10 @@ __all__ = [
 
 class NotConnectedError(ConnectionError):
     """A command, observation or step on a robot that is not connected."""
+
+
+class RobotConnectionLost(ConnectionError):
+    """A connected robot's controller stopped answering (its RTDE stream ended or went silent)."""
 
 
 # -- commands ----------------------------------------------------------------------------------
@@ -578,6 +583,7 @@ class URRTDERobot:
         on_call: Callable[[RTDECall], None] | None = None,
         connect_timeout: float = 3.0,
         probe: Callable[[str, float], None] | None | str = "default",
+        data_timeout: float = 1.0,
     ) -> None:
         if not isinstance(host, str) or not host.strip():
             raise ValueError(f"URRTDERobot.host must name the robot (an IP address), got {host!r}")
@@ -586,11 +592,15 @@ class URRTDERobot:
             ("acceleration", acceleration),
             ("deceleration", deceleration),
             ("tolerance", tolerance),
+            ("data_timeout", data_timeout),
         ):
             if not value > 0 or not math.isfinite(value):
                 raise ValueError(f"URRTDERobot.{name} must be positive and finite, got {value}")
         self.host = host.strip()
         self.connect_timeout = float(connect_timeout)  # s, for the robot's RTDE port to answer
+        # s without a new data package (the controller's timestamp unchanged) after which the
+        # controller counts as lost: a real one streams at 500 Hz
+        self.data_timeout = float(data_timeout)
         # before connecting: a check that the robot answers (default: its RTDE port, unless
         # ``modules`` are injected); None: none
         if probe == "default":
@@ -606,6 +616,7 @@ class URRTDERobot:
         self._receive: Any = None
         self._io: Any = None
         self._speed_fraction = 1.0
+        self._lost = False
         self._reset()
 
     def _reset(self) -> None:
@@ -618,10 +629,16 @@ class URRTDERobot:
         self._dropping = False  # a Stop: abandon the active command once steady
         self._resend = False  # a Resume that waits for the stop to complete
         self._unreported: list[RobotEvent] = []
+        self._stamp: tuple[float, float] | None = None  # (controller timestamp, when it changed)
 
     @property
     def is_connected(self) -> bool:
         return self._control is not None
+
+    @property
+    def lost(self) -> bool:
+        """The controller stopped answering (:class:`RobotConnectionLost` was raised)."""
+        return self._lost
 
     @property
     def robot_mode(self) -> int:
@@ -649,25 +666,37 @@ class URRTDERobot:
         self._receive = rtde_receive.RTDEReceiveInterface(self.host)
         self._io = modules[2].RTDEIOInterface(self.host) if len(modules) > 2 else None
         self._control = control
+        self._lost = False
         self._reset()
 
     def disconnect(self) -> None:
-        """Stop the arm (blocking until at rest), stop the control script and disconnect."""
+        """Stop the arm (blocking until at rest), stop the control script and disconnect. After
+        the controller was lost the stop is still tried (the control interface may still be
+        up), but its failure is not raised: the loss was, and the interfaces are closed."""
         self._check("disconnect")
         try:
-            self._call(stop_joints(self.deceleration, asynchronous=False))
-            self._call(stop_script())
+            try:
+                self._call(stop_joints(self.deceleration, asynchronous=False))
+                self._call(stop_script())
+            except Exception:
+                if not self._lost:
+                    raise
         finally:
-            self._control.disconnect()
-            self._receive.disconnect()
-            if self._io is not None:
-                self._io.disconnect()
+            for interface in (self._control, self._receive, self._io):
+                if interface is None:
+                    continue
+                try:
+                    interface.disconnect()
+                except Exception:
+                    if not self._lost:
+                        raise
             self._control = self._receive = self._io = None
             self._reset()
 
     def observe(self) -> RobotObservation:
         self._check("observe")
         now = float(self._clock())
+        self._check_stream(now)
         q = np.asarray(self._receive.getActualQ(), dtype=np.float64)
         qd = np.asarray(self._receive.getActualQd(), dtype=np.float64)
         pose = pose_from_axis_angle(np.asarray(self._receive.getActualTCPPose()))
@@ -733,6 +762,29 @@ class URRTDERobot:
                 self._active = None
         else:
             raise TypeError(f"unknown robot command {command!r}")
+
+    def _check_stream(self, now: float) -> None:
+        """Raise :class:`RobotConnectionLost` once the controller's stream ended (ur_rtde's
+        receive interface then keeps returning the last values, and ``isConnected()`` turns
+        false) or brought no new package for ``data_timeout`` s (a hung controller or network).
+        Interfaces without these calls (the dry run's shadow, test fakes) are not checked."""
+        receive = self._receive
+        connected = getattr(receive, "isConnected", None)
+        problem = ""
+        if connected is not None and not connected():
+            problem = "its RTDE connection closed"
+        timestamp = getattr(receive, "getTimestamp", None)
+        if not problem and timestamp is not None:
+            stamp = float(timestamp())
+            if self._stamp is None or stamp != self._stamp[0]:
+                self._stamp = (stamp, now)
+            elif now - self._stamp[1] > self.data_timeout:
+                problem = f"no data from it for {now - self._stamp[1]:.1f} s"
+        if problem:
+            self._lost = True
+            doing = ", mid-move" if isinstance(self._active, MoveJ) else ""
+            raise RobotConnectionLost(f"ur://{self.host}: lost the robot controller ({problem}"
+                                      f"{doing})")  # fmt: skip
 
     def _poll(self, now: float, q: np.ndarray, steady: bool) -> None:
         """Finish what is done and start what is next, from one reading of the arm."""

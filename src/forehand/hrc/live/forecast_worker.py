@@ -9,6 +9,11 @@ flag the loop takes to replan at once (:meth:`take_new`). In real time it runs i
 a slow forecast never holds up the supervisor; in a replay as fast as possible
 (:meth:`step`) it forecasts in the loop's own thread at the same instants, so a run is
 reproducible.
+
+A forecast that raises ends the worker, in either mode, and never the run: the error is kept
+(:attr:`ForecastWorker.error`, ``on_error(now, error)`` once) and no forecast comes after it; the
+planner above it falls back to planning without forecasts
+(:class:`~forehand.hrc.live.fallback.FallbackPlanner`).
 """
 
 from __future__ import annotations
@@ -34,12 +39,13 @@ class ForecastWorker:
     def __init__(self, forecaster, workcell: Workcell, clock: Callable[[], float],
                  period: float = 1.0, metadata: dict[str, str] | None = None,
                  on_forecast: Callable[[float, object], None] | None = None,
-                 latency=None) -> None:  # fmt: skip
+                 latency=None,
+                 on_error: Callable[[float, BaseException], None] | None = None) -> None:  # fmt: skip
         if not 0 < period <= 1.0:
             raise ValueError(f"forecast period must be in (0, 1] s (at least 1 Hz), got {period}")
         self.forecaster, self.workcell, self.clock = forecaster, workcell, clock
         self.period = float(period)
-        self.on_forecast, self.latency = on_forecast, latency
+        self.on_forecast, self.latency, self.on_error = on_forecast, latency, on_error
         self.builder = ObservationBuilder(workcell, forecaster.history_seconds)
         self.work = WorkEstimator(workcell, metadata)
         self._lock = threading.Lock()
@@ -90,9 +96,17 @@ class ForecastWorker:
 
     def step(self, now: float) -> None:
         """Forecast in the caller's thread when one is due (replays as fast as possible)."""
-        if now + 1e-9 >= self._next:
+        if self.error is None and now + 1e-9 >= self._next:
             self._next = now + self.period
-            self.forecast_now(now)
+            try:
+                self.forecast_now(now)
+            except Exception as error:  # (a KeyboardInterrupt still ends the run)
+                self._failed(now, error)
+
+    def _failed(self, now: float, error: BaseException) -> None:
+        self.error = error
+        if self.on_error is not None:
+            self.on_error(now, error)
 
     def latest(self, now: float | None = None):
         """The newest forecast (the planner's ``predict``); None before the first."""
@@ -113,13 +127,14 @@ class ForecastWorker:
         return self
 
     def _run(self) -> None:
+        begun = self.clock()
         try:
             while not self._stop.is_set():
                 begun = self.clock()
                 self.forecast_now(begun)
                 self._stop.wait(max(0.0, begun + self.period - self.clock()))
-        except BaseException as error:  # the loop re-raises it
-            self.error = error
+        except BaseException as error:  # the planner falls back (module docstring)
+            self._failed(begun, error)
 
     def stop(self, timeout: float = 5.0) -> None:
         self._stop.set()

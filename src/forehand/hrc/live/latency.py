@@ -39,7 +39,7 @@ class LatencyLog:
             return list(self._samples.get(stage, ()))
 
     def summary(self) -> list[dict]:
-        """One row per stage measured: count, median, p90 and max in milliseconds."""
+        """One row per stage measured: count, median, p90, p99 and max in milliseconds."""
         with self._lock:
             stages = [s for s in STAGES if s in self._samples]
             stages += sorted(s for s in self._samples if s not in STAGES)
@@ -49,13 +49,15 @@ class LatencyLog:
                 rows.append({
                     "stage": stage, "count": int(values.size),
                     "median_ms": float(np.median(values)),
-                    "p90_ms": float(np.percentile(values, 90)), "max_ms": float(values.max()),
+                    "p90_ms": float(np.percentile(values, 90)),
+                    "p99_ms": float(np.percentile(values, 99)), "max_ms": float(values.max()),
                 })  # fmt: skip
             return rows
 
     def table(self) -> str:
-        lines = [f"{'stage':<18} {'count':>6} {'median ms':>10} {'p90 ms':>8} {'max ms':>8}"]
+        lines = [f"{'stage':<18} {'count':>6} {'median ms':>10} {'p90 ms':>8} {'p99 ms':>8} "
+                 f"{'max ms':>8}"]  # fmt: skip
         for row in self.summary():
             lines.append(f"{row['stage']:<18} {row['count']:>6} {row['median_ms']:>10.1f} "
-                         f"{row['p90_ms']:>8.1f} {row['max_ms']:>8.1f}")  # fmt: skip
+                         f"{row['p90_ms']:>8.1f} {row['p99_ms']:>8.1f} {row['max_ms']:>8.1f}")  # fmt: skip
         return "\n".join(lines)

@@ -4,7 +4,11 @@
 hands again on the recorded (JPEG) frames gives slightly other positions than the run saw;
 replaying the recorded reports gives the loop exactly what it had, so the plans it makes are
 the recorded ones (for a run made as fast as possible, where nothing depends on the wall
-clock). Report times are shifted like the frames (the first frame at 0).
+clock). Report times are shifted like the frames (the first frame at 0), and then onto the
+session clock: the first frame processed is taken to be the recording's first, at the time it
+is processed (0 in a replay as fast as possible, which runs on the frames' own times; the
+capture's start in real time, so a report keeps the age it had when it was recorded instead of
+looking as old as the run's warm-up).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ class RecordedHands:
         self._times = [r.time for r in shifted]
         self._lock = threading.Lock()
         self._newest = HandReport.unseen(0.0)
+        self._offset: float | None = None  # session time - recording time, from the first frame
 
     @classmethod
     def from_recording(cls, path) -> RecordedHands:
@@ -39,8 +44,15 @@ class RecordedHands:
         return cls(reader.hands(), t0=first)
 
     def process(self, image, t: float) -> HandReport:
-        i = bisect.bisect_right(self._times, t + 1e-9) - 1
-        report = self._reports[i] if i >= 0 else HandReport.unseen(t)
+        if self._offset is None:
+            self._offset = float(t)
+        i = bisect.bisect_right(self._times, t - self._offset + 1e-9) - 1
+        if i < 0:
+            report = HandReport.unseen(t)
+        elif self._offset == 0.0:
+            report = self._reports[i]
+        else:
+            report = replace(self._reports[i], time=self._reports[i].time + self._offset)
         with self._lock:
             self._newest = report
         return report

@@ -19,6 +19,17 @@ latency is recorded. Ctrl-C or an error anywhere stops the arm first (the loop s
 then the robot is disconnected, which for a real UR waits for the arm to stand still), and only
 then is the recording closed, intact.
 
+Faults in a run: a robot controller that stops answering is an error (the arm is stopped where
+it still can be, :class:`~forehand.hrc.arm.robot.RobotConnectionLost` names it); a camera that
+ends before the work does stops the arm and says so (``LiveRun.camera_ended``); hand reports
+older than ``LiveConfig.stale_after`` (a camera or perception that stalls) hold the arm until
+they come again (:mod:`~forehand.hrc.live.stall_guard`); a forecast worker that raises makes the
+planner fall back to reactive (:mod:`~forehand.hrc.live.fallback`). At the end the measured
+latencies go into the session, with a warning when perception is slower at p99 than the cell
+assumes (:mod:`~forehand.hrc.live.latency_budget`). Each is said once on the console and
+recorded as an event (``stall``, ``stall_end``, ``camera_end``, ``fallback``, ``latency``,
+``warning``).
+
 ``realtime=False`` runs a file or recording as fast as it decodes, on the frames' own times,
 with a simulated robot on simulation time and perception and forecasts in the loop's thread:
 the same run every time, which is how a recorded session's plans are reproduced.
@@ -30,16 +41,23 @@ import math
 import threading
 import time as _time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from forehand.hrc.arm.robot import Command, Pause, Resume, Robot, RobotObservation
+from forehand.hrc.arm.robot import Command, Pause, Resume, Robot, RobotObservation, Stop
 from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.live.capture import Capture
 from forehand.hrc.live.frames import Frame, FrameSource
 from forehand.hrc.live.latency import LatencyLog
+from forehand.hrc.live.latency_budget import (
+    MEASURED_STAGE,
+    assumed_perception_latency,
+    latency_fields,
+    perception_latency_warning,
+)
+from forehand.hrc.live.stall_guard import StaleReportGuard
 from forehand.hrc.loop.clock import WallClock
 from forehand.hrc.loop.run import EpisodeLog, run_loop
 from forehand.hrc.perception.hands import HandReport
@@ -68,6 +86,9 @@ class LiveConfig:
     # that comes later is counted and recorded (a "late" event).
     plan_budget: float = 0.1
     perception_latency: float = 0.05  # capture to report, as the separation distance assumes
+    # A hand report older than this (s) means the camera or perception stalled: the hands are
+    # taken as lost and the arm is held until reports come again (live/stall_guard.py).
+    stale_after: float = 0.5
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.seconds) and self.seconds > 0):
@@ -82,6 +103,8 @@ class LiveConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"run.{name} must be finite and >= 0, got {value}")
+        if not (math.isfinite(self.stale_after) and self.stale_after > 0):
+            raise ValueError(f"run.stale_after must be positive, got {self.stale_after}")
 
     def separation(self, fps: float) -> SeparationConfig:
         """The speed and separation settings of a run at ``fps``: the supervisor's period is
@@ -104,6 +127,11 @@ class LiveRun:
     interrupted: bool = False
     error: str = ""
     warm_up_seconds: float = 0.0
+    camera_ended: bool = False  # the camera stream ended before the run did (the arm stopped)
+    stalls: int = 0  # times the hand reports went stale (the arm held; live/stall_guard.py)
+    stalled_seconds: float = 0.0
+    fallback: str = ""  # why the planner fell back to reactive (live/fallback.py); "" if not
+    warnings: list[str] = field(default_factory=list)  # said at the end (the latency check)
 
     @property
     def visits(self) -> list:
@@ -217,6 +245,40 @@ def warm_up(workcell: Workcell, planner: str, forecaster=None) -> float:
     return _time.perf_counter() - tic
 
 
+def _camera_ended(run: LiveRun, frames: FrameSource, robot, recorder, clock, say) -> None:
+    """The camera stream ended before the work did: stop the arm where it is (recorded) and
+    say so."""
+    run.camera_ended = True
+    robot.send(Stop())
+    seconds = 0.0 if not len(run.log.times) else float(run.log.times[-1])
+    text = (f"the camera {frames.name} ended after {run.frames} frames, {seconds:.1f} s into the "
+            "run, before the work was done: the arm was stopped")  # fmt: skip
+    say(text)
+    if recorder is not None:
+        recorder.event(clock.now(), "camera_end", text, frames=run.frames)
+
+
+def _check_latency(run: LiveRun, workcell: Workcell, config: LiveConfig, recorder, clock,
+                   say) -> None:  # fmt: skip
+    """The pipeline's measured latencies into the session, and a warning when perception is
+    slower than the cell assumes (live/latency_budget.py)."""
+    assumed, setting = assumed_perception_latency(workcell, config.perception_latency)
+    warning = perception_latency_warning(run.latency.samples(MEASURED_STAGE), assumed, setting)
+    if warning:
+        run.warnings.append(warning)
+        if not run.error:  # (a failed run's one line is its error; the session keeps the warning)
+            say(warning)
+    if recorder is not None:
+        rows = run.latency.summary()
+        measured = next((r for r in rows if r["stage"] == MEASURED_STAGE), None)
+        text = ("pipeline latency: no hand report measured" if measured is None else
+                f"pipeline latency: capture to report median {measured['median_ms']:.0f} ms, "
+                f"p99 {measured['p99_ms']:.0f} ms (assumed {assumed * 1000:.0f} ms)")  # fmt: skip
+        recorder.event(clock.now(), "latency", text, **latency_fields(rows, assumed, setting))
+        if warning:
+            recorder.event(clock.now(), "warning", warning)
+
+
 def needs_forecaster(spec: str) -> bool:
     from forehand.hrc.loop.shift import parse_planner
 
@@ -271,14 +333,29 @@ def run_live(
 
         from forehand.hrc.live.forecast_worker import ForecastWorker
 
+        def on_forecast_error(t: float, error: BaseException) -> None:
+            # said once, when it happens; the planner switches at its next plan
+            run.fallback = (f"the forecast worker failed ({type(error).__name__}: {error}): "
+                            "the planner falls back to reactive for the rest of the run")  # fmt: skip
+            say(run.fallback)
+            if recorder is not None:
+                recorder.event(clock.now(), "fallback", run.fallback, planner="reactive",
+                               error=f"{type(error).__name__}: {error}")  # fmt: skip
+
         worker = ForecastWorker(
             forecaster, workcell, clock.now, config.forecast_period, on_forecast=on_forecast,
-            latency=latency,
+            latency=latency, on_error=on_forecast_error,
         )  # fmt: skip
     proxy = _RecordingRobot(robot, recorder, clock.now,
                             () if worker is None else (worker.observe_robot,))  # fmt: skip
+    chosen = live_planner(planner, workcell, None if worker is None else worker.latest)
+    if worker is not None:  # no forecasts after a worker failure: plan reactively then
+        from forehand.hrc.live.fallback import FallbackPlanner
+        from forehand.hrc.planning.registry import make_planner
+
+        chosen = FallbackPlanner(chosen, make_planner("reactive", workcell), lambda: worker.error)
     recording_planner = _RecordingPlanner(
-        live_planner(planner, workcell, None if worker is None else worker.latest),
+        chosen,
         recorder, latency, lambda: start_holder[0],
         () if worker is None else (worker.observe_plan,),
     )  # fmt: skip
@@ -328,8 +405,6 @@ def run_live(
         def on_step(t: float) -> None:
             if failures:
                 raise failures[0]
-            if worker is not None and worker.error is not None:
-                raise worker.error
 
     else:
 
@@ -347,6 +422,20 @@ def run_live(
 
     step_tic = [None]
     separation = config.separation(frames.fps)
+    stall_began = [0.0]
+
+    def on_stall(t: float, stalled: bool, age: float) -> None:
+        if stalled:
+            stall_began[0] = t
+            text = (f"no new hand report for {age:.1f} s (the camera stalled or perception fell "
+                    "behind): the hands are taken as lost, the arm is held")  # fmt: skip
+        else:
+            text = (f"hand reports again after {t - stall_began[0]:.1f} s: the hold for the "
+                    "stall ends")  # fmt: skip
+        say(text)
+        if recorder is not None:
+            recorder.event(clock.now(), "stall" if stalled else "stall_end", text,
+                           report_age=float(age))  # fmt: skip
 
     def timed_step(t: float) -> None:
         now = _time.perf_counter()
@@ -363,6 +452,7 @@ def run_live(
         on_step(t)
 
     connected = False
+    guard: StaleReportGuard | None = None
     try:
         run.warm_up_seconds = warm_up(workcell, planner,
                                       None if worker is None else worker.forecaster)  # fmt: skip
@@ -378,14 +468,18 @@ def run_live(
         if worker is not None and config.realtime:
             worker.start()
         start_holder[0] = clock.now()
+        guard = StaleReportGuard(make_supervisor(workcell, separation=separation,
+                                                 check_period=separation.supervisor_period),
+                                 config.stale_after, on_stall)  # fmt: skip
         run.log = run_loop(
             workcell, proxy, hands, clock, recording_planner, period=1.0 / frames.fps,
             planning_period=config.planning_period,
-            supervisor=make_supervisor(workcell, separation=separation,
-                                       check_period=separation.supervisor_period),
+            supervisor=guard,
             max_seconds=config.seconds, on_step=timed_step,
             replan_now=None if worker is None else worker.take_new, keep_going=keep_going,
         )  # fmt: skip
+        if ended.is_set() and not run.log.finished:
+            _camera_ended(run, frames, proxy, recorder, clock, say)
     except KeyboardInterrupt:
         run.interrupted = True  # run_loop has stopped the arm already
         say("interrupted: the arm was stopped")
@@ -406,12 +500,20 @@ def run_live(
         try:
             if connected:
                 robot.disconnect()  # a real UR: stopJ, waits for rest, then the script stops
+        except Exception:
+            if not run.error:
+                raise
+            # an error is on its way up already (a lost controller fails to stop too): it says why
         finally:
             run.forecasts = 0 if worker is None else worker.count
             run.plans = recording_planner.count
+            if guard is not None:
+                run.stalls, run.stalled_seconds = guard.stalls, guard.stalled_seconds
+            _check_latency(run, workcell, config, recorder, clock, say)
             if recorder is not None:
                 recorder.event(clock.now(), "end",
-                               "interrupted" if run.interrupted else (run.error or "finished"))  # fmt: skip
+                               "interrupted" if run.interrupted else (
+                                   run.error or ("camera ended" if run.camera_ended else "finished")))  # fmt: skip
                 recorder.close()
             frames.close()
     return run

@@ -442,8 +442,12 @@ def run_loop(
             if behind > 0:  # a slow step on a wall clock: go on from now, never replay the past
                 step += behind
                 skipped += behind
-    except BaseException:
-        robot.send(Stop())  # whatever went wrong, the arm stops first
+    except BaseException as error:
+        try:
+            robot.send(Stop())  # whatever went wrong, the arm stops first
+        except Exception as stop_error:  # a robot that is gone: its loss is the error to raise
+            error.add_note(f"and stopping the arm failed: {type(stop_error).__name__}: "
+                           f"{stop_error}")  # fmt: skip
         raise
     return EpisodeLog(
         planner=str(getattr(planner, "name", type(planner).__name__)),
