@@ -53,6 +53,12 @@ SET_NAMES = {
     "SolomonPesant": "Solomon-Pesant",
     "SolomonPotvinBengio": "Solomon-Potvin-Bengio",
 }
+HEADLINE_LABELS = {
+    "gate-first": "gate-first",
+    "proactive:constant-velocity": "constant velocity",
+    "proactive:track": "**track forecaster**",
+    "proactive:perfect": "perfect forecast",
+}
 DEMO_TIME = "demo_time.json"
 
 
@@ -454,15 +460,15 @@ def headline() -> str:
     for mode in MODES:
         planners = cells[mode]["summary"]["planners"]
         parts = [
-            f"{PLANNER_LABELS[p].strip('*')} {_interval(planners[p]['throughput_vs_reactive_pct'])}"
+            f"{HEADLINE_LABELS[p]} {_interval(planners[p]['throughput_vs_reactive_pct'])}"
             for p in ("proactive:track", "proactive:constant-velocity", "gate-first",
                       "proactive:perfect")  # fmt: skip
         ]
         label = {"pfl": "PFL (the default)", "ssm": "SSM at 2.0 m/s", "strict": "strict (old rules)"}
         shifts = cells[mode]["summary"]["episodes"]
         what = (
-            f"Real cell, {label[mode]}: throughput vs reactive"
-            f" ({planners['reactive']['throughput']:.2f} inspections/min), {shifts} held-out shifts"
+            f"Real cell, {label[mode]}, {shifts} held-out shifts: throughput vs reactive"
+            f" ({planners['reactive']['throughput']:.2f} inspections/min)"
         )
         rows.append([what, "; ".join(parts), "`real_cells.json`"])
     ssm_runs = _episodes(cells["ssm"])
