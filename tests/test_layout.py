@@ -135,7 +135,7 @@ RULES = [
      (f"{HRC}.calibration", f"{HRC}.perception", f"{HRC}.recording"),
      (f"{HRC}.loop", f"{HRC}.live"), True, ()),
     ("the shared helpers import nothing from the forehand subpackages",
-     ("forehand.settings", "forehand.atomic"), tuple(SUBPACKAGES), True, ()),
+     ("forehand.settings", "forehand.atomic", "forehand.jit"), tuple(SUBPACKAGES), True, ()),
 ]  # fmt: skip
 
 
