@@ -71,3 +71,4 @@ nav:
       - hrc.safety: reference/safety.md
       - hrc.planning: reference/planning.md
       - hrc.loop: reference/loop.md
+      - robot and hands: reference/interfaces.md
