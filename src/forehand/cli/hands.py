@@ -33,7 +33,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    "under about a tenth of the image is found only so (default: the whole image "
                    "only; with --workcell, tiles about 4 hand lengths on a side)")  # fmt: skip
     d.add_argument("--max-hands", type=int, default=10, metavar="N",
-                   help="at most N hands per image, the most present first (default 10)")  # fmt: skip
+                   help="at most N hands per image, most present first (default 10)")  # fmt: skip
     d.add_argument("--mirrored", action="store_true",
                    help="the images are mirrored (a selfie view): MediaPipe's labels are then the "
                    "person's own (default: an ordinary camera, labels swapped)")  # fmt: skip
@@ -187,6 +187,10 @@ class TableLocator:
         except ImportError:  # a version without the height estimate
             locate_hand = None
         self.locate_hand = locate_hand
+        # This version's CameraHandsConfig says whether locate_hand estimates the height.
+        self.estimates_height = locate_hand is not None and getattr(
+            self.config, "estimate_height", True
+        )
 
     def check_size(self, path: Path, image) -> None:
         height, width = self.camera.size
@@ -206,15 +210,16 @@ class TableLocator:
 
     def describe(self) -> dict:
         calibrated = self.workcell.camera.intrinsics is not None
-        if self.locate_hand is not None:
-            method = "height from the landmarks (camera_hands.locate_hand)"
+        if self.estimates_height:
+            method = ("height from the hand's size in the image (camera_hands.locate_hand, an "
+                      "adult's knuckle span assumed)")  # fmt: skip
         else:
             method = f"palm on the plane {self.config.palm_height} m above the table"
         return {"path": str(self.path), "calibrated": calibrated, "method": method}
 
     def locate(self, hand) -> dict | None:
-        """x, y, z in the table frame (m; z: the height above the table top), with the
-        uncertainty where the estimate gives one; None where the ray misses the table plane."""
+        """x, y, z in the table frame (m; z: the height above the table top), with the bounds
+        on the errors where the estimate gives them; None where the ray misses the table."""
         import math
 
         uncertainty = height_uncertainty = None
@@ -222,7 +227,7 @@ class TableLocator:
             location = self.locate_hand(hand, self.camera, self.config)
             position = location.position_m
             uncertainty, height_uncertainty = location.uncertainty_m, location.height_uncertainty_m
-            method = "landmarks" if location.from_landmarks else "table plane"
+            method = "hand size" if self.estimates_height else "table plane"
         else:
             position = self.camera.pixel_to_plane(hand.palm_centre, self.config.palm_height)
             method = "table plane"
@@ -290,7 +295,8 @@ def as_text(document: dict, outputs: list[Path | None]) -> str:
 def _table_text(table: dict | None) -> str:
     if table is None:
         return "table: the palm's ray does not meet the table plane"
-    text = f"table: x {table['x']:+.3f} m, y {table['y']:+.3f} m, {table['height']:.3f} m above"
+    text = f"table: x {table['x']:+.3f} m, y {table['y']:+.3f} m"
+    text += f", {table['height']:.3f} m above the table"
     if "uncertainty" in table:
         text += f" (within {table['uncertainty']:.3f} m, height {table['height_uncertainty']:.3f})"
     return text + f" [{table['method']}]"

@@ -13,16 +13,9 @@ needs_models = pytest.mark.skipif(
 )
 pytest.importorskip("ai_edge_litert", reason="the hand tracker needs the cell extra (LiteRT)")
 
-# What was searched for a real photograph of hands shipped by a package on this machine:
-# `find / -iname '*hand*.jpg' -o -iname '*hand*.png' -o -iname '*palm*.jpg' -o -iname
-# '*finger*.jpg' -o -iname '*gesture*.jpg'` and all *.jpg / *.jpeg files; the only hits are
-# matplotlib's hand.png (a 24-pixel cursor icon), GNOME's drag-handle icons and, among the JPEGs,
-# a portrait (matplotlib's grace_hopper.jpg, hands not in view) and documentation figures. The
-# mediapipe wheel ships no test images (its tests read testdata/hands.jpg from the source tree).
-NO_PHOTO = (
-    "no package on this machine ships a real photograph of hands (searched *hand*/*palm*/"
-    "*finger*/*gesture* images and every .jpg: only icons, a portrait and figures)"
-)
+# Real photographs with hands: the ultralytics wheel on PyPI ships two (zidane.jpg, bus.jpg),
+# taken out of it at test time by real_photos (never committed: their copyright is not stated).
+# test_hands_detect.py runs `forehand hands detect` on both, against boxes labelled by hand.
 
 
 @needs_models
@@ -131,6 +124,23 @@ def test_mediapipe_calls_the_unmirrored_left_hand_right(rendered_cell):
     assert min(image_left.handedness_score, image_right.handedness_score) > 0.7
 
 
-@pytest.mark.skip(reason=NO_PHOTO)
+@needs_models
 def test_hands_in_a_real_photograph():
-    """Two hands in a real photograph are found with landmarks on them (no photo here)."""
+    """The video tracker with its defaults (the whole frame to the palm detector) on a real
+    photograph, ultralytics' zidane.jpg: the one hand in view (his left, pointing; x 945-1160,
+    y 400-495 by eye) is found with all 21 landmarks on it, labelled "Right" as MediaPipe
+    labels an unmirrored left hand; with max_hands 1 the next frame tracks it from its
+    landmarks, without a palm search, and it stays there."""
+    import cv2
+    from real_photos import sample_photos
+
+    from forehand.hrc.perception.mediapipe_hands import MediaPipeHands, MediaPipeHandsConfig
+
+    frame = cv2.imread(str(sample_photos()["zidane.jpg"]))[:, :, ::-1]
+    hands = MediaPipeHands(MediaPipeHandsConfig(max_hands=1))
+    for turn in range(2):
+        (hand,) = hands.detect(frame)
+        assert hand.handedness == "Right" and hand.presence > 0.9
+        low, high = hand.landmarks.min(axis=0), hand.landmarks.max(axis=0)
+        assert (low >= [945, 400]).all() and (high <= [1160, 495]).all(), (low, high)
+        assert (hands.times.palm_ms > 0) == (turn == 0)

@@ -9,19 +9,25 @@ no previous frame, and may show more hands than a cell's two, so here:
   ``palm_tiles`` (columns, rows), also overlapping tiles of it, each its own input: a hand under
   about a tenth of a view's side is missed in the whole image and found in a tile (the people in
   front of the bus in ultralytics' ``bus.jpg``, hands about 30 pixels in 810 x 1080: none found
-  whole, all three with 3 x 3 tiles). A large hand close to the camera is whole only in the
+  whole, all three with 3 x 3 tiles; over the 36 tilings from 1 x 1 to 6 x 6, 13 find all
+  three, the others one or two: a 30-pixel hand's palm score is near the 0.5 threshold in many
+  tiles). A large hand close to the camera is whole only in the
   whole-image view, so tiles add to it, never replace it;
 * every distinct palm (boxes overlapping by IoU <= 0.3, the detector's own suppression) gets
   the landmark model on its crop, and a hand counts when its presence score reaches
-  ``min_presence`` (the landmark model rejects most of the detector's false palms: on the two
-  photographs every false palm scored a presence under 0.31);
+  ``min_presence``: the landmark model rejects the detector's false palms (with 3 x 3 tiles
+  the palms it finds on the crowd, a coat and the pavement of the two photographs get a
+  presence under 0.01; over all 36 tilings from 1 x 1 to 6 x 6 neither photograph gives a
+  false hand);
 * each hand is then refined ``refine_passes`` times as the video tracker would on the next
   frames of a still scene: the crop rebuilt from its own landmarks, the landmark model run
   again (it must stay present). Two palms on one hand (Zidane's pointing hand gives two with
-  some tilings: the hand and the fist) first give two different answers, the second one a
-  fist with the wrist misplaced by 50 pixels and the other label; two passes bring both onto
-  the same landmarks (boxes within 2 pixels), and of two hands whose landmark boxes then
-  overlap by IoU above ``DUPLICATE_IOU`` the more present one is kept.
+  some tilings: the hand and its fist) first give two different answers, the second a fist
+  with the wrist misplaced by 50 pixels and the other label; two passes mostly bring both onto
+  the same landmarks, but not always (with 3 x 5 tiles the fist's answer stays a fist inside
+  the pointing hand's box). So of two hands whose landmark boxes share more than
+  ``DUPLICATE_OVERLAP`` of the smaller one, the more present is kept. (Two real hands that
+  overlap that much, one holding the other, are reported as one.)
 """
 
 from __future__ import annotations
@@ -42,9 +48,9 @@ from forehand.hrc.perception.mediapipe_hands import (
     distinct_palms,
     palm_tiles,
 )
-from forehand.hrc.perception.palm_detector import PalmDetection, PalmDetector, iou
+from forehand.hrc.perception.palm_detector import PalmDetection, PalmDetector
 
-DUPLICATE_IOU = 0.5  # landmark boxes overlapping more than this are one hand found twice
+DUPLICATE_OVERLAP = 0.5  # landmark boxes sharing more of the smaller: one hand found twice
 
 
 @dataclass(frozen=True)
@@ -151,12 +157,21 @@ def landmark_box(hand: HandDetection) -> np.ndarray:
     return np.concatenate([hand.landmarks.min(axis=0), hand.landmarks.max(axis=0)])
 
 
-def distinct_hands(found: list[ImageHand], threshold: float = DUPLICATE_IOU) -> list[ImageHand]:
+def overlap(a: np.ndarray, b: np.ndarray) -> float:
+    """The part of the smaller of two boxes (x_min, y_min, x_max, y_max) inside the other."""
+    sides = np.clip(np.minimum(a[2:], b[2:]) - np.maximum(a[:2], b[:2]), 0.0, None)
+    smaller = min(np.prod(a[2:] - a[:2]), np.prod(b[2:] - b[:2]))
+    return float(np.prod(sides) / smaller) if smaller > 0 else 0.0
+
+
+def distinct_hands(
+    found: list[ImageHand], threshold: float = DUPLICATE_OVERLAP
+) -> list[ImageHand]:
     """The most present first, without the less present of two hands whose landmark boxes
-    overlap by IoU above ``threshold`` (one hand reached from two palms)."""
+    overlap by more than ``threshold`` of the smaller one (one hand reached from two palms)."""
     kept: list[ImageHand] = []
     for candidate in sorted(found, key=lambda h: -h.hand.presence):
         box = landmark_box(candidate.hand)
-        if all(iou(box, landmark_box(k.hand)[None])[0] <= threshold for k in kept):
+        if all(overlap(box, landmark_box(k.hand)) <= threshold for k in kept):
             kept.append(candidate)
     return kept

@@ -27,7 +27,8 @@ from forehand.hrc.perception.pinned_wheel import (
 
 ULTRALYTICS_VERSION = "8.4.190"
 ULTRALYTICS_WHEEL = PinnedWheel(
-    "ultralytics", ULTRALYTICS_VERSION, f"ultralytics-{ULTRALYTICS_VERSION}-py3-none-any.whl"
+    "ultralytics", ULTRALYTICS_VERSION, f"ultralytics-{ULTRALYTICS_VERSION}-py3-none-any.whl",
+    wheel_option="--photos-wheel",
 )
 PHOTOS_ENV = "FOREHAND_PHOTOS"
 INSTALL_COMMAND = "forehand models install --photos"
