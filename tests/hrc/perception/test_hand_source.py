@@ -461,8 +461,9 @@ def test_a_palm_measured_below_the_table_is_put_on_it():
 
 def test_the_persons_span_is_learned_over_the_session():
     """A person with a 7 cm span (the prior says 6 cm): until span_samples frames the prior
-    takes the hand for nearer the camera than it is, a lifted one 17 cm too high; after 2 s of the hands resting half the time it is put at
-    its height within 5 mm, the bound then shrunk to the learned error's."""
+    takes the hand for nearer the camera than it is, a lifted one 17 cm too high; after 2 s
+    of the hands resting half the time it is put at its height within 5 mm, the bound then
+    shrunk to the learned error's."""
     camera = Camera(CONFIG)
     source = CameraHandSource(StubDetector(), camera, CameraHandsConfig(span_samples=30))
     heights = np.where(np.arange(60) % 2 == 0, 0.03, np.linspace(0.1, 0.3, 60))
