@@ -221,8 +221,13 @@ def test_the_pages_mark_their_runnable_commands():
             assert word not in block.lower(), f"{page}: a runnable block needs {word!r}: {block}"
 
 
+def block_id(page: str, block: str) -> str:
+    first = block.splitlines()[0].split("#")[0].strip()
+    return f"{page}:{re.sub(r'[^A-Za-z0-9_.-]+', '_', first)[:40]}"
+
+
 @pytest.mark.parametrize(("page", "block"), marked_blocks(),
-                         ids=[f"{p}:{b.split()[1] if len(b.split()) > 1 else b}" for p, b in marked_blocks()])  # fmt: skip
+                         ids=[block_id(page, block) for page, block in marked_blocks()])  # fmt: skip
 def test_a_marked_command_runs(page, block, tmp_path):
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
     out = subprocess.run(["bash", "-euo", "pipefail", "-c", block], cwd=tmp_path, env=env,
