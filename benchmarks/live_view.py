@@ -8,8 +8,9 @@ the wall clock, ``--record``) alternately without and with ``--foxglove``, each 
 process; with the view a headless Foxglove client (:mod:`forehand.hrc.live.foxglove_probe`, in
 a third process, as a viewer would be) subscribes to every channel before the loop starts.
 
-Measured per run: the loop's step time (the main thread's busy time between two clock waits:
-observe, plan when due, dispatch, supervise; median), the loop interval and perception medians;
+Measured per run: the loop's step time (the main thread's time between two clock waits:
+observe, plan when due, dispatch, supervise; median) and its CPU time (``time.thread_time``:
+without the time spent waiting for a core or the GIL), the loop interval and perception medians;
 with the view, the messages the client received per channel over those the recording holds
 (the same run, so the ratio is the rate ratio) and the view's drop count. The machine is shared
 and noisy: the pairs alternate their order and the table gives medians over runs.
@@ -47,16 +48,18 @@ def worker(args: argparse.Namespace) -> None:
     from forehand.hrc.loop.clock import WallClock
 
     busy: list[float] = []
+    cpu: list[float] = []
     main_thread = threading.get_ident()
-    left_wait = [None]
+    left_wait = [None, None]
     real_wait = WallClock.wait_until
 
     def timed_wait(self, t: float) -> float:
         if threading.get_ident() == main_thread and left_wait[0] is not None:
             busy.append(time.perf_counter() - left_wait[0])
+            cpu.append(time.thread_time() - left_wait[1])
         woke = real_wait(self, t)
         if threading.get_ident() == main_thread:
-            left_wait[0] = time.perf_counter()
+            left_wait[:] = [time.perf_counter(), time.thread_time()]
         return woke
 
     WallClock.wait_until = timed_wait
@@ -81,7 +84,8 @@ def worker(args: argparse.Namespace) -> None:
 
     recorded = {t: info.messages for t, info in SessionReader(out.with_suffix(".mcap"))
                 .channels.items()}  # fmt: skip
-    result = {"mode": args.worker, "step_ms": [1000 * b for b in busy], "summary": summary,
+    result = {"mode": args.worker, "step_ms": [1000 * b for b in busy],
+              "step_cpu_ms": [1000 * c for c in cpu], "summary": summary,
               "recorded": recorded}  # fmt: skip
     if probe is not None:
         probe.wait(60)
@@ -145,9 +149,10 @@ def report(runs: list[dict], args: argparse.Namespace) -> str:
         "alternating which goes first, each run its own process; with the view one headless "
         "client (another process) subscribed to every channel.",
         "",
-        "| run | view | frames | step median (ms) | step p90 (ms) | loop interval median (ms) "
-        "| perception median (ms) | received / recorded, worst channel | dropped |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| run | view | frames | step median (ms) | step p90 (ms) | step CPU median (ms) "
+        "| loop interval median (ms) | perception median (ms) "
+        "| received / recorded, worst channel | dropped |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for k, run in enumerate(runs):
         steps = sorted(run["step_ms"])
@@ -161,11 +166,14 @@ def report(runs: list[dict], args: argparse.Namespace) -> str:
             dropped = str(summary["live_view"]["dropped"])
         lines.append(
             f"| {k} | {run['mode']} | {summary['frames']} | {statistics.median(steps):.2f} | "
-            f"{p90:.2f} | {_stage(summary, 'loop_interval'):.1f} | "
+            f"{p90:.2f} | {statistics.median(run['step_cpu_ms']):.2f} | "
+            f"{_stage(summary, 'loop_interval'):.1f} | "
             f"{_stage(summary, 'perception'):.1f} | {worst} | {dropped} |"
         )
     medians = {mode: statistics.median(statistics.median(r["step_ms"]) for r in runs
                                        if r["mode"] == mode) for mode in ("off", "on")}  # fmt: skip
+    cpu = {mode: statistics.median(statistics.median(r["step_cpu_ms"]) for r in runs
+                                   if r["mode"] == mode) for mode in ("off", "on")}  # fmt: skip
     on = [r for r in runs if r["mode"] == "on"]
     per_channel: dict[str, list[float]] = {}
     for run in on:
@@ -176,7 +184,9 @@ def report(runs: list[dict], args: argparse.Namespace) -> str:
         "",
         f"Median over runs of the step-time median: without the view {medians['off']:.2f} ms, "
         f"with it {medians['on']:.2f} ms ({medians['on'] / medians['off'] - 1:+.1%}; target: "
-        "within 10 %).",
+        f"within 10 %). The loop thread's CPU time a step: {cpu['off']:.2f} ms without, "
+        f"{cpu['on']:.2f} ms with ({cpu['on'] / cpu['off'] - 1:+.1%}); the rest of a step's "
+        "time is waiting for a core or the GIL on this shared machine.",
         "",
         "Received / recorded per channel with the view (worst run; target >= 90 %):",
         "",

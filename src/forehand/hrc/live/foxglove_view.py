@@ -8,7 +8,7 @@ recording gets (the same channels, encodings and schemas; built once), served by
 
 The loop never waits for a viewer. :meth:`FoxgloveView.write` only appends to a bounded queue
 (the oldest message is dropped when it is full, and counted per channel); one sender thread
-hands the queue to the SDK, whose server keeps a bounded backlog per client and drops a slow
+hands the queue to the SDK every ``SEND_INTERVAL`` (20 ms), whose server keeps a bounded backlog per client and drops a slow
 client's oldest messages itself (it says so in its log, "outbox ... full", which is counted as
 ``slow_client_notices``; the SDK does not count those messages). Every channel is advertised
 at the start; a client subscribing to a latched channel (the camera's calibration, the cell)
@@ -29,6 +29,9 @@ from forehand.hrc.recording.messages import LATCHED, Message, channel_specs
 
 DEFAULT_HOST = "127.0.0.1"
 QUEUE_MESSAGES = 2048  # about 4 s of a 15 fps session's messages (~30 a frame)
+# The sender wakes this often and sends everything queued in one go, rather than on every
+# message: a thread woken per message takes the GIL from the loop's thread ~30 times a step.
+SEND_INTERVAL = 0.02  # s
 CLIENT_BACKLOG = 1024  # the SDK's per-client outbox (its default)
 METADATA_NAME = "forehand.live_view"
 _SDK_SEND_LOGGER = "foxglove.websocket.connected_client.send_lossy"
@@ -99,12 +102,12 @@ class FoxgloveView:
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = 8765, *,
                  queue_messages: int = QUEUE_MESSAGES, client_backlog: int = CLIENT_BACKLOG,
-                 name: str = "forehand") -> None:  # fmt: skip
+                 send_interval: float = SEND_INTERVAL, name: str = "forehand") -> None:  # fmt: skip
         import foxglove
 
         if queue_messages < 1:
             raise ValueError(f"queue_messages must be >= 1, got {queue_messages}")
-        self.host = host
+        self.host, self.send_interval = host, float(send_interval)
         self.counts = ViewCounts()
         self._queue: collections.deque[Message | str] = collections.deque()
         self._queue_messages = int(queue_messages)
@@ -162,8 +165,7 @@ class FoxgloveView:
                 old = self._queue.popleft()
                 topic = old if isinstance(old, str) else old.topic
                 self.counts.dropped[topic] = self.counts.dropped.get(topic, 0) + 1
-            self._queue.append(message)
-            self._wake.notify()
+            self._queue.append(message)  # no notify: the sender comes every send_interval
 
     def close(self, drain_seconds: float = 2.0) -> None:
         """Send what is queued (for at most ``drain_seconds``), then stop the server
@@ -204,18 +206,18 @@ class FoxgloveView:
     def _send_loop(self) -> None:
         while True:
             with self._wake:
-                while not self._queue and not self._closing:
-                    self._wake.wait()
-                if not self._queue:
+                if not self._closing:
+                    self._wake.wait(self.send_interval)
+                if not self._queue and self._closing:
                     return  # closing, all sent
-                item = self._queue.popleft()
-                if isinstance(item, str):
-                    item = self._latched[item]
-            channel = self._channels.get(item.topic)
-            if channel is None:  # not a session channel (a caller's own): not served
-                continue
-            channel.log(item.data, log_time=max(0, int(round(item.time * 1e9))))
-            self.counts.sent += 1
+                batch = [self._latched[i] if isinstance(i, str) else i for i in self._queue]
+                self._queue.clear()
+            for item in batch:
+                channel = self._channels.get(item.topic)
+                if channel is None:  # not a session channel (a caller's own): not served
+                    continue
+                channel.log(item.data, log_time=max(0, int(round(item.time * 1e9))))
+                self.counts.sent += 1
 
 
 def _listener(view: FoxgloveView):
