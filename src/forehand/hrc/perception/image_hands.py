@@ -9,8 +9,8 @@ no previous frame, and may show more hands than a cell's two, so here:
   ``palm_tiles`` (columns, rows), also overlapping tiles of it, each its own input: a hand under
   about a tenth of a view's side is missed in the whole image and found in a tile (the people in
   front of the bus in ultralytics' ``bus.jpg``, hands about 30 pixels in 810 x 1080: none found
-  whole, all three with 3 x 3 tiles; over the 36 tilings from 1 x 1 to 6 x 6, 13 find all
-  three, the others one or two: a 30-pixel hand's palm score is near the 0.5 threshold in many
+  whole, all three with 3 x 3 tiles; over the 36 tilings from 1 x 1 to 6 x 6, 12 find all
+  three, the others fewer: a 30-pixel hand's palm score is near the 0.5 threshold in many
   tiles). A large hand close to the camera is whole only in the
   whole-image view, so tiles add to it, never replace it;
 * every distinct palm (boxes overlapping by IoU <= 0.3, the detector's own suppression) gets
