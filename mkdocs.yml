@@ -41,6 +41,8 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - scripts/griffe_roles.py:SphinxRolesAsCode
             docstring_style: sphinx
             show_source: false
             show_root_heading: true

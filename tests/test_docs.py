@@ -153,6 +153,16 @@ def test_a_missing_results_file_is_named(results_copy):
     assert results_tables.main(["--check"]) == 2
 
 
+def test_sphinx_roles_become_code_in_the_api_pages():
+    pytest.importorskip("griffe", reason="griffe (mkdocstrings-python's parser) is not installed")
+    import griffe_roles
+
+    assert griffe_roles.plain("see :func:`solve` and :class:`~forehand.sequencing.plan.Plan`") == (
+        "see `solve` and `Plan`"
+    )
+    assert griffe_roles.plain(":meth:`ProblemData.from_windows`") == "`ProblemData.from_windows`"
+
+
 def test_unknown_and_unclosed_markers_are_named():
     with pytest.raises(results_tables.ResultsError, match=r"page.md: unknown results table 'nope'"):
         results_tables.render("<!-- results:nope -->\n<!-- /results:nope -->\n", "page.md", {})
@@ -179,12 +189,15 @@ def test_the_site_builds_without_a_warning(tmp_path):
     assert (tmp_path / "site" / "reference" / "sequencing" / "index.html").exists()
     api = (tmp_path / "site" / "reference" / "sequencing" / "index.html").read_text()
     assert "forehand.sequencing.solve.solve" in api  # mkdocstrings rendered the docstrings
+    assert "Use <code>from_windows</code> for" in api  # a Sphinx role, shown as code
+    assert ":meth:" not in api and ":func:" not in api
 
 
 @needs_mkdocs
 def test_a_broken_link_fails_the_build_naming_the_page_and_the_link(tmp_path):
     shutil.copytree(ROOT / "docs", tmp_path / "docs")
     config = (ROOT / "mkdocs.yml").read_text().replace("paths: [src]", f"paths: [{ROOT / 'src'}]")
+    config = config.replace("- scripts/griffe_roles.py", f"- {ROOT / 'scripts' / 'griffe_roles.py'}")
     (tmp_path / "mkdocs.yml").write_text(config)
     page = tmp_path / "docs" / "troubleshooting.md"
     page.write_text(page.read_text() + "\nSee [the missing page](no-such-page.md).\n")
