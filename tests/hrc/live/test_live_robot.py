@@ -20,6 +20,9 @@ Q = (0.1, -1.9, 1.8, -1.5, -1.6, 0.2)
 
 def _port_free(port: int) -> bool:
     with socket.socket() as probe:
+        # as the fake controller binds: a port left in TIME_WAIT by an earlier test's killed
+        # controller is free for it (without this the tests here were skipped after one)
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             probe.bind(("127.0.0.1", port))
         except OSError:
