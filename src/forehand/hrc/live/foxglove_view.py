@@ -23,6 +23,7 @@ from __future__ import annotations
 import collections
 import logging
 import threading
+import time
 from dataclasses import dataclass, field
 
 from forehand.hrc.recording.messages import LATCHED, Message, channel_specs
@@ -167,9 +168,10 @@ class FoxgloveView:
                 self.counts.dropped[topic] = self.counts.dropped.get(topic, 0) + 1
             self._queue.append(message)  # no notify: the sender comes every send_interval
 
-    def close(self, drain_seconds: float = 2.0) -> None:
-        """Send what is queued (for at most ``drain_seconds``), then stop the server
-        (idempotent)."""
+    def close(self, drain_seconds: float = 2.0, linger_seconds: float = 0.3) -> None:
+        """Send what is queued (for at most ``drain_seconds``), give the server
+        ``linger_seconds`` to pass it on to the clients (its per-client outboxes: stopped at
+        once, it drops what they hold, the run's last events), then stop it (idempotent)."""
         with self._wake:
             if self._closing:
                 return
@@ -181,6 +183,8 @@ class FoxgloveView:
                 topic = left if isinstance(left, str) else left.topic
                 self.counts.dropped[topic] = self.counts.dropped.get(topic, 0) + 1
             self._queue.clear()
+        if self.counts.clients:
+            time.sleep(linger_seconds)
         self._server.stop()
         logging.getLogger(_SDK_SEND_LOGGER).removeHandler(self._notices)
 
