@@ -98,8 +98,8 @@ def compiled():
     warm_up(Workcell(), "reactive")
 
 
-def test_a_controller_killed_mid_move_stops_the_loop_with_one_line(compiled, monkeypatch, tmp_path,
-                                                                    capsys):  # fmt: skip
+def test_a_controller_killed_mid_move_stops_the_loop_with_one_line(compiled, monkeypatch,
+                                                                    tmp_path, capsys):
     """The controller's process ends while the arm moves: the loop sends Stop (it fails: no
     controller), exits 2 with one line naming the robot, the recording is complete."""
     from forehand.hrc.recording.reader import SessionReader
@@ -110,8 +110,9 @@ def test_a_controller_killed_mid_move_stops_the_loop_with_one_line(compiled, mon
 
         def kill_mid_move():
             deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and not (arm.moves and arm.moving
-                                                       and time.monotonic() - arm.moves[0][0] > 0.4):  # fmt: skip
+            while time.monotonic() < deadline:
+                if arm.moves and arm.moving and time.monotonic() - arm.moves[0][0] > 0.4:
+                    break
                 time.sleep(0.02)
             arm.kill()
 
@@ -145,8 +146,8 @@ def test_a_controller_killed_mid_move_stops_the_loop_with_one_line(compiled, mon
 
 
 @pytest.mark.parametrize("live", [True, False])
-def test_a_camera_that_ends_stops_the_arm_with_a_clear_message(compiled, monkeypatch, tmp_path, capsys,
-                                                               live):  # fmt: skip
+def test_a_camera_that_ends_stops_the_arm_with_a_clear_message(compiled, monkeypatch, tmp_path,
+                                                               capsys, live):
     """The camera stream ends before the work is done: Stop, one clear line, the session
     says so; a live camera exits 1 (the run did not finish), a file 0 (it played to its end)."""
     from forehand.hrc.recording.reader import SessionReader
@@ -174,8 +175,9 @@ def test_a_camera_that_ends_stops_the_arm_with_a_clear_message(compiled, monkeyp
     assert not arm.moving and final.qd == (0.0,) * 6  # at rest on the controller
 
 
-def test_a_camera_stalling_for_two_seconds_holds_the_arm_then_the_run_goes_on(compiled, monkeypatch,
-                                                                              tmp_path, capsys):  # fmt: skip
+def test_a_camera_stalling_for_two_seconds_holds_the_arm_then_the_run_goes_on(
+    compiled, monkeypatch, tmp_path, capsys
+):
     """The stream stalls for 2 s while the arm moves: the hands are taken as lost, the arm is
     held (the controller reports it at rest) until frames come again, then it moves on."""
     from forehand.hrc.recording.reader import SessionReader
@@ -212,7 +214,8 @@ def test_a_camera_stalling_for_two_seconds_holds_the_arm_then_the_run_goes_on(co
     assert streams[0].stalled is not None
 
 
-def test_a_forecast_worker_that_raises_falls_back_to_reactive(compiled, monkeypatch, tmp_path, capsys):
+def test_a_forecast_worker_that_raises_falls_back_to_reactive(compiled, monkeypatch, tmp_path,
+                                                              capsys):
     """The track forecaster raises on its second forecast of the run: the planner plans
     reactively from then on, says so once (console and session), the run goes on."""
     pytest.importorskip("torch")
@@ -250,15 +253,16 @@ def test_a_forecast_worker_that_raises_falls_back_to_reactive(compiled, monkeypa
     assert reader.events()[-1].text == "finished"
 
 
-def test_perception_slower_than_the_cell_assumes_is_warned_about_and_recorded(compiled, monkeypatch,
-                                                                             tmp_path, capsys):  # fmt: skip
+def test_perception_slower_than_the_cell_assumes_is_warned_about_and_recorded(
+    compiled, monkeypatch, tmp_path, capsys
+):
     """The measured p99 of capture to report above ``[safety.ssm] perception_latency``: a
     warning naming the setting; the session holds the latency summary either way."""
     from forehand.hrc.recording.reader import SessionReader
 
     cell = Workcell()
-    tiny = replace(cell, safety=replace(cell.safety, ssm=replace(cell.safety.ssm,
-                                                                 perception_latency=1e-6)))  # fmt: skip
+    ssm = replace(cell.safety.ssm, perception_latency=1e-6)
+    tiny = replace(cell, safety=replace(cell.safety, ssm=ssm))
     toml = tmp_path / "cell.toml"
     toml.write_text(tiny.to_toml())
     camera = _session(tmp_path / "camera.mcap", 3.0)
@@ -398,7 +402,10 @@ def test_a_forecast_that_raises_ends_the_worker_not_the_caller():
 def test_the_perception_latency_warning_names_the_setting_and_a_value_that_covers():
     """Above the assumption at p99 (and with enough samples): one line, the setting, the p99
     and the value to set; at or below it, or with few samples, nothing."""
-    from forehand.hrc.live.latency_budget import assumed_perception_latency, perception_latency_warning
+    from forehand.hrc.live.latency_budget import (
+        assumed_perception_latency,
+        perception_latency_warning,
+    )
 
     samples = [0.030] * 98 + [0.120, 0.120]
     text = perception_latency_warning(samples, 0.05, "[safety.ssm] perception_latency")
@@ -457,7 +464,7 @@ def test_a_stop_that_fails_after_a_lost_robot_keeps_the_loss_as_the_error():
             return HandReport.unseen(now)
 
     with pytest.raises(RobotConnectionLost, match="lost the robot controller") as caught:
-        run_loop(workcell, robot, NoHands(), SimulatedClock(robot), make_planner("static", workcell),
-                 max_seconds=5)  # fmt: skip
+        run_loop(workcell, robot, NoHands(), SimulatedClock(robot),
+                 make_planner("static", workcell), max_seconds=5)  # fmt: skip
     assert caught.value.__notes__ == ["and stopping the arm failed: ConnectionError: no "
                                       "controller to stop"]  # fmt: skip

@@ -51,7 +51,8 @@ class ControllerArm:
         if self.killed_at is not None:
             raise ConnectionError("the fake UR controller is gone (killed)")
         self.fake.update(q=tuple(map(float, q)), qd=tuple(map(float, qd)), timeout=5.0)
-        self._q0, self._qd, self._t0 = np.asarray(q, dtype=np.float64), np.asarray(qd), time.monotonic()
+        self._q0, self._qd = np.asarray(q, dtype=np.float64), np.asarray(qd, dtype=np.float64)
+        self._t0 = time.monotonic()
 
     def _head(self, target: np.ndarray) -> None:
         """From where the arm is, toward ``target`` at the speed times the slider."""

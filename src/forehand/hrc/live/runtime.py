@@ -511,9 +511,9 @@ def run_live(
                 run.stalls, run.stalled_seconds = guard.stalls, guard.stalled_seconds
             _check_latency(run, workcell, config, recorder, clock, say)
             if recorder is not None:
+                ending = "camera ended" if run.camera_ended else "finished"
                 recorder.event(clock.now(), "end",
-                               "interrupted" if run.interrupted else (
-                                   run.error or ("camera ended" if run.camera_ended else "finished")))  # fmt: skip
+                               "interrupted" if run.interrupted else (run.error or ending))  # fmt: skip
                 recorder.close()
             frames.close()
     return run
