@@ -158,3 +158,24 @@ def test_a_workcell_without_four_workpieces_leaves_the_paper_planner_out(tmp_pat
     with pytest.warns(RuntimeWarning, match="paper planner is left out"):
         summary = run_demo(tmp_path / "three", config, three, progress=False)
     assert set(summary["aggregates"]) == {"static", "reactive", "proactive", "oracle"}
+
+
+def test_the_video_in_stretches_is_the_video_in_one_go():
+    """The demo renders its video in two workers' stretches: each frame must come out as it
+    does when the whole video is rendered at once (no renderer state carried between frames)."""
+    from forehand.hrc.loop.report import _video_frames, _video_stretch
+    from forehand.hrc.loop.suite import with_image_size
+
+    workcell = Workcell()
+    run = run_suite(workcell, episodes=1, seconds=3.0, first_seed=2, planners=("proactive",),
+                    keep=[2])  # fmt: skip
+    episode, log = run.episodes[2], run.logs[("proactive", 2)]
+    history = run.forecasts[("proactive", 2)]
+    cell = with_image_size(workcell, (160, 120))
+    shown = np.arange(0, 60, 4)
+    whole = np.stack(list(_video_frames(cell, episode, log, history, shown, False, None)))
+    halves = [_video_stretch((cell, episode, log, tuple(history), part, False))
+              for part in np.array_split(shown, 2)]  # fmt: skip
+    assert whole.shape == (15, 120, 160, 3)
+    assert np.array_equal(np.concatenate(halves), whole)
+    assert len({frame.tobytes() for frame in whole}) > 1  # the episode moves: frames differ

@@ -197,27 +197,53 @@ def run_demo(
     video_frames = int(config.video_seconds * config.video_fps)
     bar = tqdm(total=total + video_frames + 1, desc="forehand demo", unit="step",
                disable=not progress, file=sys.stderr)  # fmt: skip
-    from forehand.hrc.loop.demo_shifts import run_shifts, write_shift_report
+    from forehand.hrc.loop.demo_shifts import (
+        SubmittedShifts,
+        run_shifts,
+        spawn_pool,
+        write_shift_report,
+    )
 
-    with ledger.part("plan"):
-        shift_seed, shifts = run_shifts(planners=config.shift_planners, units=config.shift_units,
-                                        workers=config.workers,
-                                        safety_mode=workcell.safety.mode)  # fmt: skip
-    with ledger.part("report"):
-        shift_summary = write_shift_report(out, shift_seed, shifts)
-    bar.update(1)
-    run = run_suite(
-        loop_cell, episodes=config.episodes, seconds=config.seconds,
-        first_seed=config.first_seed, planners=config.planners, forecaster=forecaster,
-        keep=[config.first_seed], progress=lambda _: bar.update(1), ledger=ledger,
-        workers=config.workers,
+    suite_args = dict(
+        episodes=config.episodes, seconds=config.seconds, first_seed=config.first_seed,
+        planners=config.planners, forecaster=forecaster, keep=[config.first_seed],
+        progress=lambda _: bar.update(1), ledger=ledger,
     )  # fmt: skip
+    # One pool for everything that runs in parallel: the shifts' jobs are queued first and
+    # the paper scenario's episodes behind them, so neither waits for a second pool to start
+    # (a spawned worker imports torch, MuJoCo and the kernels: seconds) and no core idles
+    # while the other finishes the shifts' last planner.
+    pool = spawn_pool(config.workers) if config.workers > 1 else None
+    try:
+        if pool is None:
+            with ledger.part("plan"):
+                shift_seed, shifts = run_shifts(planners=config.shift_planners,
+                                                units=config.shift_units,
+                                                safety_mode=workcell.safety.mode)  # fmt: skip
+            bar.update(1)
+            run = run_suite(loop_cell, **suite_args)
+        else:
+            started_parallel = time.perf_counter()
+            submitted = SubmittedShifts(pool, planners=config.shift_planners,
+                                        units=config.shift_units,
+                                        safety_mode=workcell.safety.mode)  # fmt: skip
+            run = run_suite(loop_cell, executor=pool, **suite_args)
+            shift_seed, shifts, shift_seconds = submitted.result()
+            bar.update(1)
+            worker_seconds = dict(run.worker_seconds)
+            worker_seconds["plan"] = worker_seconds.get("plan", 0.0) + shift_seconds
+            _share_out(ledger, time.perf_counter() - started_parallel, worker_seconds)
+        with ledger.part("report"):
+            shift_summary = write_shift_report(out, shift_seed, shifts)
+        table = format_table({name: aggregate(rows) for name, rows in run.metrics.items()})
+        with ledger.part("report"):
+            _write_tables(out, run, _summary(run, config, source), table)
+            _write_pictures(out, run, workcell, config, bar, ledger, pool)
+    finally:
+        if pool is not None:
+            pool.shutdown()
     summary = _summary(run, config, source)
     summary["shift"] = {k: v for k, v in shift_summary.items() if k != "text"}
-    table = format_table({name: aggregate(rows) for name, rows in run.metrics.items()})
-    with ledger.part("report"):
-        _write_tables(out, run, summary, table)
-        _write_pictures(out, run, workcell, config, bar, ledger)
     bar.close()
     summary["wall_seconds"] = time.perf_counter() - started
     summary["time"] = ledger.breakdown(summary["wall_seconds"], TIME_PARTS)
@@ -229,6 +255,14 @@ def run_demo(
     print(f"\n{format_breakdown(summary['time'], summary['wall_seconds'])}")
     print(f"report: {out}/ ({summary['wall_seconds']:.0f} s)")
     return summary
+
+
+def _share_out(ledger: TimeLedger, wall: float, worker_seconds: dict[str, float]) -> None:
+    """Count the workers' seconds per part on ``ledger`` as a share of the ``wall`` time they
+    ran in side by side (never more than they took)."""
+    share = wall / max(sum(worker_seconds.values()), 1e-9)
+    for part, value in worker_seconds.items():
+        ledger.add(part, value * min(share, 1.0))
 
 
 def _json_default(value):
@@ -308,7 +342,7 @@ def _write_tables(out: Path, run: SuiteRun, summary: dict, table: str) -> None:
                 writer.writerow([name, seed, *metrics.as_dict().values()])
 
 
-def _write_pictures(out: Path, run, workcell, config: DemoConfig, bar, ledger) -> None:
+def _write_pictures(out: Path, run, workcell, config: DemoConfig, bar, ledger, pool=None) -> None:
     from forehand.hrc.loop.report import episode_video, gantt_png
 
     seed = run.seeds[0]
@@ -322,7 +356,8 @@ def _write_pictures(out: Path, run, workcell, config: DemoConfig, bar, ledger) -
     video_cell = with_image_size(workcell, config.video_size)
     episode_video(out / "episode.mp4", video_cell, episode, log, history,
                   seconds=config.video_seconds, progress=lambda: bar.update(1),
-                  shadows=config.video_shadows, ledger=ledger, fps=config.video_fps)  # fmt: skip
+                  shadows=config.video_shadows, ledger=ledger, fps=config.video_fps,
+                  executor=pool)  # fmt: skip
     _keyframes(out / "keyframes.png", video_cell, episode, log, history, config, ledger)
 
 

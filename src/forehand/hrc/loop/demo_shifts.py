@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import json
 import math
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor
 from importlib import resources
 from pathlib import Path
 
@@ -36,9 +38,30 @@ def shipped_modes() -> dict | None:
     return json.loads(path.read_text())
 
 
-def _one(job: tuple[int, str, ShiftConfig, str | None]) -> tuple[str, ShiftRun]:
+def _one(job: tuple[int, str, ShiftConfig, str | None]) -> tuple[str, ShiftRun, float]:
     seed, planner, config, mode = job
-    return planner, run_shift(make_layout(seed), seed, planner, config, safety_mode=mode)
+    started = time.perf_counter()
+    run = run_shift(make_layout(seed), seed, planner, config, safety_mode=mode)
+    return planner, run, time.perf_counter() - started
+
+
+class SubmittedShifts:
+    """The demo's shifts, running on a process pool beside the demo's other jobs;
+    :meth:`result` waits for them: (seed, runs per planner, seconds the workers spent)."""
+
+    def __init__(self, executor: Executor, seed: int | None = None,
+                 planners: tuple[str, ...] = DEMO_PLANNERS, units: int = 4,
+                 safety_mode: str | None = None) -> None:  # fmt: skip
+        self.seed = split_seeds("heldout", 1)[0] if seed is None else int(seed)
+        self.planners = tuple(planners)
+        config = ShiftConfig(units=units)
+        self._futures = [executor.submit(_one, (self.seed, p, config, safety_mode))
+                         for p in self.planners]  # fmt: skip
+
+    def result(self) -> tuple[int, dict[str, ShiftRun], float]:
+        done = [future.result() for future in self._futures]
+        runs = {planner: run for planner, run, _ in done}
+        return self.seed, {p: runs[p] for p in self.planners}, sum(s for *_, s in done)
 
 
 def run_shifts(
@@ -50,19 +73,23 @@ def run_shifts(
 ) -> tuple[int, dict[str, ShiftRun]]:
     """Every planner on held-out shift ``seed`` (default: the held-out split's first), in
     ``safety_mode`` (None: the drawn workcell's own, pfl)."""
+    if workers > 1:
+        with spawn_pool(min(workers, len(planners))) as pool:
+            seed, runs, _ = SubmittedShifts(pool, seed, planners, units, safety_mode).result()
+        return seed, runs
     seed = split_seeds("heldout", 1)[0] if seed is None else int(seed)
     config = ShiftConfig(units=units)
-    jobs = [(seed, p, config, safety_mode) for p in planners]
-    if workers > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
+    runs = {planner: run for planner, run, _ in map(_one, [(seed, p, config, safety_mode)
+                                                          for p in planners])}  # fmt: skip
+    return seed, runs
 
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context) as pool:
-            runs = dict(pool.map(_one, jobs))
-    else:
-        runs = dict(map(_one, jobs))
-    return seed, {p: runs[p] for p in planners}
+
+def spawn_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` spawned processes (not forked: a forked child would inherit any
+    GL context the parent holds)."""
+    import multiprocessing
+
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
 
 
 def comparison(seed: int, metrics: dict[str, ShiftMetrics], mode: str = "pfl") -> str:

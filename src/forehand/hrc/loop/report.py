@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from concurrent.futures import Executor
 from pathlib import Path
 
 import numpy as np
@@ -185,19 +186,19 @@ def episode_video(
     shadows: bool = False,
     ledger: TimeLedger | None = None,
     fps: float | None = None,
+    executor: Executor | None = None,
+    parts: int = 2,
 ) -> Path:
     """The episode with the robot's real joint path, the latest forecast and the plan drawn on
     (``workcell``'s camera sets the size; ``seconds`` caps the length). ``fps``: frames per
     second of the video (default the episode's; fewer shows the episode frame nearest each
     video frame's time, and only those are rendered). Frames are rendered a second at a time
     as they are written; ``shadows``: the key light's shadows (three times the rendering time
-    on the CPU); ``ledger`` counts the rendering as ``render``."""
-    from PIL import Image, ImageDraw
-
+    on the CPU); ``ledger`` counts the rendering as ``render``. ``executor``: a spawned process
+    pool to render and draw the frames on, in ``parts`` consecutive stretches at once (the
+    same frames, byte for byte: each frame is rendered from the episode and the log alone)."""
     from forehand.forecasting.video import write_clip
 
-    camera = workcell.make_camera()
-    names = [piece.name for piece in workcell.workpieces]
     end = log.makespan + 1.0 if math.isfinite(log.makespan) else float(log.times[-1])
     if seconds is not None:
         end = min(end, seconds)
@@ -207,9 +208,41 @@ def episode_video(
         raise ValueError(f"video fps must be in (0, {episode.fps:g}], the episode's, got {fps}")
     shown = np.round(np.arange(int(count * fps / episode.fps)) * episode.fps / fps).astype(int)
     shown = shown[shown < count]
+    if executor is None or parts < 2 or len(shown) < 2 * parts:
+        frames = _video_frames(workcell, episode, log, history, shown, shadows, ledger,
+                               chunk=max(int(round(fps)), 1), progress=progress)  # fmt: skip
+        return write_clip(path, frames, fps=fps)
+    stretches = np.array_split(shown, parts)
+    futures = [executor.submit(_video_stretch, (workcell, episode, log, tuple(history),
+                                                stretch, shadows))
+               for stretch in stretches]  # fmt: skip
+    rendered = []
+    waiting = ledger.start("render") if ledger is not None else None  # (and drawing on them)
+    for future, stretch in zip(futures, stretches):
+        rendered.append(future.result())
+        if progress is not None:
+            for _ in stretch:
+                progress()
+    if waiting is not None:
+        ledger.stop(waiting)
+    return write_clip(path, (frame for images in rendered for frame in images), fps=fps)
+
+
+def _video_stretch(job) -> np.ndarray:
+    """A worker's stretch of the video: its annotated frames."""
+    workcell, episode, log, history, shown, shadows = job
+    return np.stack(list(_video_frames(workcell, episode, log, history, shown, shadows, None)))
+
+
+def _video_frames(workcell, episode, log, history, shown, shadows, ledger, chunk: int = 15,
+                  progress=None):  # fmt: skip
+    """The annotated frames ``shown`` (episode frame numbers), rendered ``chunk`` at a time."""
+    from PIL import Image, ImageDraw
+
+    camera = workcell.make_camera()
+    names = [piece.name for piece in workcell.workpieces]
     steps = _log_steps(episode, log, np.arange(episode.num_frames))
     frames = _episode_frames(workcell, episode, log.q[steps], shadows, ledger)
-    chunk = max(int(round(fps)), 1)
 
     def annotate(frame: np.ndarray, f: int) -> np.ndarray:
         time = f / episode.fps
@@ -229,16 +262,13 @@ def episode_video(
                   fill=(255, 255, 255))  # fmt: skip
         return np.asarray(image)
 
-    def annotated():
+    try:
         for first in range(0, len(shown), chunk):
             batch = shown[first : first + chunk]
             for f, frame in zip(batch, frames.render(batch)):
                 yield annotate(frame, int(f))
                 if progress is not None:
                     progress()
-
-    try:
-        return write_clip(path, annotated(), fps=fps)
     finally:
         frames.close()
 

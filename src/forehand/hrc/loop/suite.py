@@ -23,6 +23,7 @@ import math
 import statistics
 import time
 from collections.abc import Callable, Iterable
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -150,6 +151,9 @@ class SuiteRun:
     )
     forecast_source: str = "perfect"
     loop_step_ms: list[float] = field(default_factory=list)  # proactive: forecast + replan
+    # Seconds per part in worker processes (empty when run here); with an executor of the
+    # caller's, the caller shares them out on its ledger (the workers ran its other jobs too).
+    worker_seconds: dict[str, float] = field(default_factory=dict)
 
 
 def run_suite(
@@ -167,6 +171,7 @@ def run_suite(
     progress: Callable[[str], None] | None = None,
     ledger: TimeLedger | None = None,
     workers: int = 1,
+    executor: Executor | None = None,
 ) -> SuiteRun:
     """Run every planner on the same seeded episodes; ``forecaster`` None = perfect forecasts.
 
@@ -180,6 +185,9 @@ def run_suite(
     ``workers`` > 1 runs the episodes in that many spawned processes (one episode, all its
     planners, per job; the results are the same as in one process, in seed order; the ledger
     then shares the suite's wall time out in proportion to the workers' seconds per part).
+    ``executor``: a spawned process pool of the caller's to run the episodes in instead (the
+    demo runs its other jobs beside them); the workers' seconds are then left in
+    ``SuiteRun.worker_seconds`` for the caller's ledger.
     """
     planners = tuple(planners)
     unknown = [p for p in planners if p not in PLANNER_NAMES]
@@ -205,13 +213,13 @@ def run_suite(
             safety,
             hand_source,
             seed in keep,
-            workers > 1,
+            workers > 1 or executor is not None,
         )  # fmt: skip
         for seed in seeds
     ]
     started = time.perf_counter()
     worker_seconds: dict[str, float] = {}
-    for result in _map(_run_seed, jobs, min(workers, len(jobs)), ledger):
+    for result in _map(_run_seed, jobs, min(workers, len(jobs)), ledger, executor):
         for name in planners:
             run.metrics[name].append(result.metrics[name])
             if progress is not None:
@@ -223,7 +231,8 @@ def run_suite(
             run.episodes[result.seed] = result.episode
         for part, value in result.seconds.items():
             worker_seconds[part] = worker_seconds.get(part, 0.0) + value
-    if workers > 1 and worker_seconds:
+    run.worker_seconds = worker_seconds
+    if executor is None and workers > 1 and worker_seconds:
         share = (time.perf_counter() - started) / max(sum(worker_seconds.values()), 1e-9)
         for part, value in worker_seconds.items():
             ledger.add(part, value * min(share, 1.0))
@@ -255,10 +264,13 @@ class _SeedResult:
     seconds: dict[str, float]  # the worker's ledger (empty when run in the caller's process)
 
 
-def _map(fn, jobs, workers: int, ledger: TimeLedger):
+def _map(fn, jobs, workers: int, ledger: TimeLedger, executor: Executor | None = None):
     """Results of ``fn(job, ledger)`` in job order: here (with the caller's ledger), or in
-    ``workers`` spawned processes (each with its own). Spawned, not forked: a forked child
-    would inherit any GL context the parent holds."""
+    ``workers`` spawned processes (each with its own), or on ``executor``. Spawned, not forked:
+    a forked child would inherit any GL context the parent holds."""
+    if executor is not None:
+        yield from executor.map(fn, jobs, [None] * len(jobs))
+        return
     if workers == 1:
         for job in jobs:
             yield fn(job, ledger)
