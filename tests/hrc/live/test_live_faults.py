@@ -166,7 +166,7 @@ def test_a_camera_that_ends_stops_the_arm_with_a_clear_message(compiled, monkeyp
     assert summary["camera_ended"] and not summary["finished"]
     assert summary["frames"] == 15 and summary["seconds"] < 3.0
     said = [line for line in captured.err.splitlines() if "ended after" in line]
-    assert len(said) == 1 and said[0].startswith("the camera ")
+    assert len(said) == 1 and said[0].startswith("the camera " if live else "the file ")
     assert "ended after 15 frames" in said[0] and "the arm was stopped" in said[0]
     reader = SessionReader(out)
     kinds = [e.kind for e in reader.events()]

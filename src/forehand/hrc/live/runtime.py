@@ -251,7 +251,8 @@ def _camera_ended(run: LiveRun, frames: FrameSource, robot, recorder, clock, say
     run.camera_ended = True
     robot.send(Stop())
     seconds = 0.0 if not len(run.log.times) else float(run.log.times[-1])
-    text = (f"the camera {frames.name} ended after {run.frames} frames, {seconds:.1f} s into the "
+    source = "the camera" if frames.live else "the file"
+    text = (f"{source} {frames.name} ended after {run.frames} frames, {seconds:.1f} s into the "
             "run, before the work was done: the arm was stopped")  # fmt: skip
     say(text)
     if recorder is not None:
