@@ -44,8 +44,9 @@ def layout() -> dict[str, Any]:
                         "target": [0.0, 0.1, 0.0], "targetOffset": [0.0, 0.0, 0.0],
                         "targetOrientation": [0.0, 0.0, 0.0, 1.0], "fovy": 45.0, "near": 0.01,
                         "far": 50.0},  # fmt: skip
-        "layers": {"grid": {"visible": True, "layerId": "foxglove.Grid", "frameId": ch.WORLD_FRAME,
-                            "size": 2.0, "divisions": 20, "position": [0.0, 0.0, -0.001]}},  # fmt: skip
+        "layers": {"grid": {"visible": True, "layerId": "foxglove.Grid",
+                            "frameId": ch.WORLD_FRAME, "size": 2.0, "divisions": 20,
+                            "position": [0.0, 0.0, -0.001]}},  # fmt: skip
         "topics": {topic: {"visible": True}
                    for topic in (ch.CELL_SCENE, ch.ROBOT_ARM, ch.HANDS_SCENE, ch.FORECAST_SCENE,
                                  ch.ROBOT_TOOL)},  # fmt: skip

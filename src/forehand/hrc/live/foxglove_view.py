@@ -8,8 +8,8 @@ recording gets (the same channels, encodings and schemas; built once), served by
 
 The loop never waits for a viewer. :meth:`FoxgloveView.write` only appends to a bounded queue
 (the oldest message is dropped when it is full, and counted per channel); one sender thread
-hands the queue to the SDK every ``SEND_INTERVAL`` (20 ms), whose server keeps a bounded backlog per client and drops a slow
-client's oldest messages itself (it says so in its log, "outbox ... full", which is counted as
+hands the queue to the SDK every ``SEND_INTERVAL`` (20 ms), whose server keeps a bounded
+backlog per client and drops a slow client's oldest messages itself (it says so in its log, "outbox ... full", which is counted as
 ``slow_client_notices``; the SDK does not count those messages). Every channel is advertised
 at the start; a client subscribing to a latched channel (the camera's calibration, the cell)
 gets its newest message again at once.

@@ -189,9 +189,11 @@ def forecast_annotations(t: float, pixels: np.ndarray, existence: np.ndarray) ->
         if keep.sum() < 2:
             continue
         line = message.points.add(timestamp=timestamp(t), type=PointsAnnotation.LINE_STRIP,
-                                  thickness=2.0, outline_color=_colour(HAND_COLOURS[h]))  # fmt: skip
+                                  thickness=2.0,
+                                  outline_color=_colour(HAND_COLOURS[h]))  # fmt: skip
         dots = message.points.add(timestamp=timestamp(t), type=PointsAnnotation.POINTS,
-                                  thickness=8.0, outline_color=_colour(HAND_COLOURS[h]))  # fmt: skip
+                                  thickness=8.0,
+                                  outline_color=_colour(HAND_COLOURS[h]))  # fmt: skip
         for (u, v), p in zip(pixels[h][keep], existence[h][keep]):
             line.points.add(x=float(u), y=float(v))
             dots.points.add(x=float(u), y=float(v))
