@@ -106,9 +106,9 @@ def test_a_port_in_use_is_one_clear_line_and_nothing_is_written(tmp_path, capsys
 def _write_video(path, frames: int = 4) -> None:
     import cv2
 
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (64, 48))
-    for _ in range(frames):
-        writer.write(np.zeros((48, 64, 3), np.uint8))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (320, 240))
+    for _ in range(frames):  # the size of the default cell's camera
+        writer.write(np.zeros((240, 320, 3), np.uint8))
     writer.release()
 
 
@@ -277,3 +277,19 @@ def test_a_client_receives_every_channel_during_a_live_run(episode_video, tmp_pa
     assert counts.pop(ch.CELL_SCENE) >= 1 and recorded.pop(ch.CELL_SCENE) == 1
     assert counts == recorded
     assert reader.metadata_records["forehand.live_view"]["dropped"] == "0"
+
+
+def test_a_view_without_a_recording_serves_the_run_alone(tmp_path, capsys):
+    """--foxglove without --record: the run publishes to the view only (nothing is written),
+    says where it serves, and its summary counts what the view sent and dropped."""
+    video = tmp_path / "still.mp4"
+    _write_video(video, frames=6)
+    assert main(["run", "--camera", str(video), "--fast", "--planner", "reactive",
+                 "--foxglove", "127.0.0.1:0"]) == 0  # fmt: skip
+    out, err = capsys.readouterr()
+    assert "live view: ws://127.0.0.1:" in err
+    (line,) = [text for text in out.splitlines() if text.startswith("live view:")]
+    assert line.endswith("to 0 client(s), 0 dropped")
+    sent = int(line.split()[2])
+    assert sent >= 6 * 5  # per frame: image, hands report, scene and annotation, robot, ...
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["still.mp4"]
