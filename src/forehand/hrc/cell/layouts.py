@@ -37,6 +37,9 @@ NEAR_STRIP = 0.11  # m: workpiece centres this far in from the person's edge (ha
 REACH_MARGIN = 0.01  # m inside the person's maximum reach
 ROBOT_DISTANCE = (0.5, 1.1)  # m from the robot's base axis (real cells: across the table)
 MAX_SPACING = 0.5  # m: no workpiece farther than this from its nearest neighbour
+# m: the spacings a family may ask for: 0.08 m footprints 2 cm apart .. MAX_SPACING (how many
+# pieces fit the person's zone at a spacing is another matter: make_layout says where not)
+SPACING_RANGE = (0.10, MAX_SPACING)
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,10 @@ class LayoutFamily:
     min_spacing: float = 0.15  # m between workpiece centres
     table_length: tuple[float, float] = (1.2, 2.0)  # m, drawn uniformly (real cells' tables)
     table_width: tuple[float, float] = (0.6, 0.9)  # m, drawn uniformly
+    # m between neighbouring workpieces in every kind (a sweep's axis): rows this far apart
+    # along their arc, centred in front of the person, lattices at this pitch. None: rows
+    # spread over their whole arc and lattices ``min_spacing`` apart (the family's own draw).
+    spacing: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kinds", tuple(self.kinds))
@@ -66,6 +73,12 @@ class LayoutFamily:
         object.__setattr__(self, "service_seconds", (a, b))
         if not self.min_spacing > 0 or not math.isfinite(self.min_spacing):
             raise ValueError(f"min_spacing must be positive, got {self.min_spacing}")
+        if self.spacing is not None:
+            low, high = SPACING_RANGE
+            if not low <= self.spacing <= high:
+                raise ValueError(f"spacing must be within {low:g}..{high:g} m (the pieces' "
+                                 f"footprints apart .. MAX_SPACING), got {self.spacing}")  # fmt: skip
+            object.__setattr__(self, "spacing", float(self.spacing))
         for name in ("table_length", "table_width"):
             a, b = (float(v) for v in getattr(self, name))
             if not 0 < a <= b or not math.isfinite(b):
@@ -154,11 +167,31 @@ def _spaced(points: np.ndarray, spacing: float) -> bool:
     return bool(nearest.min() >= spacing - 1e-9 and nearest.max() <= MAX_SPACING + 1e-9)
 
 
-def _row(zone: _Zone, n: int, spacing: float, rng: np.random.Generator):
+def _pitched_on(curve: np.ndarray, n: int, spacing: float) -> list[tuple[float, float]] | None:
+    """``n`` points ``spacing`` apart by arc length (gaps ignored), centred on ``curve``'s
+    middle, or None where the curve is too short or they come closer than ``spacing``."""
+    if len(curve) < n:
+        return None
+    steps = np.diff(np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0),
+                                                                    axis=1))]), prepend=0.0)
+    length = np.cumsum(np.where(steps > 0.01, 0.0, steps))
+    span = spacing * (n - 1)
+    if span > length[-1]:
+        return None
+    targets = length[-1] / 2 + spacing * (np.arange(n) - (n - 1) / 2)
+    points = curve[np.searchsorted(length, targets).clip(0, len(curve) - 1)]
+    # a chord is shorter than its arc: allow the arc's few millimetres of sag
+    if not _spaced(points, spacing - 0.005):
+        return None
+    return [(float(x), float(y)) for x, y in points]
+
+
+def _row(zone: _Zone, n: int, spacing: float, rng: np.random.Generator, pitched: bool = False):
     """An arc at a drawn distance from the shoulders, the pieces evenly along it (fixtures set
-    out around the person, as in assembly cells)."""
+    out around the person, as in assembly cells); ``pitched``: ``spacing`` apart, centred."""
+    place = _pitched_on if pitched else _spread_on
     for radius in rng.permutation(np.linspace(zone.reach - 0.1, zone.reach - 0.02, 5)):
-        points = _spread_on(zone.arc(float(radius)), n, spacing)
+        points = place(zone.arc(float(radius)), n, spacing)
         if points is not None:
             return points
     return None
@@ -229,12 +262,16 @@ def make_layout(
     # carries the settings; the zone is computed on it (the zone does not depend on pieces).
     probe = replace(base, table=table, workpieces=(Workpiece("probe", _probe_point(table, base)),))
     zone = _Zone(probe)
-    points = _PLACE[kind](zone, n, family.min_spacing, rng)
+    spacing = family.min_spacing if family.spacing is None else family.spacing
+    if kind == "row":
+        points = _row(zone, n, spacing, rng, pitched=family.spacing is not None)
+    else:
+        points = _PLACE[kind](zone, n, spacing, rng)
     if points is None:  # the lattice packs the zone tightest
-        points = _grid(zone, n, family.min_spacing, rng)
+        points = _grid(zone, n, spacing, rng)
     if points is None:
         raise ValueError(
-            f"cannot place {n} workpieces {family.min_spacing} m apart within the person's reach"
+            f"cannot place {n} workpieces {spacing:g} m apart within the person's reach"
         )
     services = rng.uniform(*family.service_seconds, size=n)
     ordered = sorted(points, key=lambda p: (-round(p[1], 2), p[0]))  # far row first, left to right
