@@ -438,6 +438,19 @@ def section_results(section: dict) -> list[SeedResult]:
     return [result_from_rows(by_seed[s]) for s in sorted(by_seed)]
 
 
+class ShiftsLost(RuntimeError):
+    """Workers died during :func:`run_to_file`: their shifts are missing from the file (every
+    other one is in it); ``lost`` holds (section, seed) of each."""
+
+    def __init__(self, path, lost: list[tuple[str, int]]) -> None:
+        self.lost = lost
+        shown = ", ".join(f"{name} seed {seed}" for name, seed in lost[:4])
+        more = f" and {len(lost) - 4} more" if len(lost) > 4 else ""
+        super().__init__(f"{len(lost)} shift{'s' if len(lost) > 1 else ''} lost (a worker died):"
+                         f" {shown}{more}; the others are in {path}: rerun with --resume to "
+                         "complete it")  # fmt: skip
+
+
 def run_to_file(
     sections: dict[str, BenchSettings],
     path,
@@ -446,24 +459,37 @@ def run_to_file(
     workers: int = 1,
     resume: bool = False,
     progress: Callable[[str, SeedResult], None] | None = None,
+    executor=None,
+    overwrite: bool = False,
+    extra: dict | None = None,
 ) -> dict:
-    """Run every section (e.g. one per deviation rate) and keep ``path`` (JSON) up to date
-    after every seed, atomically, so an interrupted run resumes (``resume``) where it stopped.
-    An existing file is never replaced unless resuming it; a resumed file must hold the same
-    settings."""
+    """Run every section (e.g. one per deviation rate, or per cell of a sweep) and keep
+    ``path`` (JSON) up to date after every seed, atomically, so an interrupted run resumes
+    (``resume``) where it stopped. An existing file is never replaced unless resuming it or
+    told to (``overwrite``); a resumed file must hold the same settings and sections.
+
+    ``executor`` (:mod:`forehand.hrc.loop.executors`; default: ``workers`` local processes)
+    runs the shifts of every section as one pool of tasks, each result saved as it comes;
+    shifts lost with a dead worker raise :class:`ShiftsLost` after the others are saved.
+    ``extra``: more top-level fields of the document (a sweep's axes)."""
     import json
     from pathlib import Path
 
     from forehand.atomic import write_atomic
+    from forehand.hrc.loop.executors import LocalExecutor, Task
 
     path = Path(path)
     done: dict[str, list[SeedResult]] = {name: [] for name in sections}
-    if path.exists():
+    if path.exists() and not overwrite:
         if not resume:
-            raise FileExistsError(
-                f"{path} exists; pass --resume to continue it or choose another file"
-            )
+            raise FileExistsError(f"{path} exists; pass --resume to continue it, --overwrite "
+                                  "to replace it, or choose another file")  # fmt: skip
         old = load_document(path)
+        strangers = [name for name in old["sections"] if name not in sections]
+        if strangers:
+            raise ValueError(f"{path}: sections.{strangers[0]}: not a section of this run "
+                             f"(its sections: {', '.join(sections)}); resume with the same "
+                             "options")  # fmt: skip
         for name, settings in sections.items():
             section = old["sections"].get(name)
             if section is None:
@@ -480,18 +506,27 @@ def run_to_file(
             order = {s: i for i, s in enumerate(settings.seeds)}
             ordered[name] = (settings, sorted(results, key=lambda r: order[r.seed]))
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(path, json.dumps(document(ordered, final), indent=1, allow_nan=True))
+        doc = {**document(ordered, final), **(extra or {})}
+        write_atomic(path, json.dumps(doc, indent=1, allow_nan=True))
 
     final = False
+    tasks = []
     for name, settings in sections.items():
+        check_purpose(settings.seeds, purpose)
+        have = {r.seed for r in done[name]}
+        tasks += [Task(name, settings, s) for s in settings.seeds if s not in have]
 
-        def note(result: SeedResult, name=name) -> None:
-            state[name][1].append(result)
-            save()
-            if progress:
-                progress(name, result)
+    def note(task, result: SeedResult) -> None:
+        state[task.section][1].append(result)
+        save()
+        if progress:
+            progress(task.section, result)
 
-        run_benchmark(settings, purpose, workers=workers, progress=note, done=done[name])
+    lost = (executor or LocalExecutor(workers)).run(tasks, note)
+    if lost:
+        save()  # what finished, no summaries: the run is not complete
+        raise ShiftsLost(path, [(t.section, t.seed) for t in lost])
     final = True
     save()
-    return document({n: (s, sorted(r, key=lambda x: x.seed)) for n, (s, r) in state.items()})
+    out = document({n: (s, sorted(r, key=lambda x: x.seed)) for n, (s, r) in state.items()})
+    return {**out, **(extra or {})}
