@@ -88,12 +88,28 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    help="the person's deviation rate, or a comma list to sweep (default 0.1)")
     c.add_argument("--safety", default=None, metavar="MODE",
                    help="safety mode: pfl, ssm or strict (default: the workcell's [safety] mode)")
+    c.add_argument("--sweep", action="append", default=[], metavar="AXIS=V1,V2",
+                   help="a map over the cell family: every combination of the axes' values is a "
+                   "cell (repeat for more axes): safety (pfl,ssm,strict), spacing (m between "
+                   "workpieces), speed (the person's pace), service (factor on service times), "
+                   "order (adjacent,spread,assigned), workpieces (count), deviation")
     c.add_argument("--no-hindsight", action="store_true", help="skip the hindsight reference")
-    c.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    c.add_argument("--workers", type=int, default=2,
+                   help="processes (default 2; with --executor ray and no --ray-address: the "
+                   "local Ray's CPUs)")
+    c.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="where the shifts run: local processes (default) or Ray tasks "
+                   "(pip install 'forehand[ray]')")
+    c.add_argument("--ray-address", default=None, metavar="ADDR",
+                   help="with --executor ray: an existing cluster (HOST:PORT, ray://HOST:PORT or "
+                   "auto; default: a local Ray for the run)")
     c.add_argument("--json", type=Path, default=Path("bench-collab.json"), metavar="FILE")
     c.add_argument("--resume", action="store_true", help="continue an interrupted run in --json")
+    c.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --json (and --plot) instead of refusing")
     c.add_argument("--plot", type=Path, default=None, metavar="PNG",
-                   help="with several deviation rates: throughput gain over reactive per rate")
+                   help="with several deviation rates: throughput gain over reactive per rate; "
+                   "with --sweep: a heat map of the per-cell numbers")
     c.set_defaults(run=run_collab)
 
 
@@ -124,6 +140,26 @@ def _seed_list(text: str) -> tuple[int, ...]:
     if not seeds:
         raise ValueError("--seeds: no seeds given")
     return tuple(seeds)
+
+
+def _sweep_sections(args: argparse.Namespace, base, rates: list[float]):
+    """With ``--sweep``: (the cells' sections, the document's ``sweep`` field) after every
+    cell's workcells were built; several ``--deviation`` rates join as the deviation axis."""
+    if not args.sweep:
+        return None
+    from forehand.hrc.loop.collab import with_deviation
+    from forehand.hrc.loop.sweep import check_cells, parse_axis, sweep_record, sweep_sections
+
+    axes = [parse_axis(text) for text in args.sweep]
+    if len(rates) > 1:
+        if any(name == "deviation" for name, _ in axes):
+            raise ValueError("--deviation: several rates and --sweep deviation=...: give one")
+        axes.append(("deviation", tuple(rates)))
+    elif rates:
+        base = with_deviation(base, rates[0])
+    sections = sweep_sections(base, axes)
+    check_cells(sections)
+    return sections, {"sweep": sweep_record(axes)}
 
 
 def run_tsptw(args: argparse.Namespace) -> int:
@@ -235,6 +271,20 @@ def run_collab(args: argparse.Namespace) -> int:
                          hindsight=not args.no_hindsight, routines=routines,
                          safety_mode=args.safety)  # fmt: skip
     sections = {f"deviation={r:g}": with_deviation(base, r) for r in rates}
+    sweep = _sweep_sections(args, base, rates)
+    extra = {}
+    if sweep is not None:
+        sections, extra = sweep
+    if args.resume and args.overwrite:
+        raise ValueError("--resume and --overwrite: choose one")
+    if args.plot is not None and args.plot.exists() and not args.overwrite:
+        raise FileExistsError(f"--plot {args.plot} exists; pass --overwrite to replace it or "
+                              "choose another file")  # fmt: skip
+    from forehand.hrc.loop.executors import make_executor
+
+    executor = make_executor(args.executor, workers=args.workers, address=args.ray_address)
+    if args.executor == "ray":
+        executor.connect()  # a cluster that does not answer fails now, before the file is made
     total = len(seeds) * len(sections)
     bar = tqdm(total=total, desc="shifts", unit="shift", file=sys.stderr)
 
@@ -242,17 +292,33 @@ def run_collab(args: argparse.Namespace) -> int:
         bar.update(1)
         bar.set_postfix_str(f"{section} seed {result.seed} ({result.layout})")
 
-    document = run_to_file(sections, args.json, workers=args.workers, resume=args.resume,
-                           progress=progress)  # fmt: skip
+    from forehand.hrc.loop.collab import ShiftsLost
+
+    try:
+        document = run_to_file(sections, args.json, workers=args.workers, resume=args.resume,
+                               progress=progress, executor=executor, overwrite=args.overwrite,
+                               extra=extra)  # fmt: skip
+    except ShiftsLost as error:
+        bar.close()
+        print(f"forehand bench: error: {error}", file=sys.stderr)
+        return 3
     bar.close()
     for name, section in document["sections"].items():
         print(f"## {name}: {len(section['seeds'])} shifts, seeds {section['seeds'][0]}..{section['seeds'][-1]}")
         print(format_summary(section_results(section)))
         print()
-    if args.plot is not None:
-        from forehand.hrc.loop.collab_plots import plot_deviation_sweep
+    if sweep is not None:
+        from forehand.hrc.loop.sweep import format_map
 
-        plot_deviation_sweep(document, args.plot)
+        print(format_map(document))
+        print()
+    if args.plot is not None:
+        from forehand.hrc.loop.collab_plots import plot_deviation_sweep, plot_sweep_map
+
+        if sweep is not None:
+            plot_sweep_map(document, args.plot)
+        else:
+            plot_deviation_sweep(document, args.plot)
         print(f"plot written to {args.plot}")
     print(f"rows written to {args.json}")
     return 0

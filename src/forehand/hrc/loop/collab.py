@@ -39,6 +39,7 @@ import numpy as np
 from forehand.hrc.cell.layouts import LayoutFamily, describe_layout, make_layout
 from forehand.hrc.cell.safety_mode import MODES, SafetyMode
 from forehand.hrc.cell.workcell import Workcell
+from forehand.hrc.loop.executors import LocalExecutor, Task
 from forehand.hrc.loop.metrics import paired_difference
 from forehand.hrc.loop.shift import ShiftConfig, parse_planner, run_shift
 from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
@@ -476,7 +477,6 @@ def run_to_file(
     from pathlib import Path
 
     from forehand.atomic import write_atomic
-    from forehand.hrc.loop.executors import LocalExecutor, Task
 
     path = Path(path)
     done: dict[str, list[SeedResult]] = {name: [] for name in sections}
@@ -522,7 +522,7 @@ def run_to_file(
         if progress:
             progress(task.section, result)
 
-    lost = (executor or LocalExecutor(workers)).run(tasks, note)
+    lost = (executor or LocalExecutor(workers)).run(tasks, run_seed, note)
     if lost:
         save()  # what finished, no summaries: the run is not complete
         raise ShiftsLost(path, [(t.section, t.seed) for t in lost])

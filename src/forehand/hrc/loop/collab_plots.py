@@ -168,3 +168,60 @@ def _save(fig, path: str | Path) -> Path:
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_sweep_map(document: dict, path: str | Path) -> Path:
+    """A heat map per number of the sweep's map (:func:`forehand.hrc.loop.sweep.map_numbers`:
+    room and shipped share where the references computed them, else the shipped planner's
+    throughput gain over reactive): rows the first axis's values, columns the combinations of
+    the others; each cell's mean and 95 % interval written in it."""
+    from forehand.hrc.loop.sweep import cell_numbers, map_numbers, map_planner
+
+    plt = _pyplot()
+    sweep = document["sweep"]
+    axes = list(sweep["axes"])
+    first, rest = axes[0], axes[1:]
+    row_values = sweep["axes"][first]
+    columns: list[tuple] = []
+    for name in document["sections"]:
+        key = tuple(sweep["cells"][name][a] for a in rest)
+        if key not in columns:
+            columns.append(key)
+    planner = map_planner(document)
+    shown = map_numbers(document) or (("gain_pct", "throughput gain (%)"),)
+    fig, panels = plt.subplots(1, len(shown), squeeze=False, dpi=120,
+                               figsize=(1.6 + 1.5 * len(columns) * len(shown),
+                                        1.4 + 0.8 * len(row_values)))  # fmt: skip
+    for (key, title), ax in zip(shown, panels[0]):
+        grid = np.full((len(row_values), len(columns)), np.nan)
+        text = {}
+        for name, section in document["sections"].items():
+            values = sweep["cells"][name]
+            i = row_values.index(values[first])
+            j = columns.index(tuple(values[a] for a in rest))
+            triple = cell_numbers(section, planner).get(key, (math.nan,) * 3)
+            grid[i, j] = triple[0]
+            if math.isfinite(triple[0]):
+                text[i, j] = f"{triple[0]:+.1f}\n[{triple[1]:+.1f}, {triple[2]:+.1f}]"
+        finite = grid[np.isfinite(grid)]
+        if key == "shipped_share":
+            image = ax.imshow(grid, cmap="viridis", vmin=0.0, vmax=1.0, aspect="auto")
+        else:  # a gain: red below zero, blue above, white where nothing changes
+            bound = max(float(np.abs(finite).max()) if finite.size else 1.0, 0.1)
+            image = ax.imshow(grid, cmap="RdBu", vmin=-bound, vmax=bound, aspect="auto")
+        for (i, j), label in text.items():
+            ax.text(j, i, label, ha="center", va="center", fontsize=7)
+        ax.set_yticks(range(len(row_values)), [f"{first}={v}" for v in row_values])
+        ax.set_xticks(range(len(columns)),
+                      ["\n".join(f"{a}={v}" for a, v in zip(rest, c)) or "all" for c in columns],
+                      fontsize=7)  # fmt: skip
+        ax.set_title(title, fontsize=9)
+        fig.colorbar(image, ax=ax, shrink=0.8)
+    from forehand.hrc.loop.collab import split_of
+
+    seeds = [s for section in document["sections"].values() for s in section["seeds"]]
+    episodes = max(len(s["seeds"]) for s in document["sections"].values())
+    split = {"heldout": "held-out ", "dev": "dev "}.get(split_of(seeds[0]) or "", "")
+    fig.suptitle(f"The map: {episodes} {split}shifts a cell, paired (95 % intervals)",
+                 fontsize=9)  # fmt: skip
+    return _save(fig, path)

@@ -1,6 +1,6 @@
 """Where the collaboration benchmark's shifts run: local processes, or tasks on a Ray cluster.
 
-A shift (one section's settings and one seed: every planner and reference on it,
+A shift (one section's settings and one seed: every planner and reference on it, ``work``:
 :func:`~forehand.hrc.loop.collab.run_seed`) is the unit of work. An executor runs a list of them
 and hands each result to ``on_result`` as it finishes, in whatever order they finish (the
 caller keeps its file in order), so a results file grows while the run goes on.
@@ -29,6 +29,8 @@ from dataclasses import dataclass
 from typing import Any
 
 RAY_INSTALL = "pip install 'forehand[ray]' (ray==2.60.0)"
+# A row's fields that measure the machine, not the shift: the rest is the same on any executor
+WALL_CLOCK = ("wall_seconds", "median_replan_ms")
 PROBE_SECONDS = 5.0  # how long a Ray address may take to accept a connection
 
 
@@ -44,13 +46,14 @@ class Task:
 OnResult = Callable[[Task, Any], None]
 
 
-def run_task(settings, seed: int):
-    """:func:`~forehand.hrc.loop.collab.run_seed` with single-threaded math libraries (what a
-    worker process of either executor does)."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from forehand.hrc.loop.collab import run_seed
+Work = Callable[[Any, int], Any]  # (settings, seed) -> result: a module-level function
 
-    return run_seed(settings, seed)
+
+def run_task(work: Work, settings, seed: int):
+    """``work(settings, seed)`` with single-threaded math libraries (what a worker process of
+    either executor does)."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    return work(settings, seed)
 
 
 def _run_task_job(job):
@@ -70,15 +73,16 @@ class LocalExecutor:
     def describe(self) -> str:
         return f"local, {self.workers} process{'es' if self.workers > 1 else ''}"
 
-    def run(self, tasks: Sequence[Task], on_result: OnResult) -> list[Task]:
-        """Run ``tasks``; ``on_result(task, result)`` as each finishes; the lost tasks."""
+    def run(self, tasks: Sequence[Task], work: Work, on_result: OnResult) -> list[Task]:
+        """``work`` on every task; ``on_result(task, result)`` as each finishes; the lost
+        tasks."""
         if self.workers <= 1 or len(tasks) <= 1:
             for task in tasks:
-                on_result(task, run_task(task.settings, task.seed))
+                on_result(task, run_task(work, task.settings, task.seed))
             return []
-        return self._run_pool(list(tasks), on_result)
+        return self._run_pool(list(tasks), work, on_result)
 
-    def _run_pool(self, tasks: list[Task], on_result: OnResult) -> list[Task]:
+    def _run_pool(self, tasks: list[Task], work: Work, on_result: OnResult) -> list[Task]:
         import multiprocessing
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
         from concurrent.futures.process import BrokenProcessPool
@@ -93,7 +97,8 @@ class LocalExecutor:
                 while (queue and not broken) or flight:
                     while queue and not broken and len(flight) < self.workers:
                         task = queue.pop()
-                        flight[pool.submit(_run_task_job, (task.settings, task.seed))] = task
+                        job = (work, task.settings, task.seed)
+                        flight[pool.submit(_run_task_job, job)] = task
                     finished, _ = wait(flight, return_when=FIRST_COMPLETED)
                     for future in finished:
                         task = flight.pop(future)
@@ -151,18 +156,18 @@ class RayExecutor:
 
     _started = False
 
-    def run(self, tasks: Sequence[Task], on_result: OnResult) -> list[Task]:
-        """Run ``tasks`` as Ray tasks; ``on_result(task, result)`` as each finishes; the lost
-        tasks (their worker or node died)."""
+    def run(self, tasks: Sequence[Task], work: Work, on_result: OnResult) -> list[Task]:
+        """``work`` on every task, as Ray tasks; ``on_result(task, result)`` as each finishes;
+        the lost tasks (their worker or node died)."""
         ray = self.connect()
         try:
-            return self._run(ray, list(tasks), on_result)
+            return self._run(ray, list(tasks), work, on_result)
         finally:
             if self._started:
                 ray.shutdown()
                 self._started = False
 
-    def _run(self, ray, tasks: list[Task], on_result: OnResult) -> list[Task]:
+    def _run(self, ray, tasks: list[Task], work: Work, on_result: OnResult) -> list[Task]:
         from ray.exceptions import RayTaskError
 
         remote = ray.remote(num_cpus=1, max_retries=0)(_shift_task)
@@ -175,7 +180,7 @@ class RayExecutor:
                 key = id(task.settings)
                 if key not in refs:
                     refs[key] = ray.put(task.settings)
-                flight[remote.remote(refs[key], task.seed)] = task
+                flight[remote.remote(work, refs[key], task.seed)] = task
             ready, _ = ray.wait(list(flight), num_returns=1)
             for ref in ready:
                 task = flight.pop(ref)
@@ -190,8 +195,8 @@ class RayExecutor:
         return lost
 
 
-def _shift_task(settings, seed: int):
-    return run_task(settings, seed)
+def _shift_task(work: Work, settings, seed: int):
+    return run_task(work, settings, seed)
 
 
 def import_ray():
@@ -231,3 +236,16 @@ def make_executor(name: str, *, workers: int = 1, address: str | None = None):
         import_ray()
         return RayExecutor(address, num_cpus=None if address else workers)
     raise ValueError(f"--executor: unknown {name!r}; known: local, ray")
+
+
+def canonical_rows(document: dict) -> str:
+    """Every section's rows as canonical JSON (sorted keys, rows by section, seed and planner),
+    without the wall-clock fields (:data:`WALL_CLOCK`): what two executors must agree on."""
+    import json
+
+    rows = []
+    for name, section in sorted(document["sections"].items()):
+        for row in section["episodes"]:
+            rows.append({"section": name, **{k: v for k, v in row.items() if k not in WALL_CLOCK}})
+    rows.sort(key=lambda r: (r["section"], r["seed"], r["planner"]))
+    return json.dumps(rows, sort_keys=True, allow_nan=True)

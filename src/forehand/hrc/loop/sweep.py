@@ -228,5 +228,52 @@ def cell_numbers(section: dict, planner: str = SHIPPED) -> dict[str, tuple[float
 MAP_NUMBERS = (
     (("room", "room (clairvoyant - reactive)"),
      ("shipped_share", "shipped share of the room")),
-    (("gain_pct", f"{SHIPPED} vs reactive, throughput (%)"),),
+    (("gain_pct", "{planner} vs reactive, throughput (%)"),),
 )  # fmt: skip
+
+
+def map_planner(document: dict) -> str:
+    """The planner whose gain the map shows: the shipped one (:data:`SHIPPED`) where it ran,
+    else the first planner of the run that is neither the baseline nor a reference."""
+    from forehand.hrc.loop.collab import BASELINE, HINDSIGHT
+
+    planners = next(iter(document["sections"].values()))["settings"]["planners"]
+    if SHIPPED in planners:
+        return SHIPPED
+    return next((p for p in planners if p not in (BASELINE, HINDSIGHT)), SHIPPED)
+
+
+def map_numbers(document: dict) -> tuple[tuple[str, str], ...]:
+    """(key, title) of the numbers the map shows: the first of :data:`MAP_NUMBERS` every cell
+    of ``document`` has."""
+    planner = map_planner(document)
+    numbers = [cell_numbers(section, planner) for section in document["sections"].values()]
+    for choice in MAP_NUMBERS:
+        if numbers and all(key in n for n in numbers for key, _ in choice):
+            return tuple((key, title.format(planner=planner)) for key, title in choice)
+    return ()
+
+
+def _triple(value) -> str:
+    mean, low, high = value
+    if not math.isfinite(mean):
+        return "n/a"
+    return f"{mean:+.2f} [{low:+.2f}, {high:+.2f}]" if abs(mean) < 2 else (
+        f"{mean:+.1f} [{low:+.1f}, {high:+.1f}]")
+
+
+def format_map(document: dict) -> str:
+    """Markdown: one row per cell, its axes' values and the map's numbers with intervals."""
+    cells = document.get("sweep", {}).get("cells", {})
+    axes = list(document.get("sweep", {}).get("axes", {}))
+    shown = map_numbers(document)
+    head = "| " + " | ".join(axes + [title for _, title in shown] + ["shifts"]) + " |"
+    lines = [head, "|" + " --- |" * len(axes) + " ---: |" * (len(shown) + 1)]
+    planner = map_planner(document)
+    for name, section in document["sections"].items():
+        numbers = cell_numbers(section, planner)
+        values = cells.get(name, {})
+        row = [str(values.get(a, "")) for a in axes] + [_triple(numbers[k]) for k, _ in shown]
+        shifts = len({r["seed"] for r in section["episodes"]})
+        lines.append("| " + " | ".join(row + [str(shifts)]) + " |")
+    return "\n".join(lines)
