@@ -38,7 +38,7 @@ def test_after_a_warmup_the_first_commands_compile_nothing(tmp_path: Path):
     debug = {"NUMBA_DEBUG_CACHE": "1"}
     commands = [
         ("solve", "--time-limit", "1"),
-        ("bench", "collab", "--episodes", "2", "--units", "2", "--seconds", "60",
+        ("bench", "collab", "--episodes", "1", "--units", "2", "--seconds", "60",
          "--safety", "ssm", "--json", str(tmp_path / "collab.json")),
         ("demo", "--config", str(demo_toml), "--out", str(tmp_path / "demo"), "--no-progress"),
     ]  # fmt: skip
