@@ -62,7 +62,7 @@ def main() -> None:
         if rate == args.deviation:
             continue
         base = BenchSettings(seeds=sweep_seeds, planners=SWEEP_PLANNERS, shift=shift,
-                             hindsight=False)  # fmt: skip
+                             references=())  # fmt: skip
         sections[f"deviation={rate:g}"] = with_deviation(base, rate)
     if args.quick:  # a smoke run: rows to a temporary file, nothing under results/
         import tempfile

@@ -135,7 +135,7 @@ def main() -> None:
     split, episodes = ("dev", 2) if args.quick else ("heldout", args.episodes)
     sections = {
         f"safety={mode}": BenchSettings(seeds=split_seeds(split, episodes), planners=planners,
-                                        shift=shift, hindsight=False, safety_mode=mode)
+                                        shift=shift, references=(), safety_mode=mode)
         for mode in modes
     }  # fmt: skip
     if args.quick:

@@ -93,7 +93,13 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    "cell (repeat for more axes): safety (pfl,ssm,strict), spacing (m between "
                    "workpieces), speed (the person's pace), service (factor on service times), "
                    "order (adjacent,spread,assigned), workpieces (count), deviation")
-    c.add_argument("--no-hindsight", action="store_true", help="skip the hindsight reference")
+    c.add_argument("--references", default="clairvoyant,ghost,noise-floor", metavar="LIST",
+                   help="comma list of the references run beside the planners: clairvoyant "
+                   "(a rollout on the true shift: the room), ghost (no safety: an upper "
+                   "reference, not a policy), noise-floor (best of 5 reseeded runs of the "
+                   "shipped planner), or none (default: %(default)s)")
+    c.add_argument("--no-hindsight", action="store_true",
+                   help=argparse.SUPPRESS)  # deprecated: --references none
     c.add_argument("--workers", type=int, default=2,
                    help="processes (default 2; with --executor ray and no --ray-address: the "
                    "local Ray's CPUs)")
@@ -254,6 +260,9 @@ def run_collab(args: argparse.Namespace) -> int:
     )  # fmt: skip
     if args.episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
+    from forehand.hrc.loop.references import parse_references
+
+    references = () if args.no_hindsight else parse_references(args.references)
     seeds = _seed_list(args.seeds) if args.seeds else split_seeds(args.split, args.episodes)
     try:
         rates = [float(v) for v in args.deviation.split(",") if v.strip()]
@@ -268,7 +277,7 @@ def run_collab(args: argparse.Namespace) -> int:
         routines = RoutineBook.from_toml(args.routines, names)
     shift = ShiftConfig(units=args.units, max_seconds=args.seconds)
     base = BenchSettings(seeds=seeds, planners=planners, shift=shift, workcell=workcell,
-                         hindsight=not args.no_hindsight, routines=routines,
+                         references=references, routines=routines,
                          safety_mode=args.safety)  # fmt: skip
     sections = {f"deviation={r:g}": with_deviation(base, r) for r in rates}
     sweep = _sweep_sections(args, base, rates)

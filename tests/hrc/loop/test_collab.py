@@ -9,7 +9,6 @@ import pytest
 from forehand.cli.main import main
 from forehand.hrc.cell.layouts import LayoutFamily
 from forehand.hrc.loop.collab import (
-    HINDSIGHT,
     SPLITS,
     BenchSettings,
     _better,
@@ -28,8 +27,10 @@ TINY = dict(
     planners=("reactive", "proactive:knowable"),
     shift=ShiftConfig(units=1, max_seconds=40.0),
     family=LayoutFamily(kinds=("row",), workpieces=(4, 4)),
-    random_orders=0,
+    references=("noise-floor",),
+    noise_planner="proactive:knowable",
 )
+NOISE = "noise-floor"
 
 
 def test_splits_are_disjoint_and_tuning_on_held_out_seeds_is_refused():
@@ -62,7 +63,7 @@ def test_a_run_writes_rows_per_shift_and_planner_and_resumes_without_redoing(tmp
     first = load_document(path)
     rows = first["sections"]["deviation=0.1"]["episodes"]
     assert {(r["seed"], r["planner"]) for r in rows} == {
-        (seeds[0], p) for p in ("reactive", "proactive:knowable", HINDSIGHT)
+        (seeds[0], p) for p in ("reactive", "proactive:knowable", NOISE)
     }
     with pytest.raises(FileExistsError, match="--resume"):
         run_to_file({"deviation=0.1": settings}, path)
@@ -78,12 +79,12 @@ def test_a_run_writes_rows_per_shift_and_planner_and_resumes_without_redoing(tmp
         == section_results(first["sections"]["deviation=0.1"])[0].metrics["reactive"]
     )
     s = summary(results)["planners"]
-    for planner in ("proactive:knowable", HINDSIGHT):
+    for planner in ("proactive:knowable", NOISE):
         assert len(s[planner]["throughput_vs_reactive_pct"]) == 3
-    for r in results:  # hindsight is the best of what it tried, the planners run included
-        for planner in ("reactive", "proactive:knowable"):
-            assert not _better(r.metrics[planner], r.metrics[HINDSIGHT])
-    changed = BenchSettings(seeds=seeds, **{**TINY, "random_orders": 1})
+    for r in results:  # the noise floor is the best of its runs, the planner's own included
+        assert not _better(r.metrics["proactive:knowable"], r.metrics[NOISE])
+        assert r.notes[NOISE].startswith("proactive:knowable run ")
+    changed = BenchSettings(seeds=seeds, **{**TINY, "references": ("ghost",)})
     with pytest.raises(ValueError, match="settings differ"):
         run_to_file({"deviation=0.1": changed}, path, resume=True)
 
@@ -110,7 +111,7 @@ def test_cli_collab_runs_explicit_seeds_and_writes_json(capsys, tmp_path):
     out = tmp_path / "b.json"
     code = main(["bench", "collab", "--seeds", "4", "--units", "1", "--seconds", "40",
                  "--planners", "reactive,proactive", "--forecaster", "knowable",
-                 "--no-hindsight", "--workers", "1", "--json", str(out)])  # fmt: skip
+                 "--references", "none", "--workers", "1", "--json", str(out)])  # fmt: skip
     assert code == 0
     text = capsys.readouterr().out
     assert "proactive:knowable" in text and "throughput vs reactive" in text

@@ -8,16 +8,22 @@ planner meets the same shift (paired), and each difference against ``reactive`` 
 
 References, each simulated against the true shift (the same person reacting to the robot):
 
-- **hindsight**: the best of many fixed policies (orders: first released first, the shortest
-  tour of the table, the one the person needs next, the one the person waits for first (gate),
-  random rankings; each with and without a
-  departure delay) and of every planner run on the seed, chosen after the fact: about the most
-  any forecaster could gain with this robot;
+- **clairvoyant**: a rollout of base policies on forks of the true simulation, at least each
+  base policy on every shift by construction: the room any planner has
+  (:mod:`forehand.hrc.loop.clairvoyant`); **ghost**: reactive with the supervisor and the
+  person's hold-off off, an upper reference on throughput if safety cost nothing, not a
+  policy; **noise-floor**: the best of 5 reseeded runs of one planner, what a best-of-N gains
+  from noise alone (:mod:`forehand.hrc.loop.references`; results files of older runs hold a
+  best-of-14 ``hindsight`` row instead, which loads under that name);
 - **proactive:knowable**: the proactive planner on what could be known now (the reach in
   flight extrapolated from where the hand is to the step's nominal place, the step's median
   time; not the drawn times or aims); **proactive:perfect**: on the person's intended future
   with the robot absent and the job board frozen (not simulated with the candidate plan, so a
   reference for the planning side, not a bound).
+
+Per section the four numbers of where anticipation pays (:mod:`forehand.hrc.loop.room`: room,
+planning value, forecast value, shipped share) with paired intervals, in the summary's
+``cell``.
 
 Splits: ``dev`` seeds (0 .. 99 999) are for tuning; ``heldout`` seeds (from 1 000 000) are for
 reporting. The person, routine variant, layout and units all derive from the seed, so the
@@ -40,7 +46,11 @@ from forehand.hrc.cell.layouts import LayoutFamily, describe_layout, make_layout
 from forehand.hrc.cell.safety_mode import MODES, SafetyMode
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.loop.executors import LocalExecutor, Task
+from forehand.hrc.loop.clairvoyant import ClairvoyantConfig
 from forehand.hrc.loop.metrics import paired_difference
+from forehand.hrc.loop.references import LABELS, LEGACY, REFERENCES, better, noise_planner
+from forehand.hrc.loop.references import run_reference
+from forehand.hrc.loop.room import beats, format_room, room_numbers
 from forehand.hrc.loop.shift import ShiftConfig, parse_planner, run_shift
 from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
 from forehand.hrc.safety.modes import with_safety_mode
@@ -58,8 +68,8 @@ DEFAULT_PLANNERS = (
     "proactive:perfect",
 )
 BASELINE = "reactive"
-HINDSIGHT = "hindsight"
-HINDSIGHT_DELAY = 1.0  # s, the departure delay tried with each order
+HINDSIGHT = LEGACY  # older results files' best-of-14 reference (loads; never made anew)
+DEFAULT_REFERENCES = REFERENCES
 
 
 def split_seeds(split: str, episodes: int, first: int = 0) -> tuple[int, ...]:
@@ -101,8 +111,9 @@ class BenchSettings:
     shift: ShiftConfig = field(default_factory=ShiftConfig)
     family: LayoutFamily = field(default_factory=LayoutFamily)
     workcell: Workcell | None = None  # one workcell for every seed instead of the family
-    hindsight: bool = True
-    random_orders: int = 1  # random rankings among the hindsight's candidates
+    references: tuple[str, ...] = DEFAULT_REFERENCES  # of forehand.hrc.loop.references
+    clairvoyant: ClairvoyantConfig = field(default_factory=ClairvoyantConfig)
+    noise_planner: str | None = None  # the noise floor's planner (None: the shipped one)
     routines: RoutineBook | None = None  # the variants people follow (default: the built-in)
     # overrides every workcell's [safety] mode (None: each workcell's own, the family's "pfl")
     safety_mode: str | None = None
@@ -117,6 +128,13 @@ class BenchSettings:
             raise ValueError("seeds: at least one seed is needed")
         for spec in self.planners:
             parse_planner(spec)
+        object.__setattr__(self, "references", tuple(self.references))
+        for name in self.references:
+            if name not in REFERENCES:
+                raise ValueError(f"references: unknown reference {name!r}; known: "
+                                 f"{', '.join(REFERENCES)}")  # fmt: skip
+        if self.noise_planner is not None:
+            parse_planner(self.noise_planner)
         if BASELINE not in self.planners:
             raise ValueError(
                 f"planners must include {BASELINE!r}, the baseline of every difference"
@@ -128,50 +146,17 @@ class SeedResult:
     seed: int
     layout: str
     metrics: dict[str, ShiftMetrics]
-    hindsight_from: str = ""
+    hindsight_from: str = ""  # older files: the policy the best-of-14 hindsight row was
     seconds: float = 0.0
+    notes: dict[str, str] = field(default_factory=dict)  # per reference: how it came about
 
 
-def _hindsight_candidates(workcell: Workcell, seed: int, count: int):
-    """(name, factory) of the fixed policies the hindsight reference tries."""
-    from forehand.hrc.planning.priority import PriorityPlanner
-
-    rng = np.random.default_rng([seed, 0x41D5])
-    n = len(workcell.workpieces)
-    ranks = [tuple(int(v) for v in rng.permutation(n)) for _ in range(count)]
-    out = []
-    for delay in (0.0, HINDSIGHT_DELAY):
-        for rule in ("fifo", "tour", "needed", "gate"):
-
-            def factory(wc, worker, board, hands, rule=rule, delay=delay):
-                kwargs = {}
-                if rule == "needed":
-                    kwargs = dict(sequence=worker.person.sequence,
-                                  needed_after=lambda: worker.current_piece)  # fmt: skip
-                return PriorityPlanner(wc, rule, delay=delay, **kwargs)
-
-            out.append((f"{rule}+{delay:g}s", factory))
-    for k, rank in enumerate(ranks):
-
-        def factory(wc, worker, board, hands, rank=rank):
-            return PriorityPlanner(wc, "rank", rank=rank)
-
-        out.append((f"random{k}", factory))
-    return out
-
-
-def _better(a: ShiftMetrics, b: ShiftMetrics) -> bool:
-    """``a`` beats ``b``: finished sooner (a finished shift beats an unfinished one), or, both
-    unfinished, more inspections."""
-    if a.finished != b.finished:
-        return a.finished
-    if a.finished:
-        return a.time_to_finish < b.time_to_finish
-    return a.inspections > b.inspections
+_better = better  # (the name older code imports)
 
 
 def run_seed(settings: BenchSettings, seed: int) -> SeedResult:
-    """Every planner (and the hindsight reference) on shift ``seed``."""
+    """Every planner and every reference (:mod:`forehand.hrc.loop.references`) on shift
+    ``seed``."""
     started = time.perf_counter()
     workcell = with_safety_mode(settings.workcell or make_layout(seed, settings.family),
                                 settings.safety_mode)  # fmt: skip
@@ -182,19 +167,12 @@ def run_seed(settings: BenchSettings, seed: int) -> SeedResult:
         began = time.perf_counter()
         run = run_shift(workcell, seed, spec, settings.shift, routines=routines)
         result.metrics[spec] = replace(shift_metrics(run), wall_seconds=time.perf_counter() - began)
-    if settings.hindsight:
-        best_name, best = max(result.metrics.items(), key=lambda kv: kv[1].throughput)
-        for name, metrics in result.metrics.items():
-            if _better(metrics, best):
-                best_name, best = name, metrics
-        for name, factory in _hindsight_candidates(workcell, seed, settings.random_orders):
-            run = run_shift(workcell, seed, name, settings.shift, routines=routines,
-                            planner_factory=factory)  # fmt: skip
-            metrics = shift_metrics(run)
-            if _better(metrics, best):
-                best_name, best = name, metrics
-        result.metrics[HINDSIGHT] = best
-        result.hindsight_from = best_name
+    for name in settings.references:
+        result.metrics[name], result.notes[name] = run_reference(
+            name, workcell, seed, settings.shift, routines=routines, planners=result.metrics,
+            noise=noise_planner(settings.planners, settings.noise_planner),
+            clairvoyant=settings.clairvoyant,
+        )  # fmt: skip
     result.seconds = time.perf_counter() - started
     return result
 
@@ -276,7 +254,10 @@ def relative_difference(a: np.ndarray, b: np.ndarray, resamples: int = 10_000, s
 
 def summary(results: Sequence[SeedResult]) -> dict:
     """Per planner: the mean of every metric, and against the baseline the paired differences
-    (throughput and stops per minute relative, in %, the others absolute) with intervals."""
+    (throughput and stops per minute relative, in %, the others absolute) with intervals; the
+    cell's four numbers (``cell``: room, planning value, forecast value, shipped share, those
+    whose runs exist; :mod:`forehand.hrc.loop.room`); per planner the share of shifts where
+    the clairvoyant reference did at least as well (``clairvoyant_at_least``)."""
     out: dict = {"episodes": len(results), "planners": {}}
     for planner in columns(results):
         row: dict = {}
@@ -303,6 +284,12 @@ def summary(results: Sequence[SeedResult]) -> dict:
                 d = paired_difference(mine(metric), base(metric))
                 row[f"{metric}_vs_reactive"] = (d.mean, d.low, d.high)
         out["planners"][planner] = row
+    throughput = {name: values(results, name, "throughput") for name in columns(results)}
+    # the four numbers of the cell (forehand.hrc.loop.room): triples, the missing left out
+    numbers = room_numbers(throughput)
+    out["cell"] = {k: v for k, v in numbers.items() if isinstance(v, tuple)}
+    out["cell_small_room"] = numbers["small_room"]
+    out["clairvoyant_at_least"] = beats(throughput, "clairvoyant", columns(results))
     return out
 
 
@@ -328,7 +315,7 @@ def format_summary(results: Sequence[SeedResult]) -> str:
             continue
         wait = row["person_waiting_vs_reactive"]
         lines.append(
-            f"| {planner} | {_interval(row['throughput_vs_reactive_pct'])} | "
+            f"| {LABELS.get(planner, planner)} | {_interval(row['throughput_vs_reactive_pct'])} | "
             f"{_interval(row['stops_vs_reactive_pct'])} | {_interval(row['time_to_finish_vs_reactive'])}"
             f" | {_interval(tuple(100 * v for v in wait))} | {row['finished']:.0%} |"
         )
@@ -339,7 +326,13 @@ def format_summary(results: Sequence[SeedResult]) -> str:
         for metric, _, fmt in REPORTED:
             value = row[metric]
             cells.append(fmt.format(value) if math.isfinite(value) else "n/a")
-        lines.append(f"| {planner} | " + " | ".join(cells) + " |")
+        lines.append(f"| {LABELS.get(planner, planner)} | " + " | ".join(cells) + " |")
+    if s["cell"] or "clairvoyant" in s["planners"]:
+        lines += ["", "Where anticipation pays (throughput, paired bootstrap 95 % intervals):", "",
+                  format_room({**s["cell"], "small_room": s["cell_small_room"]})]  # fmt: skip
+    if s["clairvoyant_at_least"]:
+        shares = ", ".join(f"{p} {v:.0%}" for p, v in s["clairvoyant_at_least"].items())
+        lines += ["", f"clairvoyant >= planner on: {shares} of shifts"]
     return "\n".join(lines)
 
 
@@ -352,6 +345,8 @@ def rows(results: Sequence[SeedResult]) -> list[dict]:
                    "planner": planner, **m.as_dict()}  # fmt: skip
             if planner == HINDSIGHT:
                 row["hindsight_from"] = r.hindsight_from
+            if planner in r.notes:
+                row["note"] = r.notes[planner]
             out.append(row)
     return out
 
@@ -373,8 +368,10 @@ def settings_record(settings: BenchSettings) -> dict:
         "shift": asdict(settings.shift),
         "family": asdict(settings.family),
         "workcell": None if settings.workcell is None else settings.workcell.to_toml(),
-        "hindsight": settings.hindsight,
-        "random_orders": settings.random_orders,
+        "references": list(settings.references),
+        "clairvoyant": asdict(settings.clairvoyant) if "clairvoyant" in settings.references else None,
+        "noise_planner": (noise_planner(settings.planners, settings.noise_planner)
+                          if "noise-floor" in settings.references else None),
         "routines": None if settings.routines is None else asdict(settings.routines),
         "safety_mode": effective_safety_mode(settings),
     }
@@ -396,6 +393,8 @@ def result_from_rows(seed_rows: list[dict]) -> SeedResult:
         result.metrics[row["planner"]] = ShiftMetrics(**{k: row[k] for k in names if k in row})
         if row["planner"] == HINDSIGHT:
             result.hindsight_from = row.get("hindsight_from", "")
+        if "note" in row:
+            result.notes[row["planner"]] = row["note"]
     return result
 
 

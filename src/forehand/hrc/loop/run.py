@@ -206,8 +206,15 @@ class _Loop:
         self.true_hands: Callable[[float], np.ndarray] | None = None
 
     def plan(self, now: float, report: HandReport, obs: RobotObservation) -> None:
+        state = self.planning_state(now, report, obs)
+        tic = _time.perf_counter()
+        decision = self.planner.plan(state)
+        self.solve_seconds.append(_time.perf_counter() - tic)
+        self.apply(now, state, decision)
+
+    def planning_state(self, now: float, report: HandReport, obs: RobotObservation) -> PlanningState:
         released, gate = job_view(self.jobs, self.remaining)
-        state = PlanningState(
+        return PlanningState(
             time=now - self.start,
             robot_node=self.node,
             remaining=tuple(self.remaining),
@@ -218,9 +225,9 @@ class _Loop:
             released_at=released,
             gate=gate,
         )
-        tic = _time.perf_counter()
-        decision = self.planner.plan(state)
-        self.solve_seconds.append(_time.perf_counter() - tic)
+
+    def apply(self, now: float, state: PlanningState, decision: PlanDecision) -> None:
+        """Take up the planner's ``decision`` on ``state`` (made at ``now``)."""
         if sorted(decision.order) != sorted(self.remaining):
             raise ValueError(
                 f"planner {getattr(self.planner, 'name', self.planner)!r} returned order "
@@ -342,21 +349,31 @@ class _Loop:
 
     def instant(self, now: float, report: HandReport) -> RobotObservation:
         """Decide at one instant: events, planning, dispatch, supervision."""
+        obs, due = self.begin_instant(now)
+        if due:
+            self.plan(now, report, obs)
+        self.end_instant(now, report, obs)
+        return obs
+
+    def begin_instant(self, now: float) -> tuple[RobotObservation, bool]:
+        """An instant up to planning: events and jobs; (the observation, whether to plan)."""
         obs = self.robot.observe()
         self.collect_events(obs)
         self.sync_jobs(now)
         if self.replan_now is not None and self.replan_now():
             self.next_plan = min(self.next_plan, now)  # a new forecast: plan on it at once
-        if (
+        due = (
             self.phase != "done"
-            and self.remaining
+            and bool(self.remaining)
             and (now >= self.next_plan - 1e-9 or not self.decisions)
-        ):
-            self.plan(now, report, obs)
+        )
+        return obs, due
+
+    def end_instant(self, now: float, report: HandReport, obs: RobotObservation) -> None:
+        """An instant after planning: dispatch, supervision."""
         if self.phase != "done":
             self.dispatch(now, obs)
         self.supervise(now, report, obs)
-        return obs
 
 
 def run_loop(
@@ -397,87 +414,188 @@ def run_loop(
     loop decides again at that instant with the same hands. ``forecast_fn(t)`` is asked at
     planning instants with ``t`` in seconds since the start. The robot must be connected.
     """
-    if not period > 0 or not planning_period > 0 or not max_seconds > 0:
-        raise ValueError(
-            f"period, planning_period and max_seconds must be positive, got {period}, "
-            f"{planning_period}, {max_seconds}"
-        )
-    supervisor = supervisor or make_supervisor(workcell, check_period=period)
-    start = clock.now()
-    loop = _Loop(workcell, robot, planner, planning_period, supervisor, forecast_fn, start, jobs)
-    loop.replan_now = replan_now
-    loop.true_hands = true_hands
-    columns: dict[str, list] = {k: [] for k in (
-        "times", "q", "qd", "paused", "stopping", "target", "hands", "distance",
-        "target_distance", "required", "cause", "phase", "speed")}  # fmt: skip
-    step = skipped = 0
+    run = LoopRun(
+        workcell, robot, hands, clock, planner, period=period, planning_period=planning_period,
+        supervisor=supervisor, forecast_fn=forecast_fn, max_seconds=max_seconds, jobs=jobs,
+        on_step=on_step, replan_now=replan_now, keep_going=keep_going, true_hands=true_hands,
+    )  # fmt: skip
+    return drive(run)
+
+
+def drive(run: LoopRun, choose: Callable[[PlanningState], PlanDecision] | None = None) -> EpisodeLog:
+    """Run ``run`` to its end, each decision by ``choose`` (default the run's planner); the
+    arm stops first whatever goes wrong."""
+    choose = choose or run.loop.planner.plan
     try:
-        while True:
-            now = start + step * period
-            if on_step is not None:
-                on_step(now - start)
-            report = hands.read(now)
-            obs = loop.instant(now, report)
-            for key, value in (
-                ("times", now - start), ("q", obs.q), ("qd", obs.qd), ("paused", loop.paused),
-                ("stopping", obs.stopping), ("target", -1 if loop.target is None else loop.target),
-                ("hands", report.positions_m), ("distance", supervisor.last_distance),
-                ("target_distance", supervisor.last_target_distance),
-                ("required", supervisor.last_required),
-                ("cause", getattr(supervisor, "last_cause", 0)),
-                ("phase", phase_code(loop.phase)), ("speed", supervisor.speed_fraction),
-            ):  # fmt: skip
-                columns[key].append(value)
-            if loop.phase == "done" or now - start >= max_seconds:
-                break
-            if keep_going is not None and not keep_going():
-                break
-            end = start + (step + 1) * period
-            woke = clock.wait_until(end)
-            while woke < end - 1e-12:  # the robot went idle inside the step: decide now
-                loop.instant(woke, report)
-                woke = clock.wait_until(end)
-            step += 1
-            behind = int((woke - start) / period + 1e-9) - step
-            if behind > 0:  # a slow step on a wall clock: go on from now, never replay the past
-                step += behind
-                skipped += behind
+        while (state := run.advance()) is not None:
+            tic = _time.perf_counter()
+            decision = choose(state)
+            run.decide(decision, _time.perf_counter() - tic)
     except BaseException as error:
         try:
-            robot.send(Stop())  # whatever went wrong, the arm stops first
+            run.robot.send(Stop())  # whatever went wrong, the arm stops first
         except Exception as stop_error:  # a robot that is gone: its loss is the error to raise
             error.add_note(f"and stopping the arm failed: {type(stop_error).__name__}: "
                            f"{stop_error}")  # fmt: skip
         raise
-    return EpisodeLog(
-        planner=str(getattr(planner, "name", type(planner).__name__)),
-        dt=period,
-        times=np.array(columns["times"]),
-        q=np.array(columns["q"]),
-        qd=np.array(columns["qd"]),
-        paused=np.array(columns["paused"], dtype=bool),
-        stopping=np.array(columns["stopping"], dtype=bool),
-        target=np.array(columns["target"], dtype=int),
-        hands=np.array(columns["hands"]),
-        distance=np.array(columns["distance"]),
-        target_distance=np.array(columns["target_distance"]),
-        required=np.array(columns["required"]),
-        cause=np.array(columns["cause"], dtype=np.int8),
-        phase=np.array(columns["phase"], dtype=np.int8),
-        speed=np.array(columns["speed"], dtype=np.float64),
-        safety_mode=str(getattr(supervisor, "mode", "")),
-        contacts=int(getattr(supervisor, "contacts", 0)),
-        visits=loop.visits,
-        decisions=loop.decisions,
-        solve_seconds=loop.solve_seconds,
-        safety_stops=supervisor.safety_stops,
-        paused_seconds=supervisor.paused_seconds,
-        min_distance=supervisor.min_distance,
-        makespan=loop.makespan,
-        finished=loop.phase == "done",
-        home_q=loop.poses[0].copy(),
-        skipped_steps=skipped,
-    )
+    return run.log()
+
+
+class LoopRun:
+    """:func:`run_loop` as a state that stops at every planning instant: :meth:`advance` runs
+    to the next one and returns its planning state (None at the end), :meth:`decide` takes the
+    decision and goes on. Between the two the whole run is plain data (the simulation's
+    callbacks are bound methods), so ``copy.deepcopy`` forks it: the clairvoyant reference
+    tries decisions on copies (:mod:`forehand.hrc.loop.clairvoyant`)."""
+
+    COLUMNS = ("times", "q", "qd", "paused", "stopping", "target", "hands", "distance",
+               "target_distance", "required", "cause", "phase", "speed")  # fmt: skip
+
+    def __init__(
+        self,
+        workcell: Workcell,
+        robot: Robot,
+        hands: HandSource,
+        clock: Clock,
+        planner: Planner,
+        *,
+        period: float = 1.0 / 30.0,
+        planning_period: float = 1.0,
+        supervisor: SafetySupervisor | None = None,
+        forecast_fn: Callable[[float], HandForecast | None] | None = None,
+        max_seconds: float = 120.0,
+        jobs: Jobs | None = None,
+        on_step: Callable[[float], None] | None = None,
+        replan_now: Callable[[], bool] | None = None,
+        keep_going: Callable[[], bool] | None = None,
+        true_hands: Callable[[float], np.ndarray] | None = None,
+    ) -> None:
+        if not period > 0 or not planning_period > 0 or not max_seconds > 0:
+            raise ValueError(
+                f"period, planning_period and max_seconds must be positive, got {period}, "
+                f"{planning_period}, {max_seconds}"
+            )
+        self.robot, self.hands, self.clock = robot, hands, clock
+        self.period, self.max_seconds = period, max_seconds
+        self.on_step, self.keep_going = on_step, keep_going
+        self.supervisor = supervisor or make_supervisor(workcell, check_period=period)
+        self.start = clock.now()
+        self.loop = _Loop(workcell, robot, planner, planning_period, self.supervisor,
+                          forecast_fn, self.start, jobs)  # fmt: skip
+        self.loop.replan_now = replan_now
+        self.loop.true_hands = true_hands
+        self.columns: dict[str, list] = {k: [] for k in self.COLUMNS}
+        self.step = self.skipped = 0
+        self.ended = False
+        self._report: HandReport | None = None  # the hands of the step under way
+        self._wake: float | None = None  # an instant inside the step (the robot went idle)
+        self._pending: tuple[float, RobotObservation, PlanningState] | None = None
+
+    @property
+    def now(self) -> float:
+        """Seconds since the start of the instant under way (or the next step's)."""
+        if self._pending is not None:
+            return self._pending[0] - self.start
+        return (self.step * self.period) if self._wake is None else self._wake - self.start
+
+    def advance(self) -> PlanningState | None:
+        """Run to the next planning instant and return its state, or None when the run ended."""
+        if self._pending is not None:
+            raise RuntimeError("advance() before decide(): the planning instant waits for a decision")
+        while not self.ended:
+            if self._wake is None:  # a step begins: the world moves, the hands are read
+                now = self.start + self.step * self.period
+                if self.on_step is not None:
+                    self.on_step(now - self.start)
+                self._report = self.hands.read(now)
+            else:
+                now = self._wake
+            obs, due = self.loop.begin_instant(now)
+            if due:
+                state = self.loop.planning_state(now, self._report, obs)
+                self._pending = (now, obs, state)
+                return state
+            self._end_instant(now, obs)
+        return None
+
+    def decide(self, decision: PlanDecision, solve_seconds: float = 0.0) -> None:
+        """The decision for the planning state :meth:`advance` returned; the instant goes on."""
+        if self._pending is None:
+            raise RuntimeError("decide() without a planning instant: call advance() first")
+        now, obs, state = self._pending
+        self._pending = None
+        self.loop.solve_seconds.append(solve_seconds)
+        self.loop.apply(now, state, decision)
+        self._end_instant(now, obs)
+
+    def _end_instant(self, now: float, obs: RobotObservation) -> None:
+        loop, start = self.loop, self.start
+        loop.end_instant(now, self._report, obs)
+        if self._wake is None:  # the step's own instant: the record, and the end of the run
+            self._record(now, obs)
+            if loop.phase == "done" or now - start >= self.max_seconds:
+                self.ended = True
+                return
+            if self.keep_going is not None and not self.keep_going():
+                self.ended = True
+                return
+        end = start + (self.step + 1) * self.period
+        woke = self.clock.wait_until(end)
+        if woke < end - 1e-12:  # the robot went idle inside the step: decide at that instant
+            self._wake = woke
+            return
+        self._wake = None
+        self.step += 1
+        behind = int((woke - start) / self.period + 1e-9) - self.step
+        if behind > 0:  # a slow step on a wall clock: go on from now, never replay the past
+            self.step += behind
+            self.skipped += behind
+
+    def _record(self, now: float, obs: RobotObservation) -> None:
+        loop, supervisor, report = self.loop, self.supervisor, self._report
+        for key, value in (
+            ("times", now - self.start), ("q", obs.q), ("qd", obs.qd), ("paused", loop.paused),
+            ("stopping", obs.stopping), ("target", -1 if loop.target is None else loop.target),
+            ("hands", report.positions_m), ("distance", supervisor.last_distance),
+            ("target_distance", supervisor.last_target_distance),
+            ("required", supervisor.last_required),
+            ("cause", getattr(supervisor, "last_cause", 0)),
+            ("phase", phase_code(loop.phase)), ("speed", supervisor.speed_fraction),
+        ):  # fmt: skip
+            self.columns[key].append(value)
+
+    def log(self) -> EpisodeLog:
+        """What the run produced so far (the whole run once :meth:`advance` returned None)."""
+        loop, supervisor, columns = self.loop, self.supervisor, self.columns
+        return EpisodeLog(
+            planner=str(getattr(loop.planner, "name", type(loop.planner).__name__)),
+            dt=self.period,
+            times=np.array(columns["times"]),
+            q=np.array(columns["q"]),
+            qd=np.array(columns["qd"]),
+            paused=np.array(columns["paused"], dtype=bool),
+            stopping=np.array(columns["stopping"], dtype=bool),
+            target=np.array(columns["target"], dtype=int),
+            hands=np.array(columns["hands"]),
+            distance=np.array(columns["distance"]),
+            target_distance=np.array(columns["target_distance"]),
+            required=np.array(columns["required"]),
+            cause=np.array(columns["cause"], dtype=np.int8),
+            phase=np.array(columns["phase"], dtype=np.int8),
+            speed=np.array(columns["speed"], dtype=np.float64),
+            safety_mode=str(getattr(supervisor, "mode", "")),
+            contacts=int(getattr(supervisor, "contacts", 0)),
+            visits=loop.visits,
+            decisions=loop.decisions,
+            solve_seconds=loop.solve_seconds,
+            safety_stops=supervisor.safety_stops,
+            paused_seconds=supervisor.paused_seconds,
+            min_distance=supervisor.min_distance,
+            makespan=loop.makespan,
+            finished=loop.phase == "done",
+            home_q=loop.poses[0].copy(),
+            skipped_steps=self.skipped,
+        )
 
 
 def run_episode(

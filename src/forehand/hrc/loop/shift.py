@@ -33,7 +33,7 @@ import numpy as np
 
 from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.run import EpisodeLog, run_loop
+from forehand.hrc.loop.run import EpisodeLog
 from forehand.hrc.loop.shift_forecasts import FORECASTS, make_forecast
 from forehand.hrc.perception.hands import HandSourceConfig
 from forehand.hrc.safety.separation import SeparationConfig
@@ -213,22 +213,110 @@ def run_shift(
     planner_factory=None,
     observer=None,
     safety_mode: str | None = None,
+    ghost: bool = False,
+    planner_seed: int | None = None,
 ) -> ShiftRun:
     """Run ``planner`` (a spec, :func:`parse_planner`) through shift ``seed``.
 
     ``person`` defaults to :func:`~forehand.hrc.sim.worker.draw_person` of ``seed``;
     ``planner_factory(workcell, worker, board, hands)``, when given, builds the planner
-    instead (the hindsight reference's policies); ``observer(workcell, worker, board, hands,
+    instead (the fixed policies of the references); ``observer(workcell, worker, board, hands,
     robot)``, when given, is called once before the loop starts (a recorder registers its
     listeners on ``hands.listeners``). ``safety_mode`` overrides the workcell's ``[safety]
     mode`` (the planners see the workcell with it); ``safety`` and ``separation`` are the
     strict mode's settings (and ``safety``'s approach distance, hysteresis and hand radius in
-    every mode). The PFL mode senses contacts on the person's true hands."""
+    every mode). The PFL mode senses contacts on the person's true hands. ``ghost`` and
+    ``planner_seed``: :func:`prepare_shift`."""
+    from forehand.hrc.loop.run import drive
+
+    shift = prepare_shift(
+        workcell, seed, planner, config, person=person, routines=routines, safety=safety,
+        separation=separation, planner_factory=planner_factory, observer=observer,
+        safety_mode=safety_mode, ghost=ghost, planner_seed=planner_seed,
+    )  # fmt: skip
+    try:
+        drive(shift.run)
+    finally:
+        if shift.frames is not None:
+            shift.frames.close()
+    return finish_shift(shift)
+
+
+class _World:
+    """The simulated world's callbacks as bound methods (so that a deep copy of a shift copies
+    the world they act on, where closures would go on acting on the original)."""
+
+    def __init__(self, worker: Worker, robot, base: np.ndarray, warm: int, sees_arm: bool) -> None:
+        self.worker, self.robot, self.base, self.warm = worker, robot, base, warm
+        self.fps = worker.fps
+        self.sees_arm = sees_arm  # False: the person ignores the arm (the ghost reference)
+        self.arm_path: list[np.ndarray] | None = []  # the arm at every step (video frames)
+
+    def capsules(self):
+        from forehand.hrc.safety.supervisor import arm_segments
+
+        return arm_segments(self.robot.q, self.base)
+
+    def person_arm(self):
+        return self.capsules() if self.sees_arm else None
+
+    def truth(self, frame: int) -> np.ndarray:
+        return self.worker.positions(frame + self.warm)
+
+    def on_step(self, t: float) -> None:
+        if self.arm_path is not None:
+            self.arm_path.append(self.robot.q.copy())
+        arm = self.capsules if self.sees_arm else None
+        self.worker.advance_to(self.warm + int(math.floor(t * self.fps + 1e-9)) + 1, arm)
+
+    def true_hands(self, t: float) -> np.ndarray:  # the person's hands now (on_step advanced them)
+        return self.worker.positions(self.warm + int(math.floor(t * self.fps + 1e-9)))
+
+
+@dataclass
+class ShiftSim:
+    """A shift set up and not yet run: the loop's :class:`~forehand.hrc.loop.run.LoopRun` and
+    what :func:`finish_shift` measures afterwards. Everything in it is plain data, so
+    ``copy.deepcopy`` forks the whole simulation (person, robot, tracker, supervisor, planner,
+    random states)."""
+
+    planner: str
+    seed: int
+    run: object  # LoopRun
+    world: _World
+    board: JobBoard
+    workcell: Workcell
+    supervisor: object
+    warmup: float
+    frames: object = None  # the video forecaster's frames, closed after the run
+
+
+def prepare_shift(
+    workcell: Workcell,
+    seed: int,
+    planner: str,
+    config: ShiftConfig | None = None,
+    *,
+    person: Person | None = None,
+    routines: RoutineBook | None = None,
+    safety: SafetyConfig | None = None,
+    separation: SeparationConfig | None = None,
+    planner_factory=None,
+    observer=None,
+    safety_mode: str | None = None,
+    ghost: bool = False,
+    planner_seed: int | None = None,
+) -> ShiftSim:
+    """:func:`run_shift`'s shift, set up to run (``forehand.hrc.loop.run.drive(sim.run)``).
+
+    ``ghost``: the arm never slows or stops for hands
+    (:class:`~forehand.hrc.safety.ghost.GhostSupervisor`) and the person neither holds off
+    the arm nor makes room for it: the ghost reference. ``planner_seed`` replaces the seed in
+    the planner's settings (its sequencer's random starts; the noise-floor reference)."""
     from forehand.hrc.arm.robot import SimulatedUR10e
+    from forehand.hrc.loop.run import LoopRun
     from forehand.hrc.perception.hands import SimulatedHandSource
-    from forehand.hrc.safety.audit import separation_audit
     from forehand.hrc.safety.modes import make_supervisor, with_safety_mode
-    from forehand.hrc.safety.supervisor import arm_segments
 
     from .clock import SimulatedClock
 
@@ -241,69 +329,77 @@ def run_shift(
     warm = int(round(config.warmup_seconds * fps))
     robot = SimulatedUR10e(workcell)
     robot.connect()
-    base = base_transform(workcell.robot)
-
-    def capsules():
-        return arm_segments(robot.q, base)
-
-    worker.advance_to(warm, capsules)  # the person starts alone; the arm waits at home
+    world = _World(worker, robot, base_transform(workcell.robot), warm, sees_arm=not ghost)
+    worker.advance_to(warm, world.person_arm)  # the person starts alone; the arm waits at home
     total = warm + int(math.ceil((config.max_seconds + 1.0) * fps))
-
-    def truth(frame: int) -> np.ndarray:
-        return worker.positions(frame + warm)
-
     hand_config = config.hand_source
     if hand_config.seed == 0:  # the tracker's dropouts differ per shift, same for every planner
         hand_config = replace(hand_config, seed=int(seed) + 1)
-    source = SimulatedHandSource(
-        truth, total - warm, fps, hand_config, np.asarray(workcell.camera.position), capsules
-    )
+    source = SimulatedHandSource(world.truth, total - warm, fps, hand_config,
+                                 np.asarray(workcell.camera.position), world.capsules)  # fmt: skip
     history = _ReportHistory(source)
-
-    arm_path: list[np.ndarray] = []  # the arm at every loop step (the video forecaster's frames)
-
-    def on_step(t: float) -> None:
-        arm_path.append(robot.q.copy())
-        worker.advance_to(warm + int(math.floor(t * fps + 1e-9)) + 1, capsules)
-
     forecast_fn, frames = None, None
     if planner_factory is not None:
         made = planner_factory(workcell, worker, board, history)
         name = str(getattr(made, "name", planner))
     else:
         made, forecast_fn, frames, observe = _build(planner, workcell, worker, board, history,
-                                                    warm, safety, arm_path)  # fmt: skip
+                                                    warm, safety, world.arm_path)  # fmt: skip
         name = planner
         if observe is not None:
             observe(workcell, worker, board, history, robot)
+    if frames is None:
+        world.arm_path = None  # nobody reads it: a fork need not copy it
+    if planner_seed is not None:
+        made.settings = replace(made.settings, seed=int(planner_seed))
     if observer is not None:
         observer(workcell, worker, board, history, robot)
-    supervisor = make_supervisor(workcell, config=safety, separation=separation,
-                                 check_period=1.0 / fps)  # fmt: skip
+    if ghost:
+        from forehand.hrc.safety.ghost import GhostSupervisor
 
-    def true_hands(t: float) -> np.ndarray:  # the person's hands now (on_step advanced them)
-        return worker.positions(warm + int(math.floor(t * fps + 1e-9)))
+        supervisor = GhostSupervisor(workcell, safety, check_period=1.0 / fps)
+    else:
+        supervisor = make_supervisor(workcell, config=safety, separation=separation,
+                                     check_period=1.0 / fps)  # fmt: skip
+    run = LoopRun(
+        workcell, robot, history, SimulatedClock(robot), made, period=1.0 / fps,
+        planning_period=config.planning_period, supervisor=supervisor,
+        max_seconds=config.max_seconds, jobs=_Jobs(board, config.warmup_seconds),
+        on_step=world.on_step, forecast_fn=forecast_fn, true_hands=world.true_hands,
+    )  # fmt: skip
+    return ShiftSim(name, int(seed), run, world, board, workcell, supervisor,
+                    config.warmup_seconds, frames)  # fmt: skip
 
-    try:
-        log = run_loop(
-            workcell, robot, history, SimulatedClock(robot), made, period=1.0 / fps,
-            planning_period=config.planning_period, supervisor=supervisor,
-            max_seconds=config.max_seconds, jobs=_Jobs(board, config.warmup_seconds),
-            on_step=on_step, forecast_fn=forecast_fn, true_hands=true_hands,
-        )  # fmt: skip
-    finally:
-        if frames is not None:
-            frames.close()
-    log.planner = name
-    robot.disconnect()
+
+def build_planner(shift: ShiftSim, spec: str, safety: SafetyConfig | None = None):
+    """Another planner of ``spec`` in the world of ``shift`` (reading its person, board and
+    hands): the clairvoyant reference's other base policies. Specs whose planner needs its
+    own frames, forecast function or observer (the learned forecasters) are refused."""
+    made, forecast_fn, frames, observe = _build(spec, shift.workcell, shift.world.worker,
+                                                shift.board, shift.run.hands, shift.world.warm,
+                                                safety, None)  # fmt: skip
+    if forecast_fn is not None or frames is not None or observe is not None:
+        raise ValueError(f"planner {spec!r} cannot run beside another in one shift")
+    return made
+
+
+def finish_shift(shift: ShiftSim) -> ShiftRun:
+    """The :class:`ShiftRun` of a shift whose loop has ended: the log measured against the
+    person's true hands."""
+    from forehand.hrc.safety.audit import separation_audit
+
+    world, log = shift.world, shift.run.log()
+    log.planner = shift.planner
+    world.robot.disconnect()
+    worker, warm, fps = world.worker, world.warm, world.fps
     worker.advance_to(warm + int(math.floor(log.times[-1] * fps + 1e-9)) + 1)
     true = np.stack([worker.positions(warm + int(math.floor(t * fps + 1e-9))) for t in log.times])
-    audit = separation_audit(workcell, log, true, supervisor)
+    audit = separation_audit(shift.workcell, log, true, shift.supervisor)
     log.true_min_distance = audit.min_distance
     log.separation_violations = audit.violations
     log.violation_seconds = audit.violation_seconds
     log.fast_hand_violations = audit.fast_hand_violations
-    return ShiftRun(name, int(seed), log, worker, board, config.warmup_seconds)
+    return ShiftRun(shift.planner, shift.seed, log, worker, shift.board, shift.warmup)
 
 
 def _build(spec, workcell, worker, board, history, warm, safety, arm_path):

@@ -54,38 +54,49 @@ def make_forecast(
 ) -> Forecast:
     """The forecast ``name`` (``FORECASTS``) for a shift; ``hands`` is the loop's hand source
     with its recent ``reports``; ``warmup``: loop time 0 is shift time ``warmup``."""
-    fps = worker.fps
-
-    def loop_times(frames: np.ndarray) -> np.ndarray:
-        return frames / fps - warmup
-
+    # Every forecast is an object holding what it reads (no closure), so that a deep copy of a
+    # shift copies the forecast with the person it reads (the clairvoyant reference forks).
     if name == "perfect":
-
-        def perfect(now: float):
-            points, frames = worker.future(HORIZON)
-            return points[STEP - 1 :: STEP], loop_times(frames[STEP - 1 :: STEP])
-
-        return perfect
+        return PerfectForecast(worker, warmup)
     if name == "knowable":
-        model = RoutineForecast(workcell, worker, warmup)  # (its speed estimate: observable)
-
-        def knowable(now: float):
-            k = int(round(HORIZON * fps))
-            points = np.empty((k, 2, 3))
-            for h, queue in enumerate(worker.observable_committed(model.manipulation_model())):
-                last = worker.hands[h].position if len(queue) == 0 else queue[-1]
-                m = min(len(queue), k)
-                points[:m, h] = queue[:m]
-                points[m:, h] = last
-            frames = worker.frame + np.arange(k)
-            return points[STEP - 1 :: STEP], loop_times(frames[STEP - 1 :: STEP])
-
-        return knowable
+        return KnowableForecast(RoutineForecast(workcell, worker, warmup))
     if name == "routine":
         return RoutineForecast(workcell, worker, warmup)
     if name == "constant-velocity":
         return ConstantVelocity(workcell, hands)
     raise ValueError(f"unknown forecast {name!r}; known: {', '.join(FORECASTS)}")
+
+
+class PerfectForecast:
+    """The person's intended future, robot absent, board frozen (module docstring)."""
+
+    def __init__(self, worker: Worker, warmup: float) -> None:
+        self.worker, self.warmup = worker, warmup
+
+    def __call__(self, now: float):
+        points, frames = self.worker.future(HORIZON)
+        return points[STEP - 1 :: STEP], frames[STEP - 1 :: STEP] / self.worker.fps - self.warmup
+
+
+class KnowableForecast:
+    """What could be known now: the reach in flight and the step under way (module
+    docstring); ``model``'s speed estimate is observable."""
+
+    def __init__(self, model: RoutineForecast) -> None:
+        self.model = model
+
+    def __call__(self, now: float):
+        worker = self.model.worker
+        k = int(round(HORIZON * worker.fps))
+        points = np.empty((k, 2, 3))
+        for h, queue in enumerate(worker.observable_committed(self.model.manipulation_model())):
+            last = worker.hands[h].position if len(queue) == 0 else queue[-1]
+            m = min(len(queue), k)
+            points[:m, h] = queue[:m]
+            points[m:, h] = last
+        frames = worker.frame + np.arange(k)
+        times = frames[STEP - 1 :: STEP] / worker.fps - self.model.warmup
+        return points[STEP - 1 :: STEP], times
 
 
 class RoutineForecast:
