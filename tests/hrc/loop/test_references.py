@@ -61,7 +61,7 @@ def test_clairvoyant_is_at_least_its_base_policies_on_every_shift(seed, bases):
     """By construction (the incumbent never falls, the committed run replays it): exactly,
     against each base policy's own run of the same shift."""
     cell = _cell(seed)
-    settings = ClairvoyantConfig(bases=bases, delays=(0.0, 1.5), horizon=1)
+    settings = ClairvoyantConfig(bases=bases, delays=(0.0, 1.5), horizon=1, rollout=None)
     run, stats = run_clairvoyant(cell, seed, SHORT, settings)
     mine = shift_metrics(run)
     for base in settings.bases:
@@ -146,7 +146,7 @@ def test_a_benchmark_with_references_writes_the_cell_s_numbers(tmp_path, capsys)
     settings = BenchSettings(
         seeds=(0, 1), planners=("reactive", "proactive:perfect"), shift=SHORT, family=FAMILY,
         references=("clairvoyant", "ghost"),
-        clairvoyant=ClairvoyantConfig(delays=(0.0,), horizon=1),
+        clairvoyant=ClairvoyantConfig(bases=("reactive",), delays=(0.0,), horizon=1, rollout=None),
     )  # fmt: skip
     document = run_to_file({"deviation=0.1": settings}, path)
     section = load_document(path)["sections"]["deviation=0.1"]

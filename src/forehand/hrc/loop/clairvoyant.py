@@ -58,12 +58,18 @@ class ClairvoyantConfig:
     the departure delays tried with each pending workpiece (s); ``horizon``: the visits a
     candidate is scored on (None: each completed to the end of the shift); ``completions``:
     how many of the best-scored candidates are completed to the end to challenge the
-    incumbent."""
+    incumbent; ``rollout``: the base the workpiece candidates follow (None: each base, a
+    candidate per base), the others only being kept or switched to.
 
-    bases: tuple[str, ...] = ("reactive",)
+    The default: reactive (the benchmark's baseline, so the room is never negative) and
+    the proactive planner on the person's intended future, whose forks are the strongest
+    completions measured (benchmarks/references.py); candidates follow the latter."""
+
+    bases: tuple[str, ...] = ("reactive", "proactive:perfect")
     delays: tuple[float, ...] = (0.0, 1.0, 2.0)
     horizon: int | None = 2
     completions: int = 1
+    rollout: str | None = "proactive:perfect"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bases", tuple(self.bases))
@@ -84,6 +90,9 @@ class ClairvoyantConfig:
         if self.horizon is not None and (isinstance(self.horizon, bool) or self.horizon < 1):
             raise ValueError(f"clairvoyant.horizon must be a positive integer or None, "
                              f"got {self.horizon!r}")  # fmt: skip
+        if self.rollout is not None and self.rollout not in self.bases:
+            raise ValueError(f"clairvoyant.rollout: {self.rollout!r} is not one of the bases "
+                             f"{', '.join(self.bases)}")  # fmt: skip
         if self.completions < 1:
             raise ValueError(f"clairvoyant.completions must be >= 1, got {self.completions}")
 
@@ -197,6 +206,8 @@ def run_clairvoyant(
     bases = [run.loop.planner] + [build_planner(sim, spec) for spec in settings.bases[1:]]
     planner = _Committed(bases, run.loop)
     run.loop.planner = planner
+    rollout = (range(len(bases)) if settings.rollout is None
+               else [settings.bases.index(settings.rollout)])  # fmt: skip
     incumbent = math.nan  # the throughput of completing what is committed
     last = None  # (visits, pending) at the last choice
     while (state := run.advance()) is not None:
@@ -216,7 +227,7 @@ def run_clairvoyant(
                 if math.isnan(incumbent) or value > incumbent:
                     incumbent, keep = value, _Commit(b, None)
         candidates = [_Commit(b, None) for b in range(len(bases)) if b != keep.base]
-        candidates += [_Commit(b, w, state.time + d, len(loop.visits)) for b in range(len(bases))
+        candidates += [_Commit(b, w, state.time + d, len(loop.visits)) for b in rollout
                        for w in sorted(loop.remaining) for d in settings.delays]  # fmt: skip
         scored = [(_play(_fork(sim), keep, settings.horizon), 0, keep)]
         for i, commit in enumerate(candidates, 1):

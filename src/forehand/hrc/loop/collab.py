@@ -289,7 +289,8 @@ def summary(results: Sequence[SeedResult]) -> dict:
     numbers = room_numbers(throughput)
     out["cell"] = {k: v for k, v in numbers.items() if isinstance(v, tuple)}
     out["cell_small_room"] = numbers["small_room"]
-    out["clairvoyant_at_least"] = beats(throughput, "clairvoyant", columns(results))
+    planners = [p for p in columns(results) if p not in REFERENCES and p != LEGACY]
+    out["clairvoyant_at_least"] = beats(throughput, "clairvoyant", planners)
     return out
 
 

@@ -1,0 +1,139 @@
+"""The references that bound the room, measured on dev shifts (never held-out: this tunes).
+
+    python benchmarks/references.py --allow-dirty               # 4 dev shifts, the ablation
+    python benchmarks/references.py --episodes 8 --resume       # more shifts, continuing
+    python benchmarks/references.py --quick                     # 1 short shift, nothing written
+
+Every planner and the three references (``forehand.hrc.loop.references``: clairvoyant, ghost,
+noise-floor) on the same dev shifts of the default cell family (pfl, 8 units). Reports per
+shift the clairvoyant reference against its base policies and every planner, the share of
+shifts where it is at least each planner (target >= 95 %), its seconds per shift, the cell's
+four numbers with paired intervals, and an ablation of the clairvoyant's look-ahead (the next
+1 or 2 visits against each candidate completed to the end of the shift) on shorter shifts.
+Writes ``benchmarks/results/references.md`` and ``references.json`` (rows; ``--resume``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+import numpy as np
+from _results import RESULTS, parse_args, provenance, write_report
+
+from forehand.hrc.cell.layouts import LayoutFamily, make_layout
+from forehand.hrc.loop.clairvoyant import ClairvoyantConfig, run_clairvoyant
+from forehand.hrc.loop.collab import (
+    BenchSettings,
+    format_summary,
+    run_to_file,
+    section_results,
+    split_seeds,
+    values,
+)
+from forehand.hrc.loop.references import LABELS
+from forehand.hrc.loop.room import at_least
+from forehand.hrc.loop.shift import ShiftConfig, run_shift
+from forehand.hrc.loop.shift_metrics import shift_metrics
+
+PLANNERS = ("reactive", "gate-first", "proactive:constant-velocity", "proactive:track",
+            "proactive:perfect")  # fmt: skip
+HORIZONS = (1, 2, None)
+
+
+def _track_ships() -> bool:
+    from forehand.hrc.tracks.forecaster import DEFAULT_TRACK_CHECKPOINT
+
+    return DEFAULT_TRACK_CHECKPOINT.is_file()
+
+
+def ablation(seeds, units: int, base: ClairvoyantConfig) -> tuple[list[str], list[dict]]:
+    """The clairvoyant's look-ahead on short shifts: per horizon its throughput and seconds."""
+    config = ShiftConfig(units=units)
+    out = []
+    for seed in seeds:
+        cell = make_layout(seed, LayoutFamily())
+        row = {"seed": seed}
+        for spec in base.bases:
+            row[spec] = shift_metrics(run_shift(cell, seed, spec, config)).throughput
+        for horizon in HORIZONS:
+            began = time.perf_counter()
+            run, stats = run_clairvoyant(cell, seed, config, replace(base, horizon=horizon))
+            row[f"h={horizon}"] = shift_metrics(run).throughput
+            row[f"s h={horizon}"] = time.perf_counter() - began
+            print(f"ablation seed {seed} horizon {horizon}: {row[f'h={horizon}']:.3f} "
+                  f"({row[f's h={horizon}']:.0f} s)", flush=True)  # fmt: skip
+        out.append(row)
+    names = [*base.bases] + [f"h={h}" for h in HORIZONS]
+    lines = ["| seed | " + " | ".join(names) + " | " + " | ".join(f"s {n}" for n in names[-3:]) + " |",
+             "| ---: |" + " ---: |" * (len(names) + 3)]  # fmt: skip
+    for row in out:
+        cells = [f"{row[n]:.3f}" for n in names] + [f"{row['s ' + n]:.0f}" for n in names[-3:]]
+        lines.append(f"| {row['seed']} | " + " | ".join(cells) + " |")
+    return lines, out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--units", type=int, default=8)
+    parser.add_argument("--ablation-episodes", type=int, default=2)
+    parser.add_argument("--ablation-units", type=int, default=3)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--resume", action="store_true")
+    parser.add_argument("--quick", action="store_true", help="1 short shift, nothing written")
+    args = parse_args(parser)
+    meta = None if args.quick else provenance(args.allow_dirty)
+    planners = PLANNERS if _track_ships() else tuple(p for p in PLANNERS if p != "proactive:track")
+    episodes, units = (1, 2) if args.quick else (args.episodes, args.units)
+    seeds = split_seeds("dev", episodes)
+    settings = BenchSettings(seeds=seeds, planners=planners, shift=ShiftConfig(units=units))
+    path = RESULTS / "references.json" if not args.quick else RESULTS / "references_quick.json"
+    if args.quick and path.exists():
+        path.unlink()
+    started = time.perf_counter()
+    document = run_to_file({"dev": settings}, path, purpose="tune", workers=args.workers,
+                           resume=args.resume,
+                           progress=lambda name, r: print(f"seed {r.seed}: {r.seconds:.0f} s",
+                                                          flush=True))  # fmt: skip
+    wall = time.perf_counter() - started
+    results = section_results(document["sections"]["dev"])
+    cv = values(results, "clairvoyant", "throughput")
+    lines = ["| seed | " + " | ".join(planners) + " | clairvoyant | ghost | noise-floor | "
+             "clairvoyant s |", "| ---: |" + " ---: |" * (len(planners) + 4)]  # fmt: skip
+    for r in results:
+        cells = [f"{r.metrics[p].throughput:.2f}" for p in (*planners, "clairvoyant", "ghost",
+                                                            "noise-floor")]  # fmt: skip
+        lines.append(f"| {r.seed} | " + " | ".join(cells) +
+                     f" | {r.metrics['clairvoyant'].wall_seconds:.0f} |")  # fmt: skip
+    seconds = values(results, "clairvoyant", "wall_seconds")
+    shares = [f"{p} {at_least(cv, values(results, p, 'throughput')):.0%}" for p in planners]
+    parts = [
+        f"Dev shifts {seeds[0]}..{seeds[-1]} ({len(seeds)}), {units} units, the default cell "
+        f"family (pfl); wall {wall / 60:.1f} min on {args.workers} processes (2 cores shared with "
+        "other sessions: seconds are upper bounds). Clairvoyant: "
+        f"{ClairvoyantConfig()}.", "",
+        "Throughput (inspections / min) per shift:", "", *lines, "",
+        f"clairvoyant >= planner on: {', '.join(shares)} of shifts (target >= 95 %).", "",
+        f"clairvoyant seconds per shift: mean {np.mean(seconds):.0f}, max {np.max(seconds):.0f} "
+        f"(one process; the whole shift with every fork).", "",
+        "## The benchmark's summary", "", format_summary(results), "",
+        f"Labels: {'; '.join(f'{k}: {v}' for k, v in LABELS.items())}.",
+    ]
+    if not args.quick and args.ablation_episodes:
+        table, _ = ablation(split_seeds("dev", args.ablation_episodes, first=episodes),
+                            args.ablation_units, ClairvoyantConfig())  # fmt: skip
+        parts += ["", f"## Look-ahead: the next 1 or 2 visits, or the whole shift "
+                  f"({args.ablation_units} units, dev shifts after the ones above)", "",
+                  "Throughput of the bases and of the clairvoyant reference per horizon, and "
+                  "its seconds:", "", *table]  # fmt: skip
+    text = "\n".join(parts)
+    print(text)
+    if not args.quick:
+        write_report("references", "References that bound the room (dev shifts)", text,
+                     meta=meta)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
