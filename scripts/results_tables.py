@@ -435,22 +435,49 @@ def _runs(values) -> str:
     return ", ".join(f"{float(v):.1f}" for v in values)
 
 
+def _verdict(median: float, target) -> str:
+    return "met" if median <= float(target) else "**missed**"
+
+
+def _against(median: float, target) -> str:
+    return "" if target is None else f"<= {float(target):g} s ({_verdict(median, target)})"
+
+
+# (what, the runs' key, the median's key, the target's key in "targets")
+DEMO_ROWS = (
+    ("`forehand demo`, the first run after `./install.sh`", "first_s", "median_first_s", "first_s"),
+    ("`forehand demo`, warm", "warm_s", "median_warm_s", "warm_s"),
+    ("`forehand solve --time-limit 2`, the first after `./install.sh`", "first_solve_s",
+     "median_first_solve_s", "first_solve_s"),
+    ("`forehand warmup` on an empty cache", "warmup_s", "median_warmup_s", None),
+)
+
+
+def _clones(count: int) -> str:
+    return "one fresh clone" if count == 1 else f"medians of {count} fresh clones"
+
+
 def demo_time() -> str:
-    """`forehand demo`'s wall time, first run after the install and warm (demo_time.json)."""
+    """How long a newcomer waits: the demo first and warm, the first solve (demo_time.json)."""
     document = _demo_time()
-    header = ["`forehand demo`", "first run after `./install.sh`", "warm", "machine", "commit"]
+    header = ["wall time", "median", "runs (s)", "target"]
     if document is None:
-        rows = [["wall time", "*not measured yet*", "*not measured yet*",
-                 "(no `benchmarks/results/demo_time.json`)", ""]]  # fmt: skip
-    else:
-        rows = [[
-            "wall time, median of runs",
-            f"{document['median_first_s']:.1f} s ({_runs(document['first_s'])})",
-            f"{document['median_warm_s']:.1f} s ({_runs(document['warm_s'])})",
-            str(document["machine"]),
-            f"`{str(document['commit'])[:7]}`",
-        ]]
-    return _table(header, ["---", "---:", "---:", "---", "---"], rows)
+        rows = [["`forehand demo`", "*not measured yet*", "", ""]]
+        note = f"\n*No `benchmarks/results/{DEMO_TIME}` yet: `python benchmarks/demo_time.py` writes it.*\n"
+        return _table(header, ["---", "---:", "---", "---"], rows) + note
+    targets = document.get("targets", {})
+    rows = []
+    for what, runs, median, target in DEMO_ROWS:
+        if document.get(median) is None or not document.get(runs):
+            continue
+        value = float(document[median])
+        rows.append([what, f"{value:.1f} s", _runs(document[runs]),
+                     _against(value, targets.get(target) if target else None)])  # fmt: skip
+    note = (
+        f"\n*Fresh clones, each command its own process; `benchmarks/results/{DEMO_TIME}`,"
+        f" commit `{str(document['commit'])[:7]}`, {document['machine']}, {document['date']}.*\n"
+    )
+    return _table(header, ["---", "---:", "---", "---"], rows) + note
 
 
 def headline() -> str:
@@ -504,9 +531,21 @@ def headline() -> str:
     if document is None:
         demo = "*not measured yet* (no `demo_time.json`)"
     else:
+        targets = document.get("targets", {})
+        parts = []
+        for label, median, target in (("first run", "median_first_s", "first_s"),
+                                      ("warm", "median_warm_s", "warm_s"),
+                                      ("first `forehand solve --time-limit 2`",
+                                       "median_first_solve_s", "first_solve_s")):  # fmt: skip
+            if document.get(median) is None:
+                continue
+            value = float(document[median])
+            goal = targets.get(target)
+            verdict = "" if goal is None else f" (target <= {float(goal):g} s: {_verdict(value, goal)})"
+            parts.append(f"{label} {value:.1f} s{verdict}")
         demo = (
-            f"first run {document['median_first_s']:.0f} s, warm {document['median_warm_s']:.0f} s"
-            f" (medians of {len(document['warm_s'])}; {document['machine']})"
+            "; ".join(parts)
+            + f" ({_clones(len(document['first_s']))}; {document['machine']})"
         )
     rows.append(["`forehand demo`, wall time", demo, f"`{DEMO_TIME}`"])
     return _table(["what", "result", "file in `benchmarks/results/`"], ["---", "---", "---"], rows)

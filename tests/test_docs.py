@@ -132,12 +132,28 @@ def test_the_demo_time_reads_its_file_or_says_it_is_not_measured(results_copy):
     assert "*not measured yet*" in results_tables.headline()
     (results_copy / "demo_time.json").write_text(json.dumps({
         "date": "2026-12-23 19:00 UTC", "commit": "abcdef123456", "machine": "AMD EPYC, 2 cores",
-        "first_s": [71.2, 70.1, 73.9], "warm_s": [58.0, 57.5, 59.1],
-        "median_first_s": 71.2, "median_warm_s": 58.0,
+        "first_s": [71.2, 70.1, 80.0], "warm_s": [61.0, 62.0],
+        "median_first_s": 71.2, "median_warm_s": 61.5,
+        "first_solve_s": [2.6, 2.5, 2.7], "median_first_solve_s": 2.6,
+        "targets": {"first_s": 75.0, "warm_s": 60.0, "first_solve_s": 4.0},
     }))  # fmt: skip
     table = results_tables.demo_time()
-    assert "| 71.2 s (71.2, 70.1, 73.9) | 58.0 s (58.0, 57.5, 59.1) | AMD EPYC, 2 cores | `abcdef1` |" in table
-    assert "first run 71 s, warm 58 s (medians of 3; AMD EPYC, 2 cores)" in results_tables.headline()
+    assert "| `forehand demo`, the first run after `./install.sh` | 71.2 s | 71.2, 70.1, 80.0 | <= 75 s (met) |" in table
+    assert "| `forehand demo`, warm | 61.5 s | 61.0, 62.0 | <= 60 s (**missed**) |" in table
+    assert "| `forehand solve --time-limit 2`, the first after `./install.sh` | 2.6 s |" in table
+    assert "commit `abcdef1`, AMD EPYC, 2 cores, 2026-12-23 19:00 UTC" in table
+    assert "warmup" not in table  # not measured in this file: no row
+    headline = results_tables.headline()
+    assert "first run 71.2 s (target <= 75 s: met); warm 61.5 s (target <= 60 s: **missed**)" in headline
+
+
+def test_a_demo_time_without_warm_runs_shows_the_first_only(results_copy):
+    (results_copy / "demo_time.json").write_text(json.dumps({
+        "date": "d", "commit": "c", "machine": "m", "first_s": [70.0], "warm_s": [],
+        "median_first_s": 70.0, "median_warm_s": None,
+    }))  # fmt: skip
+    assert "warm" not in results_tables.demo_time()
+    assert "first run 70.0 s (one fresh clone; m)" in results_tables.headline()
 
 
 def test_a_demo_time_file_without_a_field_is_named(results_copy):
