@@ -189,7 +189,7 @@ def test_unknown_and_unclosed_markers_are_named():
 def test_a_table_is_regenerated_between_its_markers_and_nothing_else_moves(results_copy):
     page = "before\n<!-- results:demo_time -->\nstale\n<!-- /results:demo_time -->\nafter\n"
     new = results_tables.render(page, "page.md", {})
-    assert new.startswith("before\n<!-- results:demo_time -->\n| `forehand demo` |")
+    assert new.startswith("before\n<!-- results:demo_time -->\n| wall time | median |")
     assert new.endswith("<!-- /results:demo_time -->\nafter\n")
     assert "stale" not in new
     assert results_tables.render(new, "page.md", {}) == new
