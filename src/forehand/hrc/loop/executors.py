@@ -135,19 +135,17 @@ class RayExecutor:
         ray = import_ray()
         if not ray.is_initialized():
             if self.address not in (None, "auto", "local"):
-                probe_address(self.address)
+                probe_address(self.address, PROBE_SECONDS)
             kwargs: dict = dict(include_dashboard=False, log_to_driver=False,
                                 configure_logging=False)  # fmt: skip
             if self.address is None:
                 kwargs["num_cpus"] = self.num_cpus
-                # the workers run this checkout: they import forehand as the driver does
+                # one thread for numpy and torch in every worker, as in the local processes
                 kwargs["runtime_env"] = {"env_vars": {"OMP_NUM_THREADS": "1"}}
+                ray.init(**kwargs)
             else:
                 kwargs["address"] = self.address
-            try:
-                ray.init(**kwargs)
-            except ConnectionError as error:
-                raise ConnectionError(f"--ray-address {self.address}: {error}") from None
+                _join(ray, self.address, kwargs, PROBE_SECONDS)
             self._started = True
         self._cpus = int(ray.cluster_resources().get("CPU", 0))
         if self._cpus < 1:
@@ -195,6 +193,30 @@ class RayExecutor:
         return lost
 
 
+def _join(ray, address: str, kwargs: dict, seconds: float = PROBE_SECONDS) -> None:
+    """``ray.init`` on an existing cluster, giving up after about ``seconds`` (Ray's own
+    default is 20 s of retries) with one line; Ray's C++ retry warnings, written straight to
+    the process's stderr, are kept out of the terminal while it tries."""
+    import tempfile
+
+    os.environ.setdefault("RAY_gcs_server_port_wait_time_s", str(max(1, int(seconds))))
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            ray.init(**kwargs)
+        except (ConnectionError, RuntimeError) as error:
+            failure = error
+        else:
+            failure = None
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+    if failure is not None:
+        raise ConnectionError(f"--ray-address {address}: no Ray cluster answers there "
+                              f"({failure}; gave up after about {seconds:g} s)") from None
+
+
 def _shift_task(work: Work, settings, seed: int):
     return run_task(work, settings, seed)
 
@@ -209,20 +231,35 @@ def import_ray():
 
 
 def probe_address(address: str, timeout: float = PROBE_SECONDS) -> None:
-    """ConnectionError unless something accepts a TCP connection at ``address``
-    (``host:port`` or ``ray://host:port``) within ``timeout`` seconds: ``ray.init`` on an
-    address where nothing answers waits far longer before it gives up."""
+    """ConnectionError unless a gRPC server (what Ray's head and its client server are)
+    answers at ``address`` (``host:port`` or ``ray://host:port``) within ``timeout`` seconds:
+    ``ray.init`` on an address where nothing answers, or where a socket accepts and never
+    replies, waits far longer before it gives up (or for ever)."""
     rest = address.split("://", 1)[-1]
     host, sep, port = rest.rpartition(":")
     if not sep or not host or not port.isdigit():
         raise ValueError(f"--ray-address: {address!r} is not HOST:PORT or ray://HOST:PORT")
+
+    def refuse(reason: str) -> ConnectionError:
+        return ConnectionError(f"--ray-address {address}: no Ray cluster answers there "
+                               f"({reason})")  # fmt: skip
+
     try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
-            pass
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout) as s:
+            s.settimeout(timeout)
+            s.sendall(HTTP2_PREFACE)
+            reply = s.recv(9)
+    except TimeoutError:
+        raise refuse(f"no reply within {timeout:g} s") from None
     except OSError as error:
-        reason = "timed out" if isinstance(error, TimeoutError) else error.strerror or str(error)
-        raise ConnectionError(f"--ray-address {address}: no Ray cluster answers there ({reason}, "
-                              f"waited up to {timeout:g} s)") from None  # fmt: skip
+        raise refuse(error.strerror or str(error)) from None
+    # a gRPC server's first frame is its SETTINGS (type 4); an HTTP/1 server answers in text
+    if len(reply) < 4 or reply[3] != 4:
+        raise refuse("something answers, but not with gRPC")
+
+
+# HTTP/2's client connection preface and an empty SETTINGS frame (RFC 9113, 3.4 and 6.5)
+HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
 
 
 def make_executor(name: str, *, workers: int = 1, address: str | None = None):
