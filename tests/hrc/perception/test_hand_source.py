@@ -443,8 +443,8 @@ def test_a_lifted_palm_is_put_at_its_height_through_a_distorted_camera(height):
         hand = int(np.flatnonzero(report.visible)[0])
         np.testing.assert_allclose(report.positions_m[hand], [*point, height], atol=1e-6)
         assert report.heights_m[hand] == pytest.approx(height, abs=1e-6)
-        # 3 sigma of the prior's 12 % and one frame's 3.5 %, times the distance from the camera
-        expected = 3 * (1.25 - height) * np.hypot(0.12, 0.035)
+        # 3 sigma of the prior's 12 % and one crop's 4.5 %, times the distance from the camera
+        expected = 3 * (1.25 - height) * np.hypot(0.12, 0.045)
         assert report.height_uncertainty_m[hand] == pytest.approx(expected, rel=1e-6)
         assert report.uncertainty_m[hand] > report.height_uncertainty_m[hand] > 0.03
         assert np.isnan(report.uncertainty_m[1 - hand])
@@ -473,7 +473,7 @@ def test_the_persons_span_is_learned_over_the_session():
     assert source.span.learned and source.span.span == pytest.approx(0.07, rel=1e-6)
     lifted = reports[-1]
     assert lifted.heights_m[1] == pytest.approx(heights[-1], abs=0.005)
-    expected = 3 * (1.3 - heights[-1]) * np.hypot(0.02, 0.035)
+    expected = 3 * (1.3 - heights[-1]) * np.hypot(0.02, 0.045)
     assert lifted.height_uncertainty_m[1] == pytest.approx(expected, rel=0.02)
 
 

@@ -84,8 +84,8 @@ from forehand.hrc.perception.hand_height import (
     HandLocation,
     SpanLearner,
     locate,
+    measured_span,
     resting_span,
-    span_on_table,
 )
 from forehand.hrc.perception.hands import NUM_HANDS, HandReport
 
@@ -105,12 +105,16 @@ class HandDetection:
     ``landmarks`` (21, 2) pixels (MediaPipe's hand topology); ``handedness`` "Left" or "Right"
     as MediaPipe labels it, i.e. for a mirrored image, with ``handedness_score`` in [0.5, 1];
     ``presence`` in [0, 1]: the detector's confidence that this is a hand.
+    ``crop_landmarks`` (K, 21, 2) pixels, or None: where the detector looked at the hand in K
+    crops (``MediaPipeHandsConfig.landmark_crops``), each crop's landmarks (``landmarks`` is
+    then their median): the hand's size is measured in each, and their spread says how well.
     """
 
     landmarks: np.ndarray
     handedness: str
     handedness_score: float
     presence: float
+    crop_landmarks: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         landmarks = np.asarray(self.landmarks, dtype=np.float64)
@@ -126,6 +130,13 @@ class HandDetection:
                 raise ValueError(f"HandDetection.{name} must be in [0, 1], got {value}")
             object.__setattr__(self, name, value)
         object.__setattr__(self, "landmarks", landmarks)
+        if self.crop_landmarks is not None:
+            crops = np.asarray(self.crop_landmarks, dtype=np.float64)
+            if crops.ndim != 3 or crops.shape[1:] != (21, 2) or len(crops) < 1:
+                raise ValueError(
+                    f"HandDetection.crop_landmarks must be (K, 21, 2), got {crops.shape}"
+                )
+            object.__setattr__(self, "crop_landmarks", crops)
 
     @property
     def palm_centre(self) -> np.ndarray:
@@ -150,7 +161,8 @@ class CameraHandsConfig:
     knuckle_span: float = 0.06  # index to pinky knuckle (m): the prior for a person's hand
     prior_span_error: float = 0.12  # its relative error (1 sigma) until the span is learned
     learned_span_error: float = 0.02  # ... once learned over the session
-    span_noise: float = 0.035  # one frame's relative error of the span (measured on renders)
+    span_noise: float = 0.045  # one crop's relative error of the span (renders: the bound covers)
+    crops_span_noise: float = 0.025  # ... the median over several crops (plus their spread)
     lateral_uncertainty: float = 0.03  # bound on the palm's error across its ray (m)
     max_height: float = 0.6  # highest a palm is put above the table (m)
     span_samples: int = 60  # resting spans seen before the learned span replaces the prior
@@ -292,8 +304,9 @@ class CameraHandSource:
         seen = [d for d in detections if d.presence >= c.min_confidence]
         if c.estimate_height:  # learn from every hand seen, then put each at its height
             for detection in seen:
-                self.span.add(resting_span(span_on_table(detection.landmarks, self.camera),
-                                           self.camera, c.palm_height))  # fmt: skip
+                table_span, _ = measured_span(detection.landmarks, self.camera,
+                                              detection.crop_landmarks)  # fmt: skip
+                self.span.add(resting_span(table_span, self.camera, c.palm_height))
         kept: list[tuple[HandDetection, np.ndarray]] = []
         bounds: list[tuple[float, float]] = []
         for detection in sorted(seen, key=lambda d: -d.presence):  # most confident first
@@ -419,10 +432,14 @@ def locate_hand(
     if span_error is None:
         span_error = c.prior_span_error if knuckle_span is None else c.learned_span_error
     span = c.knuckle_span if knuckle_span is None else float(knuckle_span)
+    crops = detection.crop_landmarks
+    table_span, spread = measured_span(detection.landmarks, camera, crops)
+    several = crops is not None and len(crops) > 1
     return locate(
-        palm, span_on_table(detection.landmarks, camera), camera, span, span_error,
-        floor=c.palm_height, ceiling=c.max_height, span_noise=c.span_noise,
-        lateral_uncertainty=c.lateral_uncertainty,
+        palm, table_span, camera, span, span_error,
+        floor=c.palm_height, ceiling=c.max_height,
+        span_noise=c.crops_span_noise if several else c.span_noise,
+        lateral_uncertainty=c.lateral_uncertainty, spread=spread,
     )  # fmt: skip
 
 

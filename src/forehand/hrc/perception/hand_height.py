@@ -25,7 +25,29 @@ at 0-25 cm above the table, 84 views across the table, ``benchmarks/hand_height.
   (one standard deviation) over the views, at 640 x 480 and at 1280 x 960 alike: the landmark
   model sees every hand resampled to its 224-pixel crop, so its precision is relative to the
   hand's size, not to the camera's pixels. At 1.25 m that is about 3.5 cm of height (one
-  sigma) from one frame: ``span_noise``.
+  sigma) from one frame.
+
+What was measured next, on a separate set of renders (the ``dev`` grid of the benchmark: 252
+views, other places and lifts, the hand also turned by +-0.35 rad), to do better:
+
+* Other palm lengths add nothing. The lengths along the knuckle row (5-13, 9-17, a fit of all
+  four knuckles) err with the knuckle span (correlation 0.87-0.91); the wrist to knuckle
+  lengths (0-5, 0-9, 0-17, the palm's length) are nearly independent of it (0.1-0.3) but
+  twice as noisy (6-8 %) and shortened by the lifted hand's pitch (about -2 % per 10 cm of
+  lift), and an inverse-variance combination of them, or a median of several, put no more
+  lifted views within 3 cm than the span alone (64-70 %, against 69 %).
+* MediaPipe's relative depth (each landmark's z) and its world landmarks do not give the
+  palm's pitch, which foreshortening would need: against the render's true pitch (0-30 deg)
+  the z-based pitch correlates -0.38 (residual 11 deg), the world landmarks' -0.08 (25 deg).
+* The span's error is heavy-tailed (standard deviation 3.9 %, median absolute deviation 2.6 %
+  as a sigma): now and then the landmark model puts a knuckle far off. It depends on the crop:
+  the same view in crops moved 4-8 % of their side, scaled 5-10 % or turned 0.08-0.16 rad
+  gives spans 2-3 % apart (as a sigma) and one crop in twenty far off. The median of the spans
+  over five crops (the found one, four moved 8 %: ``MediaPipeHandsConfig.landmark_crops``)
+  puts 77 % of the lifted dev views within 3 cm (65 % with one crop), the largest error from
+  17 to 13 cm. Its bound is ``crops_span_noise`` (2.5 %) with the crops' spread added
+  (:func:`measured_span`); one crop's is ``span_noise``, 4.5 %: with 3.5 % (as before) two
+  of the 251 dev views found lay outside it, with 4.5 % none.
 """
 
 from __future__ import annotations
@@ -65,6 +87,23 @@ def span_on_table(landmarks: np.ndarray, camera: Camera) -> float:
     return float(np.linalg.norm(ends[1] - ends[0]))
 
 
+def measured_span(
+    landmarks: np.ndarray, camera: Camera, crop_landmarks: np.ndarray | None = None
+) -> tuple[float, float]:
+    """(the knuckle span on the table plane, its relative spread over the crops) of a hand:
+    with ``crop_landmarks`` (K, 21, 2), the detector's landmarks in each of K crops, the median
+    of the K spans and their robust standard deviation (1.4826 times the median absolute
+    deviation of their logarithms); without, the span of ``landmarks`` and 0."""
+    if crop_landmarks is None or len(crop_landmarks) < 2:
+        return span_on_table(landmarks, camera), 0.0
+    spans = np.array([span_on_table(crop, camera) for crop in crop_landmarks])
+    spans = spans[np.isfinite(spans) & (spans > 0)]
+    if spans.size == 0:
+        return math.nan, 0.0
+    logs = np.log(spans)
+    return float(np.exp(np.median(logs))), float(1.4826 * np.median(np.abs(logs - np.median(logs))))
+
+
 def camera_height(camera: Camera) -> float:
     """The camera centre's height above the table top (m)."""
     return float(camera.config.position[2])
@@ -88,14 +127,17 @@ def locate(
     ceiling: float,
     span_noise: float,
     lateral_uncertainty: float,
+    spread: float = 0.0,
 ) -> HandLocation:
     """The palm at pixel ``palm`` (2,) whose knuckles span ``table_span`` on the table plane,
     for a hand of knuckle span ``span`` known to ``span_error`` (relative, one sigma), the
-    measurement's own relative noise ``span_noise``: its height between ``floor`` (a resting
-    palm's height: a hand is never put below it) and ``ceiling``, and its uncertainties (the
-    height's error along the palm's ray, plus ``lateral_uncertainty`` across it)."""
+    measurement's own relative noise ``span_noise`` and its ``spread`` over the detector's
+    crops (:func:`measured_span`; it adds to the noise: a hand the crops disagree on is less
+    certain): its height between ``floor`` (a resting palm's height: a hand is never put below
+    it) and ``ceiling``, and its uncertainties (the height's error along the palm's ray, plus
+    ``lateral_uncertainty`` across it)."""
     top = camera_height(camera)
-    relative = math.hypot(span_error, span_noise)
+    relative = math.sqrt(span_error**2 + span_noise**2 + spread**2)
     if math.isfinite(table_span) and table_span > 0:
         height = top * (1.0 - span / table_span)
     else:  # no measurement: the floor, as uncertain as a hand anywhere up to the ceiling

@@ -17,12 +17,29 @@ costs a few tiles per frame and covers the table within a few frames. (A 640 x 4
 the simulated cell: a hand is about 60 pixels long; the whole table as one input finds no palm,
 3 x 2 tiles find both at scores above 0.9.) Palms found twice in overlapping tiles are merged.
 The landmark crops are always taken from the full-resolution frame.
+
+Two additions to MediaPipe's graph (issue 26), both measured on renders of the simulated cell's
+hands lifted 0-25 cm (``benchmarks/hand_height.py``):
+
+* a second look at a palm (``retry_palm_crop``): a palm crop whose landmarks come back below
+  ``min_tracking_confidence`` is tried once more, moved ``RETRY_SHIFT`` of its side back
+  towards the wrist. A hand lifted towards the camera is foreshortened along its length, and
+  the palm crop's shift towards the fingers (half the palm box) then leaves the wrist out: all
+  six rendered hands lifted 10-25 cm in the corners nearest the person were lost so (palm
+  scores 0.82-0.96, landmark presence 0.09-0.48); moved back, they are found.
+* several crops per hand (``landmark_crops``): the landmark model's points move with its crop
+  (one frame's knuckle span by 2-4 %, MediaPipe's precision being relative to its 224-pixel
+  input); with more than one crop, the extra ones moved a little (``crop_offsets``), every
+  landmark is the median over the crops and the detection keeps each
+  crop's landmarks (``HandDetection.crop_landmarks``) for the hand's size and its spread. Each
+  crop costs a landmark run (about 10-25 ms on a CPU core), hence the default of one.
 """
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -42,6 +59,7 @@ from forehand.hrc.perception.palm_detector import (
 )
 
 ASSOCIATION_IOU = 0.5  # AssociationNormRectCalculator's min_similarity_threshold
+RETRY_SHIFT = 0.15  # of the crop's side: a failed palm crop tried again this far towards the wrist
 
 
 @dataclass(frozen=True)
@@ -57,10 +75,20 @@ class MediaPipeHandsConfig:
     tiles_per_frame: int = 0  # tiles searched per frame, in turn (0: all of them)
     models: str | None = None  # models folder (default: forehand models install's)
     num_threads: int = 2
+    retry_palm_crop: bool = True  # a palm crop that fails is tried once more, nearer the wrist
+    landmark_crops: int = 1  # crops per hand for the landmark model (more: steadier, slower)
 
     def __post_init__(self) -> None:
         if not isinstance(self.max_hands, int) or self.max_hands < 1:
             raise ValueError(f"hands.max_hands must be a positive integer, got {self.max_hands!r}")
+        if not isinstance(self.landmark_crops, int) or not 1 <= self.landmark_crops <= 9:
+            raise ValueError(
+                f"hands.landmark_crops must be an integer from 1 to 9, got {self.landmark_crops!r}"
+            )
+        if not isinstance(self.retry_palm_crop, bool):
+            raise ValueError(
+                f"hands.retry_palm_crop must be true or false, got {self.retry_palm_crop!r}"
+            )
         for name in ("min_detection_confidence", "min_tracking_confidence"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
@@ -146,14 +174,37 @@ class MediaPipeHands:
             self.last_palms = self._detect_palms(frame)[: self.config.max_hands]
             rois = associate([roi_from_palm(p) for p in self.last_palms], rois)
         middle = time.perf_counter()
-        found = [self.landmarker.run(frame, roi) for roi in rois]
-        found = [f for f in found if f.presence >= self.config.min_tracking_confidence]
-        found = sorted(found, key=lambda f: -f.presence)[: self.config.max_hands]
-        self.tracked = [roi_from_landmarks(f.points) for f in found]
+        tracked_ids = {id(roi) for roi in self.tracked}
+        found = [self._landmarks(frame, roi, id(roi) not in tracked_ids) for roi in rois]
+        found = [f for f in found if f[0].presence >= self.config.min_tracking_confidence]
+        found = sorted(found, key=lambda f: -f[0].presence)[: self.config.max_hands]
+        self.tracked = [roi_from_landmarks(f.points) for f, _ in found]
         end = time.perf_counter()
         palm_ms = (middle - start) * 1e3 if ran_palms else 0.0
         self.times = StageTimes(palm_ms, (end - middle) * 1e3, len(found))
-        return [as_detection(f) for f in found]
+        return [as_detection(f, crops) for f, crops in found]
+
+    def _landmarks(
+        self, frame: np.ndarray, roi: HandRoi, from_palm: bool
+    ) -> tuple[Landmarks, np.ndarray | None]:
+        """The hand in ``roi`` (a palm crop that fails tried again nearer the wrist), its
+        landmarks the median over ``landmark_crops`` crops, with each crop's (K, 21, 2), or
+        None for one crop."""
+        c = self.config
+        found = self.landmarker.run(frame, roi)
+        if from_palm and c.retry_palm_crop and found.presence < c.min_tracking_confidence:
+            again = self.landmarker.run(frame, toward_wrist(roi, RETRY_SHIFT))
+            found = again if again.presence > found.presence else found
+        if c.landmark_crops == 1 or found.presence < c.min_tracking_confidence:
+            return found, None
+        crops = [found.points[:, :2]] + [
+            self.landmarker.run(frame, moved).points[:, :2]
+            for moved in crop_offsets(found.roi, c.landmark_crops - 1)
+        ]
+        stack = np.stack(crops)
+        points = found.points.copy()
+        points[:, :2] = np.median(stack, axis=0)
+        return replace(found, points=points), stack
 
     def _detect_palms(self, frame: np.ndarray) -> list[PalmDetection]:
         """Palms in this frame's turn of tiles, best first, in frame pixels."""
@@ -218,10 +269,37 @@ def associate(from_palms: list[HandRoi], tracked: list[HandRoi]) -> list[HandRoi
     return kept
 
 
-def as_detection(found: Landmarks) -> HandDetection:
+def toward_wrist(roi: HandRoi, shift: float) -> HandRoi:
+    """``roi`` moved ``shift`` of its side down its crop (towards the wrist: the crop's "up"
+    points from the wrist to the fingers)."""
+    up = (math.sin(roi.rotation), -math.cos(roi.rotation))
+    centre = (roi.center[0] - up[0] * shift * roi.size, roi.center[1] - up[1] * shift * roi.size)
+    return HandRoi(centre, roi.size, roi.rotation)
+
+
+CROP_SHIFT = 0.08  # of the crop's side: how far the extra crops are moved
+
+
+def crop_offsets(roi: HandRoi, count: int) -> list[HandRoi]:
+    """``count`` crops around ``roi``, moved ``CROP_SHIFT`` of its side in evenly spread
+    directions (the first along the frame's +x). Chosen on renders: of crops moved, scaled
+    (5-10 %) or turned (0.08-0.16 rad), four moved 8 % gave the steadiest median span; one
+    crop in twenty, moved or not, is far off (a wrong knuckle), which the median ignores."""
+    out = []
+    for k in range(count):
+        angle = 2 * math.pi * k / count
+        centre = (
+            roi.center[0] + CROP_SHIFT * roi.size * math.cos(angle),
+            roi.center[1] + CROP_SHIFT * roi.size * math.sin(angle),
+        )
+        out.append(HandRoi(centre, roi.size, roi.rotation))
+    return out
+
+
+def as_detection(found: Landmarks, crops: np.ndarray | None = None) -> HandDetection:
     left = found.left_score
     label, score = ("Left", left) if left >= 0.5 else ("Right", 1.0 - left)
-    return HandDetection(found.points[:, :2].copy(), label, score, found.presence)
+    return HandDetection(found.points[:, :2].copy(), label, score, found.presence, crops)
 
 
 def _rgb_uint8(frame: np.ndarray) -> np.ndarray:
