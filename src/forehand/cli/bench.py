@@ -262,7 +262,11 @@ def run_collab(args: argparse.Namespace) -> int:
         raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
     from forehand.hrc.loop.references import parse_references
 
-    references = () if args.no_hindsight else parse_references(args.references)
+    references = parse_references(args.references)
+    if args.no_hindsight:  # the best-of-14 hindsight is gone; its flag skips every reference
+        print("forehand bench: --no-hindsight is deprecated; use --references none",
+              file=sys.stderr)  # fmt: skip
+        references = ()
     seeds = _seed_list(args.seeds) if args.seeds else split_seeds(args.split, args.episodes)
     try:
         rates = [float(v) for v in args.deviation.split(",") if v.strip()]

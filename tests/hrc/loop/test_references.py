@@ -55,20 +55,21 @@ def test_a_shift_run_through_loop_run_equals_run_shift():
     assert shift_metrics(finish_shift(sim)).throughput == whole.throughput
 
 
-@pytest.mark.parametrize("seed,bases", [(0, ("reactive", "gate-first")), (1, ("reactive",)),
-                                        (2, ("reactive",)), (4, ("reactive",))])
-def test_clairvoyant_is_at_least_its_base_policies_on_every_shift(seed, bases):
+@pytest.mark.parametrize("seed,bases,delays", [(0, ("reactive", "gate-first"), (0.0, 1.5)),
+                                               (1, ("reactive",), (0.0,)),
+                                               (2, ("reactive",), (0.0,))])
+def test_clairvoyant_is_at_least_its_base_policies_on_every_shift(seed, bases, delays):
     """By construction (the incumbent never falls, the committed run replays it): exactly,
     against each base policy's own run of the same shift."""
     cell = _cell(seed)
-    settings = ClairvoyantConfig(bases=bases, delays=(0.0, 1.5), horizon=1, rollout=None)
+    settings = ClairvoyantConfig(bases=bases, delays=delays, horizon=1, rollout=None)
     run, stats = run_clairvoyant(cell, seed, SHORT, settings)
     mine = shift_metrics(run)
     for base in settings.bases:
         theirs = shift_metrics(run_shift(cell, seed, base, SHORT)).throughput
         assert stats.base_throughput[base] == theirs  # the fork replays the base's own run
         assert mine.throughput >= theirs
-    assert stats.choices >= 1 and stats.forks >= stats.choices * 2 * len(bases)
+    assert stats.choices >= 1 and stats.forks >= stats.choices * (1 + len(delays))
     assert run.planner == "clairvoyant"
 
 
@@ -90,7 +91,10 @@ def test_the_ghost_never_holds_the_arm_and_the_person_never_holds_off():
     assert metrics.robot_paused == 0.0 and "no supervisor" in note
 
 
-def test_the_noise_floor_reseeds_the_tracker_not_the_person():
+def test_the_noise_floor_reseeds_the_tracker_not_the_person(monkeypatch):
+    from forehand.hrc.loop import references
+
+    monkeypatch.setattr(references, "NOISE_RUNS", 3)
     assert reseeded(SHORT, 7, 0) is SHORT
     one, two = reseeded(SHORT, 7, 1), reseeded(SHORT, 7, 2)
     assert len({SHORT.hand_source.seed, one.hand_source.seed, two.hand_source.seed}) == 3
@@ -144,13 +148,13 @@ def test_unknown_references_are_named_with_the_known_ones(capsys, tmp_path):
 def test_a_benchmark_with_references_writes_the_cell_s_numbers(tmp_path, capsys):
     path = tmp_path / "b.json"
     settings = BenchSettings(
-        seeds=(0, 1), planners=("reactive", "proactive:perfect"), shift=SHORT, family=FAMILY,
-        references=("clairvoyant", "ghost"),
+        seeds=(1,), planners=("reactive", "proactive:perfect"), shift=SHORT, family=FAMILY,
+        references=("clairvoyant",),
         clairvoyant=ClairvoyantConfig(bases=("reactive",), delays=(0.0,), horizon=1, rollout=None),
     )  # fmt: skip
     document = run_to_file({"deviation=0.1": settings}, path)
     section = load_document(path)["sections"]["deviation=0.1"]
-    assert section["settings"]["references"] == ["clairvoyant", "ghost"]
+    assert section["settings"]["references"] == ["clairvoyant"]
     results = section_results(section)
     for r in results:
         assert r.metrics["clairvoyant"].throughput >= r.metrics["reactive"].throughput

@@ -491,13 +491,6 @@ class LoopRun:
         self._wake: float | None = None  # an instant inside the step (the robot went idle)
         self._pending: tuple[float, RobotObservation, PlanningState] | None = None
 
-    @property
-    def now(self) -> float:
-        """Seconds since the start of the instant under way (or the next step's)."""
-        if self._pending is not None:
-            return self._pending[0] - self.start
-        return (self.step * self.period) if self._wake is None else self._wake - self.start
-
     def advance(self) -> PlanningState | None:
         """Run to the next planning instant and return its state, or None when the run ended."""
         if self._pending is not None:
