@@ -9,7 +9,7 @@ tilts with the forearm) at each place and height, alone in view, and runs MediaP
 stages on it (the tiled palm search, then the landmark model on the tracked crop) three ways:
 
 * *before*: as before the second look at failed palm crops (``retry_palm_crop`` false), one
-  crop per hand (the code of the first version of palms at their height);
+  crop per hand, one crop's span noise 3.5 % (the first version of palms at their height);
 * *ours*: the defaults (the second look, one crop);
 * *ours, 5 crops*: ``landmark_crops = 5`` (each landmark the median over five crops, the
   height from the median span, the crops' spread in the bound).
@@ -48,6 +48,7 @@ WAYS = {  # name: MediaPipeHandsConfig settings
     "ours": {},
     "ours, 5 crops": {"landmark_crops": 5},
 }
+SCORING = {"before": {"span_noise": 0.035}}  # name: CameraHandsConfig settings (else defaults)
 
 
 def render_views(width: int, height: int, grid: str):
@@ -85,7 +86,7 @@ def render_views(width: int, height: int, grid: str):
     return workcell.make_camera(), views
 
 
-def score(camera, views) -> dict:
+def score(camera, views, settings: dict | None = None) -> dict:
     from forehand.hrc.perception.camera_hands import (
         KNUCKLES,
         WRIST,
@@ -95,7 +96,7 @@ def score(camera, views) -> dict:
     )
     from forehand.hrc.perception.hand_height import measured_span, resting_span
 
-    config = CameraHandsConfig()
+    config = CameraHandsConfig(**(settings or {}))
     learner = span_learner(config)
     for truth, detection in views:
         if detection is None:
@@ -197,7 +198,7 @@ def main() -> None:
     meta = provenance(args.allow_dirty)
     start = time.perf_counter()
     camera, views = render_views(width, height, args.grid)
-    results = {way: score(camera, found) for way, found in views.items()}
+    results = {way: score(camera, found, SCORING.get(way)) for way, found in views.items()}
     seconds = time.perf_counter() - start
     xs, ys, lifts, yaws = GRIDS[args.grid]
     body = (
