@@ -26,11 +26,18 @@ import time
 import numpy as np
 from _results import RESULTS, parse_args, provenance, write_report
 
-from forehand.hrc.loop.collab import BenchSettings, run_to_file, split_seeds
+from forehand.atomic import write_atomic
+from forehand.hrc.loop.collab import BenchSettings, load_document, run_to_file, split_seeds
 from forehand.hrc.loop.collab_plots import plot_sweep_map
 from forehand.hrc.loop.executors import make_executor
 from forehand.hrc.loop.shift import ShiftConfig
-from forehand.hrc.loop.sweep import check_cells, format_map, parse_axis, sweep_record, sweep_sections
+from forehand.hrc.loop.sweep import (
+    check_cells,
+    format_map,
+    parse_axis,
+    sweep_record,
+    sweep_sections,
+)
 
 PLANNERS = ("reactive", "proactive:track")
 REFERENCES = ("clairvoyant",)
@@ -71,23 +78,29 @@ def main() -> None:
 
     def progress(section, result):
         done["n"] += 1
-        print(f"{done['n']:4d}  {section:28s} seed {result.seed}  {result.seconds:6.1f} s", flush=True)
+        print(f"{done['n']:4d}  {section:28s} seed {result.seed}  {result.seconds:6.1f} s",
+              flush=True)  # fmt: skip
 
+    # every invocation's wall time and shifts, kept across resumes: what the whole map took
+    runs = load_document(path).get("runs", []) if args.resume and path.exists() else []
+    extra = {"sweep": sweep_record(axes), "runs": runs}
     document = run_to_file(sections, path, resume=args.resume, overwrite=args.quick,
-                           executor=executor, progress=progress,
-                           extra={"sweep": sweep_record(axes)})  # fmt: skip
-    wall = time.perf_counter() - began
+                           executor=executor, progress=progress, extra=extra)  # fmt: skip
     if args.quick:
         path.unlink()
         print(format_map(document))
         return
+    runs.append({"started": meta["date"], "commit": meta["commit"], "shifts": done["n"],
+                 "wall_s": round(time.perf_counter() - began, 1),
+                 "executor": executor.describe()})  # fmt: skip
+    write_atomic(path, json.dumps({**document, "runs": runs}, indent=1, allow_nan=True))
     png = RESULTS / f"{name}.png"
     plot_sweep_map(document, png)
-    write_report(name, "The map: where anticipation pays, per cell", _body(document, args, executor,
-                 wall, done["n"]), meta=meta)  # fmt: skip
+    write_report(name, "The map: where anticipation pays, per cell",
+                 _body(document, args, runs), meta=meta)  # fmt: skip
 
 
-def _body(document: dict, args, executor, wall: float, ran: int) -> str:
+def _body(document: dict, args, runs: list[dict]) -> str:
     rows = [r for s in document["sections"].values() for r in s["episodes"]]
     per: dict[str, list[float]] = {}
     for r in rows:
@@ -96,12 +109,13 @@ def _body(document: dict, args, executor, wall: float, ran: int) -> str:
     shift_seconds = sum(float(np.mean(v)) for v in per.values())
     cells = FULL_MAP["safety"] * FULL_MAP["spacing"] * FULL_MAP["order"]
     full = cells * FULL_MAP["episodes"] * shift_seconds / 3600
-    n_cells, episodes = len(document["sections"]), len(next(iter(document["sections"].values()))["seeds"])
+    first = next(iter(document["sections"].values()))
+    n_cells, episodes = len(document["sections"]), len(first["seeds"])
     timing = "\n".join(f"| {p} | {np.mean(v):.1f} | {np.median(v):.1f} | {len(v)} |"
                        for p, v in per.items())  # fmt: skip
-    return f"""`forehand bench collab --sweep safety={args.modes} --sweep spacing={args.spacing}{f' --sweep order={args.order}' if args.order else ''} --split heldout --episodes {episodes} --planners {args.planners} --references {args.references}`: {n_cells} cells x {episodes} held-out shifts (seeds {document['sections'][next(iter(document['sections']))]['seeds'][0]}..), 8 units a shift, shifts end unfinished after 300 s; the person's order drawn per person unless swept; the same shifts in every cell and, within a cell, for every planner and reference (paired).
+    return f"""`forehand bench collab --sweep safety={args.modes} --sweep spacing={args.spacing}{f' --sweep order={args.order}' if args.order else ''} --split heldout --episodes {episodes} --planners {args.planners} --references {args.references}`: {n_cells} cells x {episodes} held-out shifts (seeds {first['seeds'][0]}..), 8 units a shift, shifts end unfinished after 300 s; the person's order drawn per person unless swept; the same shifts in every cell and, within a cell, for every planner and reference (paired).
 
-Where it ran: {executor.describe()}; wall {wall / 60:.1f} min for the {ran} shifts this run did (a resumed run counts only its own part), on a machine shared with other work (2 cores, load well above 2 at times), so the wall time is an upper bound.
+Where it ran and how long it took: {_runs(runs)}. The machine was shared with other work (2 cores, a load of 4-10 while it ran), so these wall times and the CPU seconds below are upper bounds.
 
 ## The map
 
@@ -113,14 +127,21 @@ Room = clairvoyant - reactive (throughput, % of reactive's); shipped share = (pr
 
 ## What the full map costs
 
-CPU seconds per shift on this machine (each planner's and reference's own run of the shift):
+Seconds per shift on this machine: each planner's and reference's run of a shift, timed in the worker process that ran it (wall time, one process per core; with other work on the machine it is more than the run's CPU time):
 
 | run | mean (s) | median (s) | shifts |
 | --- | ---: | ---: | ---: |
 {timing}
 
-One shift of all of them: {shift_seconds:.0f} CPU s. The full target, {FULL_MAP['safety']} modes x {FULL_MAP['spacing']} spacings x {FULL_MAP['order']} orders x {FULL_MAP['episodes']} shifts = {cells * FULL_MAP['episodes']} shifts with these runs: about **{full:.0f} CPU-hours** ({full / 2:.0f} h on 2 cores; {full / 64:.1f} h on 64 Ray CPUs, shifts being independent tasks). More planners add their own rows' seconds (the proactive planners about {np.mean(per.get('proactive:track', [0])):.0f} s each).
+One shift of all of them: {shift_seconds:.0f} s of one core. The full target, {FULL_MAP['safety']} modes x {FULL_MAP['spacing']} spacings x {FULL_MAP['order']} orders x {FULL_MAP['episodes']} shifts = {cells * FULL_MAP['episodes']} shifts with these runs: about **{full:.0f} core-hours** at most ({full / 2:.0f} h on 2 cores; {full / 64:.1f} h on 64 Ray CPUs, shifts being independent tasks). More planners add their own rows' seconds (the proactive planners about {np.mean(per.get('proactive:track', [0])):.0f} s each).
 """
+
+
+def _runs(runs: list[dict]) -> str:
+    parts = [f"{r['shifts']} shifts in {r['wall_s'] / 60:.1f} min on {r['executor']} "
+             f"(started {r['started']}, commit {r['commit']})" for r in runs]
+    total = sum(r["wall_s"] for r in runs) / 60
+    return "; ".join(parts) + f"; {total:.1f} min in all"
 
 
 if __name__ == "__main__":

@@ -67,8 +67,9 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    help="one workcell for every shift (default: the layout family, drawn per seed)")
     c.add_argument("--routines", type=Path, default=None, metavar="TOML",
                    help="the routines people follow ([[routines]] tables; default: built-in)")
-    c.add_argument("--split", choices=("dev", "heldout"), default="dev",
-                   help="dev seeds tune, heldout seeds report (default: dev)")
+    c.add_argument("--split", choices=("dev", "heldout"), default=None,
+                   help="dev seeds tune, heldout seeds report (default: dev; heldout with "
+                   "--sweep, a map being a report)")
     c.add_argument("--seeds", default=None, metavar="A-B",
                    help="explicit seeds (A-B or a comma list), overriding the split's")
     c.add_argument("--episodes", type=int, default=100, metavar="N", help="shifts (default 100)")
@@ -267,7 +268,8 @@ def run_collab(args: argparse.Namespace) -> int:
         print("forehand bench: --no-hindsight is deprecated; use --references none",
               file=sys.stderr)  # fmt: skip
         references = ()
-    seeds = _seed_list(args.seeds) if args.seeds else split_seeds(args.split, args.episodes)
+    split = args.split or ("heldout" if args.sweep else "dev")
+    seeds = _seed_list(args.seeds) if args.seeds else split_seeds(split, args.episodes)
     try:
         rates = [float(v) for v in args.deviation.split(",") if v.strip()]
     except ValueError:

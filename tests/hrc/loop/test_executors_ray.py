@@ -7,7 +7,6 @@ import os
 import signal
 import socket
 import time
-from dataclasses import fields
 from pathlib import Path
 
 import pytest
@@ -17,7 +16,12 @@ ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'fore
 from forehand.cli.main import main  # noqa: E402
 from forehand.hrc.cell.layouts import LayoutFamily  # noqa: E402
 from forehand.hrc.loop import executors  # noqa: E402
-from forehand.hrc.loop.collab import BenchSettings, ShiftsLost, load_document, run_to_file  # noqa: E402
+from forehand.hrc.loop.collab import (  # noqa: E402
+    BenchSettings,
+    ShiftsLost,
+    load_document,
+    run_to_file,
+)
 from forehand.hrc.loop.executors import LocalExecutor, RayExecutor, canonical_rows  # noqa: E402
 from forehand.hrc.loop.shift import ShiftConfig  # noqa: E402
 from forehand.hrc.loop.sweep import sweep_sections  # noqa: E402
@@ -26,11 +30,9 @@ SEEDS = (1_000_000, 1_000_001)
 
 
 def _sections() -> dict:
-    names = {f.name for f in fields(BenchSettings)}
-    off = {"references": ()} if "references" in names else {"hindsight": False}
-    base = BenchSettings(seeds=SEEDS, planners=("reactive", "proactive:knowable"),
+    base = BenchSettings(seeds=SEEDS, planners=("reactive", "proactive:knowable"), references=(),
                          shift=ShiftConfig(units=1, max_seconds=40.0),
-                         family=LayoutFamily(kinds=("row",), workpieces=(4, 4)), **off)  # fmt: skip
+                         family=LayoutFamily(kinds=("row",), workpieces=(4, 4)))  # fmt: skip
     return sweep_sections(base, [("safety", ("pfl", "ssm"))])  # 2 cells x 2 shifts
 
 
@@ -45,7 +47,7 @@ def test_a_ray_address_that_does_not_answer_is_one_line_and_quick(capsys, tmp_pa
         address = "127.0.0.1:%d" % silent.getsockname()[1]
         began = time.monotonic()
         code = main(["bench", "collab", "--seeds", "1000000", "--planners", "reactive",
-                     "--no-hindsight", "--units", "1", "--executor", "ray",
+                     "--references", "none", "--units", "1", "--executor", "ray",
                      "--ray-address", address, "--json", str(out)])  # fmt: skip
     assert code == 2 and time.monotonic() - began < 5
     err = capsys.readouterr().err

@@ -6,7 +6,6 @@ import json
 import os
 import sys
 import time
-from dataclasses import fields
 
 import numpy as np
 import pytest
@@ -31,13 +30,11 @@ HELD = tuple(range(1_000_000, 1_000_030))
 
 
 def quiet_settings(seeds, **kw) -> BenchSettings:
-    """Two cheap planners on one-unit shifts, no references (whichever field turns them off)."""
-    names = {f.name for f in fields(BenchSettings)}
-    off = {"references": ()} if "references" in names else {"hindsight": False}
-    base = dict(planners=("reactive", "proactive:knowable"),
+    """Two cheap planners on one-unit shifts, no references."""
+    base = dict(planners=("reactive", "proactive:knowable"), references=(),
                 shift=ShiftConfig(units=1, max_seconds=40.0),
                 family=LayoutFamily(kinds=("row",), workpieces=(4, 4)))  # fmt: skip
-    return BenchSettings(seeds=seeds, **{**base, **off, **kw})
+    return BenchSettings(seeds=seeds, **{**base, **kw})
 
 
 def test_axes_parse_and_bad_values_name_the_axis_and_the_range():
@@ -137,7 +134,7 @@ def test_the_zone_holds_what_the_hint_says(spacing, count):
 def test_cli_sweep_writes_cells_a_map_and_a_plot_and_guards_its_files(capsys, tmp_path):
     out, png = tmp_path / "map.json", tmp_path / "map.png"
     args = ["bench", "collab", "--seeds", "1000000", "--units", "1", "--seconds", "40",
-            "--planners", "reactive,proactive:knowable", "--no-hindsight", "--workers", "1",
+            "--planners", "reactive,proactive:knowable", "--references", "none", "--workers", "1",
             "--sweep", "safety=pfl,ssm", "--sweep", "order=spread", "--json", str(out)]  # fmt: skip
     assert main([*args, "--plot", str(png)]) == 0
     text = capsys.readouterr().out
@@ -173,6 +170,10 @@ def test_cli_bad_sweeps_and_ray_addresses_are_one_line_errors(capsys, tmp_path, 
                                                     " deviation")  # fmt: skip
     assert main([*base, "--sweep", "workpieces=6", "--sweep", "spacing=0.3"]) == 2
     assert "cannot place 6 workpieces 0.3 m apart" in capsys.readouterr().err
+    # a map is a report: without --split or --seeds its shifts are the held-out ones
+    unseeded = ["bench", "collab", "--episodes", "1", "--json", str(tmp_path / "x.json")]
+    assert main([*unseeded, "--sweep", "workpieces=6", "--sweep", "spacing=0.3"]) == 2
+    assert "spacing=0.3: seed 1000000: cannot place" in capsys.readouterr().err
     assert main([*base, "--ray-address", "127.0.0.1:1"]) == 2
     assert "--ray-address: only with --executor ray" in capsys.readouterr().err
     monkeypatch.setitem(sys.modules, "ray", None)  # as if Ray were not installed
@@ -222,5 +223,6 @@ def test_the_local_executor_loses_only_the_shifts_of_a_dead_worker():
     assert 3 in lost_seeds and len(lost_seeds) <= 2  # its shift and at most the one beside it
     assert got == {s: 2 * s for s in range(8) if s not in lost_seeds}  # the rest went on
     one: dict[int, int] = {}
-    assert LocalExecutor(1).run(tasks[:3], _double_or_die, lambda t, r: one.__setitem__(t.seed, r)) == []
+    keep = lambda t, r: one.__setitem__(t.seed, r)  # noqa: E731
+    assert LocalExecutor(1).run(tasks[:3], _double_or_die, keep) == []
     assert one == {0: 0, 1: 2, 2: 4}

@@ -76,8 +76,8 @@ class LayoutFamily:
         if self.spacing is not None:
             low, high = SPACING_RANGE
             if not low <= self.spacing <= high:
-                raise ValueError(f"spacing must be within {low:g}..{high:g} m (the pieces' "
-                                 f"footprints apart .. MAX_SPACING), got {self.spacing}")  # fmt: skip
+                raise ValueError(f"spacing must be within {low:g}..{high:g} m (footprints "
+                                 f"apart .. MAX_SPACING), got {self.spacing}")  # fmt: skip
             object.__setattr__(self, "spacing", float(self.spacing))
         for name in ("table_length", "table_width"):
             a, b = (float(v) for v in getattr(self, name))

@@ -202,7 +202,9 @@ def plot_sweep_map(document: dict, path: str | Path) -> Path:
             triple = cell_numbers(section, planner).get(key, (math.nan,) * 3)
             grid[i, j] = triple[0]
             if math.isfinite(triple[0]):
-                text[i, j] = f"{triple[0]:+.1f}\n[{triple[1]:+.1f}, {triple[2]:+.1f}]"
+                digits = 2 if key == "shipped_share" else 1  # a share of 1, a gain in %
+                text[i, j] = (f"{triple[0]:+.{digits}f}\n[{triple[1]:+.{digits}f}, "
+                              f"{triple[2]:+.{digits}f}]")  # fmt: skip
         finite = grid[np.isfinite(grid)]
         if key == "shipped_share":
             image = ax.imshow(grid, cmap="viridis", vmin=0.0, vmax=1.0, aspect="auto")
@@ -210,7 +212,10 @@ def plot_sweep_map(document: dict, path: str | Path) -> Path:
             bound = max(float(np.abs(finite).max()) if finite.size else 1.0, 0.1)
             image = ax.imshow(grid, cmap="RdBu", vmin=-bound, vmax=bound, aspect="auto")
         for (i, j), label in text.items():
-            ax.text(j, i, label, ha="center", va="center", fontsize=7)
+            red, green, blue, _ = image.cmap(image.norm(grid[i, j]))
+            dark = 0.299 * red + 0.587 * green + 0.114 * blue < 0.5  # white on dark squares
+            ax.text(j, i, label, ha="center", va="center", fontsize=7,
+                    color="white" if dark else "black")  # fmt: skip
         ax.set_yticks(range(len(row_values)), [f"{first}={v}" for v in row_values])
         ax.set_xticks(range(len(columns)),
                       ["\n".join(f"{a}={v}" for a, v in zip(rest, c)) or "all" for c in columns],

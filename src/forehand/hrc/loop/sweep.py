@@ -226,8 +226,8 @@ def cell_numbers(section: dict, planner: str = SHIPPED) -> dict[str, tuple[float
 
 # What the map draws, in order of preference: the first pair whose numbers every cell has.
 MAP_NUMBERS = (
-    (("room", "room (clairvoyant - reactive)"),
-     ("shipped_share", "shipped share of the room")),
+    (("room", "room: clairvoyant - reactive (% of reactive)"),
+     ("shipped_share", "shipped share: (proactive:track - reactive) / room")),
     (("gain_pct", "{planner} vs reactive, throughput (%)"),),
 )  # fmt: skip
 
