@@ -39,7 +39,9 @@ from forehand.hrc.loop.shift_metrics import shift_metrics
 
 PLANNERS = ("reactive", "gate-first", "proactive:constant-velocity", "proactive:track",
             "proactive:perfect")  # fmt: skip
-HORIZONS = (1, 2, None)
+LOOKAHEADS = (("next visit", dict(horizon=1)), ("next 2 visits", dict(horizon=2)),
+              ("next 2, top 2 completed", dict(horizon=2, completions=2)),
+              ("next 3 visits", dict(horizon=3)), ("whole shift", dict(horizon=None)))
 
 
 def _track_ships() -> bool:
@@ -48,30 +50,49 @@ def _track_ships() -> bool:
     return DEFAULT_TRACK_CHECKPOINT.is_file()
 
 
-def ablation(seeds, units: int, base: ClairvoyantConfig) -> tuple[list[str], list[dict]]:
-    """The clairvoyant's look-ahead on short shifts: per horizon its throughput and seconds."""
+def _lookahead_row(job) -> dict:
+    seed, units = job
     config = ShiftConfig(units=units)
-    out = []
-    for seed in seeds:
-        cell = make_layout(seed, LayoutFamily())
-        row = {"seed": seed}
-        for spec in base.bases:
-            row[spec] = shift_metrics(run_shift(cell, seed, spec, config)).throughput
-        for horizon in HORIZONS:
-            began = time.perf_counter()
-            run, stats = run_clairvoyant(cell, seed, config, replace(base, horizon=horizon))
-            row[f"h={horizon}"] = shift_metrics(run).throughput
-            row[f"s h={horizon}"] = time.perf_counter() - began
-            print(f"ablation seed {seed} horizon {horizon}: {row[f'h={horizon}']:.3f} "
-                  f"({row[f's h={horizon}']:.0f} s)", flush=True)  # fmt: skip
-        out.append(row)
-    names = [*base.bases] + [f"h={h}" for h in HORIZONS]
-    lines = ["| seed | " + " | ".join(names) + " | " + " | ".join(f"s {n}" for n in names[-3:]) + " |",
-             "| ---: |" + " ---: |" * (len(names) + 3)]  # fmt: skip
-    for row in out:
-        cells = [f"{row[n]:.3f}" for n in names] + [f"{row['s ' + n]:.0f}" for n in names[-3:]]
+    cell = make_layout(seed, LayoutFamily())
+    base = ClairvoyantConfig()
+    row = {"seed": seed}
+    for spec in base.bases:
+        row[spec] = shift_metrics(run_shift(cell, seed, spec, config)).throughput
+    for name, change in LOOKAHEADS:
+        began = time.perf_counter()
+        run, _ = run_clairvoyant(cell, seed, config, replace(base, **change))
+        row[name] = shift_metrics(run).throughput
+        row["s " + name] = time.perf_counter() - began
+    print(f"look-ahead seed {seed}: " + ", ".join(f"{n} {row[n]:.3f} ({row['s ' + n]:.0f} s)"
+                                                  for n, _ in LOOKAHEADS), flush=True)  # fmt: skip
+    return row
+
+
+def ablation(seeds, units: int, workers: int) -> list[str]:
+    """The clairvoyant's look-ahead on short shifts: per setting its throughput and seconds,
+    and how far each falls short of completing every candidate to the end of the shift."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max(1, workers)) as pool:
+        rows = list(pool.map(_lookahead_row, [(s, units) for s in seeds]))
+    names = [n for n, _ in LOOKAHEADS]
+    bases = list(ClairvoyantConfig().bases)
+    lines = ["| seed | " + " | ".join(bases + names) + " |",
+             "| ---: |" + " ---: |" * (len(bases) + len(names))]  # fmt: skip
+    for row in rows:
+        cells = [f"{row[n]:.3f}" for n in bases] + [f"{row[n]:.3f} ({row['s ' + n]:.0f} s)"
+                                                   for n in names]  # fmt: skip
         lines.append(f"| {row['seed']} | " + " | ".join(cells) + " |")
-    return lines, out
+    full = np.array([r["whole shift"] for r in rows])
+    lines += ["", "| look-ahead | mean vs whole shift (%) | shifts below it | mean seconds |",
+              "| --- | ---: | ---: | ---: |"]  # fmt: skip
+    for name in names:
+        mine = np.array([r[name] for r in rows])
+        gap = 100 * (mine.mean() / full.mean() - 1)
+        seconds = np.mean([r["s " + name] for r in rows])
+        lines.append(f"| {name} | {gap:+.2f} | {int(np.sum(mine < full))} of {len(rows)} | "
+                     f"{seconds:.0f} |")  # fmt: skip
+    return lines
 
 
 def main() -> None:
@@ -83,8 +104,22 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--quick", action="store_true", help="1 short shift, nothing written")
+    parser.add_argument("--lookahead-only", action="store_true",
+                        help="only the look-ahead ablation (results/references_lookahead.md)")
     args = parse_args(parser)
     meta = None if args.quick else provenance(args.allow_dirty)
+    if args.lookahead_only:
+        seeds = split_seeds("dev", args.ablation_episodes, first=args.episodes)
+        lines = ablation(seeds, args.ablation_units, args.workers)
+        text = "\n".join([
+            f"Dev shifts {seeds[0]}..{seeds[-1]}, {args.ablation_units} units, the default cell "
+            f"family (pfl), {args.workers} processes on 2 cores shared with other sessions. "
+            f"Clairvoyant: {ClairvoyantConfig()}, the look-ahead changed. Throughput "
+            "(inspections / min) and seconds per shift:", "", *lines])  # fmt: skip
+        print(text)
+        write_report("references_lookahead", "The clairvoyant reference's look-ahead (dev "
+                     "shifts)", text, meta=meta)  # fmt: skip
+        return
     planners = PLANNERS if _track_ships() else tuple(p for p in PLANNERS if p != "proactive:track")
     episodes, units = (1, 2) if args.quick else (args.episodes, args.units)
     seeds = split_seeds("dev", episodes)
@@ -121,13 +156,8 @@ def main() -> None:
         "## The benchmark's summary", "", format_summary(results), "",
         f"Labels: {'; '.join(f'{k}: {v}' for k, v in LABELS.items())}.",
     ]
-    if not args.quick and args.ablation_episodes:
-        table, _ = ablation(split_seeds("dev", args.ablation_episodes, first=episodes),
-                            args.ablation_units, ClairvoyantConfig())  # fmt: skip
-        parts += ["", f"## Look-ahead: the next 1 or 2 visits, or the whole shift "
-                  f"({args.ablation_units} units, dev shifts after the ones above)", "",
-                  "Throughput of the bases and of the clairvoyant reference per horizon, and "
-                  "its seconds:", "", *table]  # fmt: skip
+    parts += ["", "The look-ahead's ablation: references_lookahead.md "
+              "(`python benchmarks/references.py --lookahead-only`)."]
     text = "\n".join(parts)
     print(text)
     if not args.quick:

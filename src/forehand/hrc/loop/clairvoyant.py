@@ -8,7 +8,7 @@ for this). Each fork tries one candidate: the base policy's own decision, or "go
 ``w`` after ``d`` s" for every pending ``w`` and every delay of :attr:`ClairvoyantConfig.
 delays`, and then follows the base policy. A fork is scored on the next ``horizon`` visits
 (the end of its ``horizon``-th visit, earlier is better; ``horizon=None``: the whole shift's
-throughput).
+throughput). With several base policies, switching to another one is a candidate too.
 
 **At least its base policy on every shift, by construction.** The reference keeps an
 *incumbent*: the full completion of what it has committed so far, with its throughput, the
@@ -62,12 +62,16 @@ class ClairvoyantConfig:
     candidate per base), the others only being kept or switched to.
 
     The default: reactive (the benchmark's baseline, so the room is never negative) and
-    the proactive planner on the person's intended future, whose forks are the strongest
-    completions measured (benchmarks/references.py); candidates follow the latter."""
+    the proactive planner on the person's intended future (the best planner of the
+    benchmark, so the reference is at least it on every shift; forkable since the perfect
+    forecast is an object reading the forked person); the workpiece candidates follow the
+    latter, the stronger completion."""
 
     bases: tuple[str, ...] = ("reactive", "proactive:perfect")
     delays: tuple[float, ...] = (0.0, 1.0, 2.0)
-    horizon: int | None = 2
+    # 3 visits: on dev shifts as good as completing every candidate (2 lost 1.5 %; see
+    # benchmarks/results/references_lookahead.md)
+    horizon: int | None = 3
     completions: int = 1
     rollout: str | None = "proactive:perfect"
 
@@ -130,10 +134,6 @@ class _Committed:
         self.active = 0
         self.commit: _Commit | None = None
 
-    @property
-    def settings(self):
-        return self.bases[self.active].settings
-
     def take(self, commit: _Commit) -> None:
         self.active = commit.base
         self.commit = commit if commit.workpiece is not None else None
@@ -168,7 +168,7 @@ def _play(sim, commit: _Commit, horizon: int | None) -> float:
     run = sim.run
     planner = run.loop.planner
     planner.take(commit)
-    state = run._pending[2]
+    state = run.pending
     visits = len(run.loop.visits)
     run.decide(planner.plan(state))
     while (state := run.advance()) is not None:

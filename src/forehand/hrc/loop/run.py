@@ -491,6 +491,11 @@ class LoopRun:
         self._wake: float | None = None  # an instant inside the step (the robot went idle)
         self._pending: tuple[float, RobotObservation, PlanningState] | None = None
 
+    @property
+    def pending(self) -> PlanningState | None:
+        """The planning state waiting for :meth:`decide` (None between instants)."""
+        return None if self._pending is None else self._pending[2]
+
     def advance(self) -> PlanningState | None:
         """Run to the next planning instant and return its state, or None when the run ended."""
         if self._pending is not None:
