@@ -292,6 +292,9 @@ def run_collab(args: argparse.Namespace) -> int:
         sections, extra = sweep
     if args.resume and args.overwrite:
         raise ValueError("--resume and --overwrite: choose one")
+    if args.json.exists() and not (args.resume or args.overwrite):  # before a Ray is started
+        raise FileExistsError(f"{args.json} exists; pass --resume to continue it, --overwrite "
+                              "to replace it, or choose another file")  # fmt: skip
     if args.plot is not None and args.plot.exists() and not args.overwrite:
         raise FileExistsError(f"--plot {args.plot} exists; pass --overwrite to replace it or "
                               "choose another file")  # fmt: skip
