@@ -82,8 +82,9 @@ def test_ray_and_local_processes_give_the_same_rows_byte_for_byte(local_ray, loc
     assert len(rows) == 2 * 2 * 2 and {r["section"] for r in rows} == {"safety=pfl", "safety=ssm"}
 
 
-def _executing_worker(timeout: float = 20.0) -> int:
-    """The pid of a Ray worker running a shift now (its title is the task's name)."""
+def _executing_worker(timeout: float = 2.0) -> int | None:
+    """The pid of a Ray worker running a shift now (its title is the task's name), or None
+    when none is within ``timeout`` (the shift in flight finished while we looked)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         for entry in Path("/proc").iterdir():
@@ -96,7 +97,7 @@ def _executing_worker(timeout: float = 20.0) -> int:
             if title.startswith(b"ray::_shift_task"):
                 return int(entry.name)
         time.sleep(0.05)
-    raise AssertionError("no Ray worker ran a shift")
+    return None
 
 
 def test_a_killed_worker_loses_only_its_shift_and_resume_completes(local_ray, local_rows,
@@ -106,15 +107,18 @@ def test_a_killed_worker_loses_only_its_shift_and_resume_completes(local_ray, lo
 
     def kill_one(section, result):
         finished.append((section, result.seed))
-        if not killed:  # mid-sweep: after the first shift, the worker running another
-            pid = _executing_worker()
+        # mid-sweep: after a shift, the worker running another. On a loaded machine the shift
+        # in flight may end while we look (the next is submitted only after this returns):
+        # then the next finished shift tries again.
+        pid = None if killed else _executing_worker()
+        if pid is not None:
             os.kill(pid, signal.SIGKILL)
             killed.append(pid)
 
     with pytest.raises(ShiftsLost) as error:
         run_to_file(_sections(), path, executor=RayExecutor(in_flight=2), progress=kill_one)
     lost = error.value.lost
-    assert len(lost) == 1  # only the shift the killed worker was running
+    assert len(killed) == 1 and len(lost) == 1  # only the shift the killed worker was running
     assert set(lost).isdisjoint(finished) and len(finished) == 3
     assert str(error.value).startswith(f"1 shift lost (a worker died): {lost[0][0]} seed "
                                        f"{lost[0][1]}; the others are in {path}")  # fmt: skip
