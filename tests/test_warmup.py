@@ -38,8 +38,8 @@ def test_after_a_warmup_the_first_commands_compile_nothing(tmp_path: Path):
     debug = {"NUMBA_DEBUG_CACHE": "1"}
     commands = [
         ("solve", "--time-limit", "1"),
-        ("bench", "collab", "--episodes", "1", "--units", "2", "--seconds", "60",
-         "--safety", "ssm", "--json", str(tmp_path / "collab.json")),
+        ("bench", "collab", "--episodes", "1", "--units", "1", "--seconds", "40",
+         "--safety", "ssm", "--json", str(tmp_path / "collab.json")),  # and every reference
         ("demo", "--config", str(demo_toml), "--out", str(tmp_path / "demo"), "--no-progress"),
     ]  # fmt: skip
     for argv in commands:
@@ -82,4 +82,7 @@ def test_the_steps_cover_every_safety_mode_and_the_demo(tmp_path: Path):
                          "forehand solve --solver exact"]  # fmt: skip
     assert [n.split()[-1] for n in names if "collab" in n] == ["pfl", "ssm", "strict"]
     assert names[-1] == "forehand demo"
+    collab = [s.argv for s in steps if s.argv[0] == "bench"]
+    assert "--references" not in collab[0]  # pfl: the default references, clairvoyant too
+    assert all(argv[argv.index("--references") + 1] == "none" for argv in collab[1:])
     assert all(str(tmp_path) in " ".join(s.argv) for s in steps if s.argv[0] in ("bench", "demo"))

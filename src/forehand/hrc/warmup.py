@@ -66,10 +66,14 @@ def main_command_steps(scratch: Path) -> list[WarmupStep]:
         WarmupStep("forehand solve --solver exact", ("solve", "--solver", "exact")),
     ]
     for mode in SAFETY_MODES:
+        # The references (clairvoyant, ghost, noise-floor) once: they fork the same simulation
+        # and reach no kernel of their own, and clairvoyant alone costs more than the rest.
+        references = () if mode == SAFETY_MODES[0] else ("--references", "none")
         steps.append(WarmupStep(
             f"forehand bench collab --safety {mode}",
             ("bench", "collab", "--episodes", "1", "--units", "1", "--seconds", "40",
-             "--workers", "1", "--safety", mode, "--json", str(scratch / f"collab_{mode}.json")),
+             "--workers", "1", "--safety", mode, *references,
+             "--json", str(scratch / f"collab_{mode}.json")),
         ))  # fmt: skip
     steps.append(WarmupStep(
         "forehand demo",
