@@ -115,6 +115,9 @@ class FoxgloveView:
         self._wake = threading.Condition()
         self._closing = False
         self._latched: dict[str, Message] = {}
+        # Latched topics whose newest message has gone out: only those are re-sent to a new
+        # subscriber (one still queued reaches it anyway: re-sending it too sent it twice).
+        self._latched_sent: set[str] = set()
         self._context = foxglove.Context()  # this view's channels only, not the global ones
         self._channels = {}
         self._topic_of: dict[int, str] = {}
@@ -162,6 +165,7 @@ class FoxgloveView:
             self.counts.written += 1
             if message.topic in LATCHED:
                 self._latched[message.topic] = message
+                self._latched_sent.discard(message.topic)
             if len(self._queue) >= self._queue_messages:
                 old = self._queue.popleft()
                 topic = old if isinstance(old, str) else old.topic
@@ -203,7 +207,7 @@ class FoxgloveView:
         """A client subscribed to a latched channel: its newest message again (called from
         the SDK's thread: only queued here)."""
         with self._wake:
-            if topic in self._latched and not self._closing:
+            if topic in self._latched_sent and not self._closing:
                 self._queue.append(topic)  # a name in the queue: send that topic's newest
                 self._wake.notify()
 
@@ -222,6 +226,10 @@ class FoxgloveView:
                     continue
                 channel.log(item.data, log_time=max(0, int(round(item.time * 1e9))))
                 self.counts.sent += 1
+                if self._latched.get(item.topic) is item:
+                    with self._wake:
+                        if self._latched.get(item.topic) is item:  # not replaced meanwhile
+                            self._latched_sent.add(item.topic)
 
 
 def _listener(view: FoxgloveView):
