@@ -1,4 +1,4 @@
-"""Fixed-rule planners: the candidate policies of the hindsight reference.
+"""Fixed-rule planners: the gate-first baseline and the ``priority:RULE`` planners of a shift.
 
 A :class:`PriorityPlanner` visits the pending workpieces by a fixed rule and, when idle, sets
 off ``delay`` seconds after it became idle (letting a hand nearby finish first). Rules:
@@ -14,7 +14,8 @@ off ``delay`` seconds after it became idle (letting a hand nearby finish first).
   ``remaining``). A fixed baseline of serving the cell's work rather than the robot's tour.
 
 They see nothing but the planning state (and, for ``"needed"``, the person's sequence and
-current workpiece, which only the hindsight reference, simulated against the true shift, has).
+current workpiece, which only a reference simulated against the true shift has: the old
+best-of-N ``hindsight`` reference drew its fixed policies from these rules).
 """
 
 from __future__ import annotations
