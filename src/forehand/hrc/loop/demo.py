@@ -197,12 +197,8 @@ def run_demo(
     video_frames = int(config.video_seconds * config.video_fps)
     bar = tqdm(total=total + video_frames + 1, desc="forehand demo", unit="step",
                disable=not progress, file=sys.stderr)  # fmt: skip
-    from forehand.hrc.loop.demo_shifts import (
-        SubmittedShifts,
-        run_shifts,
-        spawn_pool,
-        write_shift_report,
-    )
+    from forehand.hrc.loop.demo_shifts import SubmittedShifts, run_shifts, write_shift_report
+    from forehand.hrc.loop.suite import spawn_pool
 
     suite_args = dict(
         episodes=config.episodes, seconds=config.seconds, first_seed=config.first_seed,
@@ -235,14 +231,14 @@ def run_demo(
             _share_out(ledger, time.perf_counter() - started_parallel, worker_seconds)
         with ledger.part("report"):
             shift_summary = write_shift_report(out, shift_seed, shifts)
-        table = format_table({name: aggregate(rows) for name, rows in run.metrics.items()})
+        summary = _summary(run, config, source)
+        table = format_table(summary["aggregates"])
         with ledger.part("report"):
-            _write_tables(out, run, _summary(run, config, source), table)
+            _write_tables(out, run, summary, table)
             _write_pictures(out, run, workcell, config, bar, ledger, pool)
     finally:
         if pool is not None:
             pool.shutdown()
-    summary = _summary(run, config, source)
     summary["shift"] = {k: v for k, v in shift_summary.items() if k != "text"}
     bar.close()
     summary["wall_seconds"] = time.perf_counter() - started

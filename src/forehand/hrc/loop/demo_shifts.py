@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from importlib import resources
 from pathlib import Path
 
@@ -24,6 +24,7 @@ from forehand.hrc.cell.layouts import describe_layout, make_layout
 from forehand.hrc.loop.collab import split_seeds
 from forehand.hrc.loop.shift import ShiftConfig, ShiftRun, run_shift
 from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
+from forehand.hrc.loop.suite import spawn_pool
 
 DEMO_PLANNERS = ("static", "reactive", "gate-first", "proactive:track", "proactive:knowable")
 MODES_FILE = "real_cells_summary.json"
@@ -82,14 +83,6 @@ def run_shifts(
     runs = {planner: run for planner, run, _ in map(_one, [(seed, p, config, safety_mode)
                                                           for p in planners])}  # fmt: skip
     return seed, runs
-
-
-def spawn_pool(workers: int) -> ProcessPoolExecutor:
-    """A pool of ``workers`` spawned processes (not forked: a forked child would inherit any
-    GL context the parent holds)."""
-    import multiprocessing
-
-    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
 
 
 def comparison(seed: int, metrics: dict[str, ShiftMetrics], mode: str = "pfl") -> str:

@@ -23,7 +23,7 @@ import math
 import statistics
 import time
 from collections.abc import Callable, Iterable
-from concurrent.futures import Executor
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -266,8 +266,7 @@ class _SeedResult:
 
 def _map(fn, jobs, workers: int, ledger: TimeLedger, executor: Executor | None = None):
     """Results of ``fn(job, ledger)`` in job order: here (with the caller's ledger), or in
-    ``workers`` spawned processes (each with its own), or on ``executor``. Spawned, not forked:
-    a forked child would inherit any GL context the parent holds."""
+    ``workers`` spawned processes (each with its own, :func:`spawn_pool`), or on ``executor``."""
     if executor is not None:
         yield from executor.map(fn, jobs, [None] * len(jobs))
         return
@@ -275,11 +274,16 @@ def _map(fn, jobs, workers: int, ledger: TimeLedger, executor: Executor | None =
         for job in jobs:
             yield fn(job, ledger)
         return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with spawn_pool(workers) as pool:
         yield from pool.map(fn, jobs, [None] * len(jobs))
+
+
+def spawn_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` spawned processes (not forked: a forked child would inherit any
+    GL context the parent holds)."""
+    import multiprocessing
+
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
 
 
 def _run_seed(job: _SeedJob, ledger: TimeLedger | None) -> _SeedResult:
