@@ -44,9 +44,30 @@ def dh_transforms(q: np.ndarray) -> np.ndarray:
     return T
 
 
+_RECENT_FRAMES: dict[bytes, np.ndarray] = {}
+_RECENT = 4  # single poses remembered
+
+
 def link_frames(q: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
     """(..., 7, 4, 4): the base frame then frames 1..6 (6 = flange), in the base frame or,
-    with ``base`` (world <- base, see :func:`base_transform`), in the world frame."""
+    with ``base`` (world <- base, see :func:`base_transform`), in the world frame. The last
+    few single poses' frames are remembered (a copy of the same computation's result): within
+    one loop step the robot's observation, the supervisor's tool tip and the arm's capsules
+    ask for the same pose."""
+    q = np.asarray(q, dtype=np.float64)
+    if q.shape != (6,):
+        return _link_frames(q, base)
+    key = q.tobytes() + (b"" if base is None else np.asarray(base, dtype=np.float64).tobytes())
+    hit = _RECENT_FRAMES.pop(key, None)
+    if hit is None:
+        hit = _link_frames(q, base)
+        if len(_RECENT_FRAMES) >= _RECENT:
+            _RECENT_FRAMES.pop(next(iter(_RECENT_FRAMES)))
+    _RECENT_FRAMES[key] = hit  # newest last
+    return hit.copy()
+
+
+def _link_frames(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
     steps = dh_transforms(q)
     first = np.broadcast_to(
         np.eye(4) if base is None else np.asarray(base), steps.shape[:-3] + (4, 4)

@@ -41,6 +41,7 @@ from forehand.hrc.loop.shift import (
     parse_planner,
     prepare_shift,
 )
+from forehand.hrc.loop.shift_forecasts import HORIZON as FORECAST_HORIZON
 from forehand.hrc.planning.contract import PlanDecision, PlanningState
 from forehand.hrc.sim.routine import RoutineBook
 
@@ -165,21 +166,76 @@ def _play(sim, commit: _Commit, horizon: int | None) -> float:
     policy, and score: with ``horizon`` the end of the ``horizon``-th visit from now (s, lower
     is better; the end of the shift when it comes first), else minus the throughput of the
     whole shift."""
+    counts = _start(sim, commit)
+    return _score(sim, counts, horizon, _go_on(sim, counts, _until(counts, horizon)))
+
+
+def _start(sim, commit: _Commit) -> list[int]:
+    """Decide the pending instant of ``sim`` with ``commit``: the play's visit counts so far
+    (one per planning instant, the visits done when it came; this one first)."""
     run = sim.run
     planner = run.loop.planner
     planner.take(commit)
-    state = run.pending
-    visits = len(run.loop.visits)
-    run.decide(planner.plan(state))
+    counts = [len(run.loop.visits)]
+    run.decide(planner.plan(run.pending))
+    return counts
+
+
+def _until(counts: list[int], horizon: int | None) -> int | None:
+    return None if horizon is None else counts[0] + horizon
+
+
+def _go_on(sim, counts: list[int], until: int | None) -> bool:
+    """Follow the planner of ``sim`` from where its play stands until a planning instant with
+    ``until`` visits done (True) or the end of the shift (False), counting the visits at every
+    instant. Stopping and going on again plays exactly as one play does."""
+    run = sim.run
+    planner, visits = run.loop.planner, run.loop.visits
     while (state := run.advance()) is not None:
         run.decide(planner.plan(state))
-        if horizon is not None and len(run.loop.visits) >= visits + horizon:
-            return run.loop.visits[visits + horizon - 1].end
+        n = len(visits)
+        counts.append(n)
+        if until is not None and n >= until:
+            return True
+    return False
+
+
+def _score(sim, counts: list[int], horizon: int | None, reached: bool) -> float:
+    """:func:`_play`'s score of a play stopped by :func:`_go_on` (``reached``: at its
+    horizon)."""
+    run = sim.run
     if horizon is None:
         return -_throughput(run)
+    if reached:
+        return run.loop.visits[counts[0] + horizon - 1].end
     if run.loop.phase == "done":
         return run.loop.makespan
     return math.inf  # ran out of time: the worst
+
+
+@dataclass
+class _Track:
+    """A play to the end of the shift begun at the real run's planning instant ``start``:
+    its visit counts per instant (:func:`_go_on`) and its ended fork. A play of the same
+    commit from the same state goes the same way (the simulation is deterministic given its
+    full state), so any later play that continues it (the incumbent's own continuation at a
+    later choice, a base policy's own decision at the first) is scored from it unplayed."""
+
+    start: int
+    counts: list[int]
+    sim: object
+
+    def score(self, instant: int, horizon: int | None) -> float:
+        """:func:`_play`'s score of continuing this play from the real run's planning instant
+        ``instant`` (one this play passed through) with ``horizon``."""
+        run = self.sim.run
+        if horizon is None:
+            return -_throughput(run)
+        counts = self.counts[instant - self.start :]
+        until = counts[0] + horizon
+        if any(n >= until for n in counts[1:]):
+            return run.loop.visits[until - 1].end
+        return _score(self.sim, counts, horizon, False)
 
 
 def _fork(sim):
@@ -196,7 +252,13 @@ def run_clairvoyant(
     safety_mode: str | None = None,
 ) -> tuple[ShiftRun, ClairvoyantStats]:
     """The clairvoyant reference on shift ``seed`` (module docstring): its run and what the
-    search did. Raises RuntimeError if the committed run does not replay its incumbent."""
+    search did. Raises RuntimeError if the committed run does not replay its incumbent.
+
+    Plays whose outcome is already known are not played again (the same choices, scores and
+    run as playing each on a fork of its own): the incumbent's own continuation is scored
+    from the incumbent's completion, the base policies' own decisions at the first choice
+    from their own runs, and the best candidate's completion goes on from its truncated
+    play; the person's intended future at a choice is made once for all its forks."""
     settings = settings or ClairvoyantConfig()
     started = time.perf_counter()
     stats = ClairvoyantStats()
@@ -208,9 +270,16 @@ def run_clairvoyant(
     run.loop.planner = planner
     rollout = (range(len(bases)) if settings.rollout is None
                else [settings.bases.index(settings.rollout)])  # fmt: skip
+    horizon = settings.horizon
+    # the person's intended future at a choice, made once before forking: each fork's perfect
+    # forecast then goes on from it (Worker.future: the same future, not simulated again)
+    perfect = any(parse_planner(spec) == ("proactive", "perfect") for spec in settings.bases)
     incumbent = math.nan  # the throughput of completing what is committed
+    track: _Track | None = None  # the incumbent's completion
     last = None  # (visits, pending) at the last choice
+    instant = -1  # the real run's planning instants so far, this one counted
     while (state := run.advance()) is not None:
+        instant += 1
         loop = run.loop
         key = (len(loop.visits), tuple(sorted(loop.remaining)))
         if planner.holding() or loop.phase not in ("idle", "parking") or key == last:
@@ -218,32 +287,56 @@ def run_clairvoyant(
             continue
         last = key
         stats.choices += 1
+        if perfect:
+            sim.world.worker.future(FORECAST_HORIZON)
         keep = _Commit(planner.active, None)  # go on as the incumbent goes on
+        own: dict[int, _Track] = {}  # the base policies' own runs from here (first choice)
         if math.isnan(incumbent):  # nothing committed yet: each base policy's own run
             for b, spec in enumerate(settings.bases):
-                value = -_play(_fork(sim), _Commit(b, None), None)
+                fork = _fork(sim)
+                counts = _start(fork, _Commit(b, None))
+                _go_on(fork, counts, None)
+                own[b] = _Track(instant, counts, fork)
+                value = _throughput(fork.run)
                 stats.base_throughput[spec] = value
                 stats.completions += 1
                 if math.isnan(incumbent) or value > incumbent:
-                    incumbent, keep = value, _Commit(b, None)
+                    incumbent, keep, track = value, _Commit(b, None), own[b]
         candidates = [_Commit(b, None) for b in range(len(bases)) if b != keep.base]
         candidates += [_Commit(b, w, state.time + d, len(loop.visits)) for b in rollout
                        for w in sorted(loop.remaining) for d in settings.delays]  # fmt: skip
-        scored = [(_play(_fork(sim), keep, settings.horizon), 0, keep)]
+        scored = [(track.score(instant, horizon), 0, keep)]
+        plays: dict[int, tuple] = {}  # the forks of the best candidates, to complete
         for i, commit in enumerate(candidates, 1):
-            scored.append((_play(_fork(sim), commit, settings.horizon), i, commit))
+            if commit.workpiece is None and commit.base in own:
+                scored.append((own[commit.base].score(instant, horizon), i, commit))
+                continue
+            fork = _fork(sim)
+            counts = _start(fork, commit)
+            reached = _go_on(fork, counts, _until(counts, horizon))
+            scored.append((_score(fork, counts, horizon, reached), i, commit))
+            plays[i] = (fork, counts)
+            best = {j for _, j, _ in sorted(scored, key=lambda t: t[:2])[: settings.completions]}
+            plays = {j: play for j, play in plays.items() if j in best}
         stats.forks += len(scored)
         choice = keep
-        for score, _, commit in sorted(scored, key=lambda t: t[:2])[: settings.completions]:
+        for score, i, commit in sorted(scored, key=lambda t: t[:2])[: settings.completions]:
             if commit is keep:
                 break  # the incumbent's own continuation scores best: nothing to challenge it
-            if settings.horizon is None:
+            if i in plays:
+                fork, counts = plays[i]
+                complete = _Track(instant, counts, fork)
+            else:  # a base policy's own decision at the first choice: its own run
+                complete = own[commit.base]
+            if horizon is None:
                 value = -score
             else:
-                value = -_play(_fork(sim), commit, None)
+                if i in plays:
+                    _go_on(fork, counts, None)
+                value = _throughput(complete.sim.run)
                 stats.completions += 1
             if value > incumbent:
-                choice, incumbent = commit, value
+                choice, incumbent, track = commit, value, complete
                 stats.switches += 1
                 delay = None if commit.workpiece is None else commit.depart_at - state.time
                 stats.committed.append((state.time, settings.bases[commit.base],

@@ -426,6 +426,11 @@ class Worker:
         self.steps: list[StepRecord] = []
         self.units_log: list[tuple[int, int, int, int]] = []  # unit, workpiece, start, end frame
         self._drift = _smooth_noise(np.random.default_rng([seed, 0xD1F7]), 30 * 600, 6, 0.002, 25)
+        # Frames on which the arm changed what the person did (a hand held off, or made room):
+        # while none comes and the robot inspects nothing, the person does exactly what
+        # :meth:`future`'s copy did, so its last copy can go on instead of a new one.
+        self.arm_effects = 0
+        self._future: _Future | None = None
 
     # -- what the loop and the forecasters read -------------------------------------------------
 
@@ -445,6 +450,7 @@ class Worker:
 
     def _clone(self) -> Worker:
         clone = copy.copy(self)
+        clone._future = None
         clone.units, clone.hands = copy.deepcopy((self.units, self.hands))  # shared unit refs
         clone.board = copy.deepcopy(self.board)
         clone.history, clone.states, clone.steps, clone.units_log = [], [], [], []
@@ -458,8 +464,34 @@ class Worker:
 
     def future(self, seconds: float) -> tuple[np.ndarray, np.ndarray]:
         """(K, 2, 3) palm centres for the next ``seconds`` (every frame) as the person intends
-        them with the arm out of the way and the job board as it is, and their (K,) frames."""
-        return self._clone()._run_on(seconds)
+        them with the arm out of the way and the job board as it is, and their (K,) frames.
+
+        The copy of the last call goes on from where it stopped when nothing since then made
+        the person's present depart from it (no arm effect, no inspection, within its
+        frames): the same palm centres as a new copy's, frame for frame, without simulating
+        again the frames the two share."""
+        count = int(round(seconds * self.fps))
+        last = self._future
+        inspections = len(self.board.inspections)
+        if (
+            last is not None
+            and count > 0
+            and last.count == count
+            and last.arm_effects == self.arm_effects
+            and last.inspections == inspections
+            and 0 <= self.frame - last.frame <= count
+        ):
+            clone, shift = last.clone, self.frame - last.frame
+            for _ in range(shift):
+                clone._step(None)
+            del clone.history[:shift]
+            last.frame = self.frame
+            frames = np.arange(self.frame, self.frame + count)
+            return np.array(clone.history).reshape(-1, 2, 3), frames
+        clone = self._clone()
+        points, frames = clone._run_on(seconds)
+        self._future = _Future(self.frame, count, self.arm_effects, inspections, clone)
+        return points, frames
 
     def expected_future(
         self, seconds: float, person: Person, manipulation_seconds: Callable[[int, int], float]
@@ -737,6 +769,7 @@ class Worker:
                 waited = (self.frame - hand.held_since) / self.fps
                 if near and waited < self.config.arm_patience:
                     self.held_off = True
+                    self.arm_effects += 1
                     return  # hold off this frame; look again at the next
             hand.held_since = None
             self._plan_step(h, unit, i, goal)
@@ -763,6 +796,8 @@ class Worker:
             capsules is not None
             and _surface_distance(hand.rest, capsules) < self.config.rest_clearance
         )
+        if crowded:
+            self.arm_effects += 1
         goal = back if crowded else hand.rest
         if np.linalg.norm(hand.position - goal) > 0.01:
             n = self._reach_frames(hand.position, goal, BIN_WIDTH, 0.0)
@@ -804,6 +839,19 @@ class Worker:
             return 1
         seconds = person.fitts_a + person.fitts_b * math.log2(1 + distance / width) + noise
         return max(1, int(round(np.clip(seconds, *config.reach_seconds) * self.fps)))
+
+
+@dataclass
+class _Future:
+    """:meth:`Worker.future`'s last copy: begun at ``frame`` (its ``history`` holds the
+    ``count`` frames from there), with the person's arm effects and the board's inspections
+    then."""
+
+    frame: int
+    count: int
+    arm_effects: int
+    inspections: int
+    clone: Worker
 
 
 def _reach(start: np.ndarray, goal: np.ndarray, n: int, lift: float) -> np.ndarray:
