@@ -117,7 +117,7 @@ def main() -> None:
                      "wall_s": round(time.perf_counter() - began, 1)})  # fmt: skip
         write_atomic(path, json.dumps({**document, "runs": runs}, indent=1, allow_nan=True))
     write_report("room_modes", "Where anticipation pays, per safety mode (held-out shifts)",
-                 _body(), meta=meta)  # fmt: skip
+                 _body(meta), meta=meta)  # fmt: skip
 
 
 def pooled_results() -> tuple[dict[str, list], list[dict], list[str]]:
@@ -233,7 +233,7 @@ def _mode_body(mode: str, m: dict) -> str:
     return "\n".join(lines)
 
 
-def _body() -> str:
+def _body(meta: dict | None) -> str:
     pooled, runs, names = pooled_results()
     if not pooled:
         raise SystemExit(f"no results: run the script first ({RESULTS}/room_modes*.json)")
@@ -248,8 +248,8 @@ def _body() -> str:
             "shipped share = (proactive:track - reactive) / room; paired bootstrap 95 % "
             "intervals over shifts.")
     numbers = {m: mode_numbers(pooled[m]) for m in MODES if m in pooled}
-    write_atomic(SUMMARY, json.dumps({"files": names, "runs": runs, "modes": numbers}, indent=1,
-                                     allow_nan=True))  # fmt: skip
+    summary = {"provenance": meta or {}, "files": names, "runs": runs, "modes": numbers}
+    write_atomic(SUMMARY, json.dumps(summary, indent=1, allow_nan=True))
     return head + "\n\n" + "\n\n".join(_mode_body(m, n) for m, n in numbers.items())
 
 

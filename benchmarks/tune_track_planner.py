@@ -138,7 +138,7 @@ def main() -> None:
     wall = time.perf_counter() - started
     by = {(s, m, o): t for s, m, o, t in results}
     keys = [SHIPPED] + [tuple(sorted(g.items())) for g in grid]
-    head = "| setting | " + " | ".join(modes) + (" | pooled |" if len(modes) > 1 else "")
+    head = "| setting | " + " | ".join(modes) + (" | pooled |" if len(modes) > 1 else " |")
     lines = [f"{len(seeds)} development shifts (seeds {args.seeds}) in each of {', '.join(modes)}"
              f", {args.units} units; wall {wall / 60:.1f} min on {args.workers} processes "
              "(shared machine). Throughput of proactive:track with each setting vs reactive "

@@ -480,6 +480,53 @@ def demo_time() -> str:
     return _table(header, ["---", "---:", "---", "---"], rows) + note
 
 
+ROOM_RUNS = (
+    ("room", "room: clairvoyant - reactive", False),
+    ("planning_value", "planning value: perfect - reactive", False),
+    ("forecast_value", "forecast value: perfect - constant velocity", False),
+    ("shipped_share", "**shipped share**: (track - reactive) / room", True),
+    ("capture", "track's capture of the forecast value", True),
+)
+
+
+def _share(triple) -> str:
+    mean, low, high = (float(v) for v in triple)
+    if mean != mean:  # NaN: nothing to share (no room, or no forecast value)
+        return "n/a"
+    return f"{mean:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def room_per_mode() -> str:
+    """Where anticipation pays per safety mode, held-out (room_per_mode.json, room_modes.py)."""
+    document = _load_json("room_per_mode.json")
+    modes = document.get("modes", {})
+    missing = [m for m in MODES if m not in modes]
+    if missing:
+        raise ResultsError(f"benchmarks/results/room_per_mode.json: no mode {missing[0]!r}")
+    rows = []
+    for key, title, share in ROOM_RUNS:
+        row = [title]
+        for mode in MODES:
+            triple = modes[mode].get(key)
+            if triple is None:
+                raise ResultsError(f"benchmarks/results/room_per_mode.json: modes.{mode}.{key}: "
+                                   "missing")  # fmt: skip
+            row.append(_share(triple) if share else _interval(triple))
+        rows.append(row)
+    rows.append(["of the room, the better of reactive and perfect chosen afterwards"]
+                + [_interval(modes[m]["better_base"]) for m in MODES])  # fmt: skip
+    header = ["per mode (held-out)", *(MODE_LABELS[m] for m in MODES)]
+    provenance = document.get("provenance", {})
+    shifts = ", ".join(f"{modes[m]['shifts']}" for m in MODES)
+    note = (
+        f"\n*{shifts} held-out shifts (pfl, ssm, strict); throughput, % of reactive's, paired "
+        "bootstrap 95 % intervals; targets: shipped share >= 0.7, capture >= 0.7 where the "
+        f"forecast value is above zero; `benchmarks/results/room_modes.md`, commit "
+        f"`{_commit(provenance)}`, {provenance.get('machine', '?')}.*\n"
+    )
+    return _table(header, ["---", "---:", "---:", "---:"], rows) + note
+
+
 def headline() -> str:
     """The README's one table: the results that say where forehand stands, losses included."""
     cells = _real_cells()
@@ -560,6 +607,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "tsptw_vs_pyvrp_5s": tsptw_vs_pyvrp_5s,
     "track_forecaster": track_forecaster,
     "demo_time": demo_time,
+    "room_per_mode": room_per_mode,
 }
 
 
