@@ -3,10 +3,10 @@
     python benchmarks/clairvoyant_equality.py --against /tmp/wt_clair_base   # this tree vs that
     python benchmarks/clairvoyant_equality.py --against /tmp/old --seeds 0,1,2 --units 2,3
 
-Runs :func:`~forehand.hrc.loop.clairvoyant.run_clairvoyant` on each (seed, safety mode, units)
+Runs :func:`~forehand.hrc.bench.clairvoyant.run_clairvoyant` on each (seed, safety mode, units)
 in a fresh process per tree (``PYTHONPATH=<tree>/src``) and compares, for exact equality: every
-field of the shift's :func:`~forehand.hrc.loop.shift_metrics.shift_metrics` (but the wall
-clock), the :class:`~forehand.hrc.loop.clairvoyant.ClairvoyantStats` (choices, forks,
+field of the shift's :func:`~forehand.hrc.bench.shift_metrics.shift_metrics` (but the wall
+clock), the :class:`~forehand.hrc.bench.clairvoyant.ClairvoyantStats` (choices, forks,
 completions, switches, the base policies' throughputs, the committed switches; not its
 seconds) and the committed run's log (every per-step array, bit for bit, the visits and the
 decisions). Exits 1 on any difference. A check, not a result: it writes no report.
@@ -31,9 +31,9 @@ import hashlib, json, math, sys, time
 from dataclasses import asdict
 import numpy as np
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-from forehand.hrc.loop.clairvoyant import run_clairvoyant
-from forehand.hrc.loop.shift import ShiftConfig
-from forehand.hrc.loop.shift_metrics import shift_metrics
+from forehand.hrc.bench.clairvoyant import run_clairvoyant
+from forehand.hrc.scenario.shift import ShiftConfig
+from forehand.hrc.bench.shift_metrics import shift_metrics
 
 def digest(array):
     a = np.ascontiguousarray(array)

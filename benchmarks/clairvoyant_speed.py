@@ -3,7 +3,7 @@
     python benchmarks/clairvoyant_speed.py --against /tmp/wt_clair_base
     python benchmarks/clairvoyant_speed.py --against /tmp/old --seeds 0,1,2 --units 4 --long 8
 
-Each measurement is one :func:`~forehand.hrc.loop.clairvoyant.run_clairvoyant` shift (dev
+Each measurement is one :func:`~forehand.hrc.bench.clairvoyant.run_clairvoyant` shift (dev
 seeds of the default cell family, its default settings) in a fresh process of its own after a
 warm-up shift of one unit (compile caches and imports are not counted); the two trees
 alternate shift by shift so that a busy machine slows both alike. Reported: per seed the
@@ -28,15 +28,15 @@ from _results import ROOT, parse_args, provenance, write_report
 WORKER = r"""
 import json, sys, time
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-from forehand.hrc.loop.clairvoyant import run_clairvoyant
-from forehand.hrc.loop.shift import ShiftConfig
+from forehand.hrc.bench.clairvoyant import run_clairvoyant
+from forehand.hrc.scenario.shift import ShiftConfig
 seed, units, mode = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3] or None
 run_clairvoyant(make_layout(seed, LayoutFamily()), seed, ShiftConfig(units=1), safety_mode=mode)
 cell = make_layout(seed, LayoutFamily())
 started = time.perf_counter()
 run, stats = run_clairvoyant(cell, seed, ShiftConfig(units=units), safety_mode=mode)
 wall = time.perf_counter() - started
-from forehand.hrc.loop.shift_metrics import shift_metrics
+from forehand.hrc.bench.shift_metrics import shift_metrics
 print(json.dumps({"wall": wall, "throughput": repr(shift_metrics(run).throughput),
                   "stats": [stats.choices, stats.forks, stats.completions, stats.switches]}))
 """

@@ -4,7 +4,7 @@
     python benchmarks/collab.py --sweep 0,0.25,0.5    # and the deviation sweep
     python benchmarks/collab.py --resume              # continue an interrupted run
 
-Every planner meets the same 100 held-out shifts (``forehand.hrc.loop.collab``: a workcell of
+Every planner meets the same 100 held-out shifts (``forehand.hrc.bench.collab``: a workcell of
 the default family, a person with a routine, 8 units of work, the simulated tracker); the
 differences against reactive get bootstrap 95 % intervals. The sweep runs reactive and the
 proactive planner on the routine model and on knowable forecasts (without the hindsight
@@ -22,18 +22,18 @@ from pathlib import Path
 
 from _results import RESULTS, parse_args, provenance, write_report
 
-from forehand.hrc.loop.collab import (
+from forehand.hrc.bench.collab import (
     BenchSettings,
     format_summary,
     relative_difference,
     run_to_file,
     section_results,
-    split_seeds,
     summary,
     values,
     with_deviation,
 )
-from forehand.hrc.loop.shift import ShiftConfig
+from forehand.hrc.scenario.shift import ShiftConfig
+from forehand.hrc.scenario.splits import split_seeds
 
 SWEEP_PLANNERS = ("reactive", "proactive:routine", "proactive:knowable")
 
@@ -104,7 +104,7 @@ def main() -> None:
             parts += ["", f"hindsight's best policy per shift: {ranked}"]
     parts += ["", targets(document)]
     if not args.quick:
-        from forehand.hrc.loop.collab_plots import plot_deviation_sweep
+        from forehand.hrc.reports.collab_plots import plot_deviation_sweep
 
         if len(document["sections"]) > 1:  # a sweep: its picture
             plot_deviation_sweep(document, RESULTS / "collab_deviation.png")

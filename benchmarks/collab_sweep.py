@@ -8,7 +8,7 @@
                                                               # references, nothing kept
 
 What ``forehand bench collab --sweep safety=... --sweep spacing=... [--sweep order=...]`` does
-(:mod:`forehand.hrc.loop.sweep`): every cell on the same held-out shifts, every planner and the
+(:mod:`forehand.hrc.bench.sweep`): every cell on the same held-out shifts, every planner and the
 clairvoyant reference on the same shift within a cell (paired). Writes
 ``benchmarks/results/collab_sweep.md`` (the per-cell numbers with their intervals, where it
 ran, how long it took, the CPU time a shift took per planner and reference, and from those the
@@ -27,17 +27,18 @@ import numpy as np
 from _results import RESULTS, parse_args, provenance, write_report
 
 from forehand.atomic import write_atomic
-from forehand.hrc.loop.collab import BenchSettings, load_document, run_to_file, split_seeds
-from forehand.hrc.loop.collab_plots import plot_sweep_map
-from forehand.hrc.loop.executors import make_executor
-from forehand.hrc.loop.shift import ShiftConfig
-from forehand.hrc.loop.sweep import (
+from forehand.hrc.bench.collab import BenchSettings, load_document, run_to_file
+from forehand.hrc.bench.executors import make_executor
+from forehand.hrc.bench.sweep import (
     check_cells,
     format_map,
     parse_axis,
     sweep_record,
     sweep_sections,
 )
+from forehand.hrc.reports.collab_plots import plot_sweep_map
+from forehand.hrc.scenario.shift import ShiftConfig
+from forehand.hrc.scenario.splits import split_seeds
 
 PLANNERS = ("reactive", "proactive:track")
 REFERENCES = ("clairvoyant",)

@@ -4,7 +4,7 @@
     python benchmarks/collaboration_suite.py --forecaster src/forehand/data/forecaster_sim_xxs.pt
 
 Every planner meets the same seeded hand episodes (``people.generate_episode``, seeds 0..N-1) on
-the default workcell, under the same safety supervisor (``forehand.hrc.loop.suite.run_suite``). The
+the default workcell, under the same safety supervisor (``forehand.hrc.bench.suite.run_suite``). The
 forecast-driven planners (proactive, paper) get *perfect* forecasts by default: the true hands at
 the FHP key times, which measures the planning side alone. With ``--forecaster`` they get the
 learned forecaster on frames rendered from the overhead camera (160 x 120) instead.
@@ -21,9 +21,10 @@ import time
 
 from _results import parse_args, write_report
 
+from forehand.hrc.bench.suite import run_suite
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.metrics import aggregate, format_table, paired_difference
-from forehand.hrc.loop.suite import run_suite, with_image_size
+from forehand.hrc.runtime.metrics import aggregate, format_table, paired_difference
+from forehand.hrc.scenario.episode_frames import with_image_size
 
 DEVELOPMENT_SEEDS = 20
 

@@ -45,7 +45,7 @@ json.dump({"counts": got.counts()}, open(sys.argv[2], "w"))
 def worker(args: argparse.Namespace) -> None:
     """One run (in this process): ``forehand run`` with the step time measured."""
     from forehand.cli.main import main as forehand
-    from forehand.hrc.loop.clock import WallClock
+    from forehand.hrc.runtime.clock import WallClock
 
     busy: list[float] = []
     cpu: list[float] = []

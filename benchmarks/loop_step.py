@@ -2,7 +2,7 @@
 
     python benchmarks/loop_step.py [--episodes 10] [--seconds 40] [--profile] [--no-write]
 
-The proactive planner runs the seeded collaboration suite (``forehand.hrc.loop.suite.run_suite``,
+The proactive planner runs the seeded collaboration suite (``forehand.hrc.bench.suite.run_suite``,
 default workcell, seeds 0..N-1) with *perfect* forecasts, so every step plans against real hand
 motion without a forecaster's cost; every ``plan()`` call the loop makes is timed
 (``EpisodeLog.solve_seconds``: the whole step, from the forecast handed in to the decision). A
@@ -26,8 +26,8 @@ import time
 import numpy as np
 from _results import write_report
 
+from forehand.hrc.bench.suite import run_suite
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.suite import run_suite
 
 PLANNER = "proactive"
 

@@ -18,10 +18,10 @@ import time
 import numpy as np
 
 from forehand.hrc.cell.layouts import make_layout
-from forehand.hrc.loop.collab import split_seeds
-from forehand.hrc.loop.shift import ShiftConfig, run_shift
-from forehand.hrc.loop.shift_forecasts import make_forecast
 from forehand.hrc.planning.oracle import OraclePlanner
+from forehand.hrc.scenario.shift import ShiftConfig, run_shift
+from forehand.hrc.scenario.shift_forecasts import make_forecast
+from forehand.hrc.scenario.splits import split_seeds
 
 SETTINGS = {"off": dict(person_weight=0.0, tail_cost=False), "on": {}}
 

@@ -5,7 +5,7 @@
     python benchmarks/real_cells.py --resume                     # continue an interrupted run
     python benchmarks/real_cells.py --quick                      # 2 dev shifts, nothing written
 
-Every planner meets the same held-out shifts (``forehand.hrc.loop.collab``: a workcell of the
+Every planner meets the same held-out shifts (``forehand.hrc.bench.collab``: a workcell of the
 family, within the person's reach, a person with a routine and an order through the
 workpieces, 8 units of work, the simulated tracker) once per safety mode (the cell's
 ``[safety] mode``: pfl, ssm, strict). Per mode: the collaboration benchmark's table
@@ -29,17 +29,17 @@ from pathlib import Path
 import numpy as np
 from _results import RESULTS, parse_args, provenance, write_report
 
-from forehand.hrc.loop.collab import (
+from forehand.hrc.bench.collab import (
     BASELINE,
     BenchSettings,
     format_summary,
     run_to_file,
     section_results,
-    split_seeds,
     values,
 )
-from forehand.hrc.loop.metrics import paired_difference
-from forehand.hrc.loop.shift import ShiftConfig
+from forehand.hrc.runtime.metrics import paired_difference
+from forehand.hrc.scenario.shift import ShiftConfig
+from forehand.hrc.scenario.splits import split_seeds
 
 SHIPPED = Path(__file__).resolve().parents[1] / "src" / "forehand" / "data" / "real_cells_summary.json"
 PLANNERS = (
@@ -174,7 +174,7 @@ def main() -> None:
         parts += ["", f"## {name} ({len(results)} shifts)", "", format_summary(results), "",
                   mode_tables(results, name)]  # fmt: skip
     if not args.quick:
-        from forehand.hrc.loop.collab_plots import modes_summary, plot_mode_gains
+        from forehand.hrc.reports.collab_plots import modes_summary, plot_mode_gains
 
         path.write_text(json.dumps(document, indent=1, allow_nan=True))
         plot_mode_gains(document, RESULTS / "real_cells_modes.png")

@@ -4,7 +4,7 @@
     python benchmarks/references.py --episodes 8 --resume       # more shifts, continuing
     python benchmarks/references.py --quick                     # 1 short shift, nothing written
 
-Every planner and the three references (``forehand.hrc.loop.references``: clairvoyant, ghost,
+Every planner and the three references (``forehand.hrc.bench.references``: clairvoyant, ghost,
 noise-floor) on the same dev shifts of the default cell family (pfl, 8 units). Reports per
 shift the clairvoyant reference against its base policies and every planner, the share of
 shifts where it is at least each planner (target >= 95 %), its seconds per shift, the cell's
@@ -22,20 +22,20 @@ from dataclasses import replace
 import numpy as np
 from _results import RESULTS, parse_args, provenance, write_report
 
-from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-from forehand.hrc.loop.clairvoyant import ClairvoyantConfig, run_clairvoyant
-from forehand.hrc.loop.collab import (
+from forehand.hrc.bench.clairvoyant import ClairvoyantConfig, run_clairvoyant
+from forehand.hrc.bench.collab import (
     BenchSettings,
     format_summary,
     run_to_file,
     section_results,
-    split_seeds,
     values,
 )
-from forehand.hrc.loop.references import LABELS
-from forehand.hrc.loop.room import at_least
-from forehand.hrc.loop.shift import ShiftConfig, run_shift
-from forehand.hrc.loop.shift_metrics import shift_metrics
+from forehand.hrc.bench.references import LABELS
+from forehand.hrc.bench.room import at_least
+from forehand.hrc.bench.shift_metrics import shift_metrics
+from forehand.hrc.cell.layouts import LayoutFamily, make_layout
+from forehand.hrc.scenario.shift import ShiftConfig, run_shift
+from forehand.hrc.scenario.splits import split_seeds
 
 PLANNERS = ("reactive", "gate-first", "proactive:constant-velocity", "proactive:track",
             "proactive:perfect")  # fmt: skip

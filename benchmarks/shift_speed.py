@@ -28,7 +28,7 @@ PLANNERS = ("reactive", "proactive:track")
 WORKER = r"""
 import json, sys, time
 from forehand.hrc.cell.layouts import make_layout
-from forehand.hrc.loop.shift import ShiftConfig, run_shift
+from forehand.hrc.scenario.shift import ShiftConfig, run_shift
 planner, seeds, units = sys.argv[1], [int(s) for s in sys.argv[2].split(",")], int(sys.argv[3])
 config = ShiftConfig(units=units)
 run_shift(make_layout(seeds[0]), seeds[0], planner, config)  # warm-up: caches, models

@@ -47,7 +47,7 @@ def replan_seconds(checkpoint: str, seeds) -> dict[str, float]:
     import numpy as np
 
     from forehand.hrc.cell.layouts import make_layout
-    from forehand.hrc.loop.shift import ShiftConfig, run_shift
+    from forehand.hrc.scenario.shift import ShiftConfig, run_shift
 
     seconds = []
     for seed in seeds:
@@ -60,8 +60,8 @@ def replan_seconds(checkpoint: str, seeds) -> dict[str, float]:
 
 def speed_only(args) -> None:
     """The forecast and replan times alone, on an otherwise idle machine."""
-    from forehand.hrc.loop.collab import split_seeds
-    from forehand.hrc.loop.shift import track_checkpoint
+    from forehand.hrc.runtime.specs import track_checkpoint
+    from forehand.hrc.scenario.splits import split_seeds
     from forehand.hrc.tracks.record import record_dataset
 
     meta = provenance()
@@ -103,8 +103,8 @@ def main() -> None:
     if args.speed_only:
         return speed_only(args)
     from forehand.forecasting.lasa import format_lasa, run_lasa
-    from forehand.hrc.loop.collab import split_seeds
-    from forehand.hrc.loop.shift import track_checkpoint
+    from forehand.hrc.runtime.specs import track_checkpoint
+    from forehand.hrc.scenario.splits import split_seeds
     from forehand.hrc.tracks.evaluate import evaluate_folder, format_evaluation, reliability_plot
     from forehand.hrc.tracks.record import record_dataset
 

@@ -13,12 +13,12 @@ import argparse
 import statistics
 import time
 
+from forehand.hrc.bench.shift_metrics import shift_metrics
 from forehand.hrc.cell.layouts import make_layout
-from forehand.hrc.loop.collab import check_purpose, split_seeds
-from forehand.hrc.loop.shift import ShiftConfig, run_shift
-from forehand.hrc.loop.shift_forecasts import make_forecast
-from forehand.hrc.loop.shift_metrics import shift_metrics
 from forehand.hrc.planning.oracle import OraclePlanner
+from forehand.hrc.scenario.shift import ShiftConfig, run_shift
+from forehand.hrc.scenario.shift_forecasts import make_forecast
+from forehand.hrc.scenario.splits import check_purpose, split_seeds
 
 
 def factory(weight: float, forecast: str, warmup: float):

@@ -39,17 +39,13 @@ def _settings(overrides: dict):
 
 def _run(job):
     seed, mode, overrides, units, seconds = job
+    from forehand.hrc.bench.shift_metrics import shift_metrics
     from forehand.hrc.cell.layouts import make_layout
-    from forehand.hrc.loop.shift import (
-        ShiftConfig,
-        _track_forecaster,
-        run_shift,
-        track_checkpoint,
-    )
-    from forehand.hrc.loop.shift_metrics import shift_metrics
     from forehand.hrc.planning.probabilistic import ProbabilisticPlanner
+    from forehand.hrc.runtime.specs import track_checkpoint, track_forecaster
+    from forehand.hrc.scenario.shift import ShiftConfig, run_shift
+    from forehand.hrc.scenario.track_observer import ShiftObserver
     from forehand.hrc.tracks.forecaster import LiveTrackForecast
-    from forehand.hrc.tracks.record import ShiftObserver
 
     cell = make_layout(seed)
     config = ShiftConfig(units=units, max_seconds=seconds)
@@ -63,12 +59,12 @@ def _run(job):
     made = {}
 
     def factory(wc, worker, board, hands):
-        # as forehand.hrc.loop.shift builds proactive:track, with these settings
-        forecaster = _track_forecaster(track_checkpoint("track"), wc)
+        # as forehand.hrc.scenario.shift builds proactive:track, with these settings
+        forecaster = track_forecaster(track_checkpoint("track"), wc)
         made["live"] = live = LiveTrackForecast(forecaster, observer)
         return ProbabilisticPlanner(wc, predict=live, settings=settings)
 
-    forecaster = _track_forecaster(track_checkpoint("track"), cell)
+    forecaster = track_forecaster(track_checkpoint("track"), cell)
     observer = ShiftObserver(forecaster.history_seconds)
     run = run_shift(cell, seed, "track", config, planner_factory=factory, observer=observer,
                     safety_mode=mode)  # fmt: skip
@@ -112,7 +108,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="1 short shift, nothing written")
     args = parse_args(parser)
     from forehand.cli.bench import _seed_list
-    from forehand.hrc.loop.collab import check_purpose, relative_difference
+    from forehand.hrc.bench.collab import relative_difference
+    from forehand.hrc.scenario.splits import check_purpose
 
     grid = _grid(args.grid) if args.grid else []
     grid += [dict(kv for g in _grid(t.split(";")) for kv in g.items()) for t in args.tries]

@@ -41,7 +41,7 @@ def main() -> int:
     from _results import provenance, write_report
 
     from forehand.forecasting.track_train import TrackTrainConfig
-    from forehand.hrc.loop.collab import split_seeds
+    from forehand.hrc.scenario.splits import split_seeds
     from forehand.hrc.tracks.evaluate import evaluate_folder, format_evaluation
     from forehand.hrc.tracks.record import record_dataset
     from forehand.hrc.tracks.train import train_from_folder

@@ -138,6 +138,6 @@ def test_bench_collab_defaults_to_the_benchmark_s_planners():
     """The CLI writes the default planner list out (so --help stays free of numpy); it must be
     the benchmark's own."""
     from forehand.cli.bench import _default_planners
-    from forehand.hrc.loop.collab import DEFAULT_PLANNERS
+    from forehand.hrc.bench.collab import DEFAULT_PLANNERS
 
     assert _default_planners() == DEFAULT_PLANNERS

@@ -3,7 +3,7 @@ benchmarks/results/, and the commands they mark as runnable run.
 
 The docs build needs MkDocs (the `docs` and `test` extras); without it those tests skip and
 say so. The marked commands run in an empty folder with this environment's `forehand` first
-on PATH. `forehand demo` itself is not run here: tests/hrc/loop/test_demo.py runs the demo's
+on PATH. `forehand demo` itself is not run here: tests/hrc/reports/test_demo.py runs the demo's
 code (`run_demo`) on small settings, and its wall time is benchmarks/demo_time.py's business.
 """
 

@@ -1,5 +1,5 @@
 """``forehand bench tsptw|dynamic|collab``: the sequencer's benchmark protocols and the
-collaboration benchmark (forehand.hrc.loop.collab)."""
+collaboration benchmark (forehand.hrc.bench.collab)."""
 
 from __future__ import annotations
 
@@ -121,7 +121,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 
 
 def _default_planners() -> tuple[str, ...]:
-    # forehand.hrc.loop.collab.DEFAULT_PLANNERS, written out: importing it would import numpy
+    # forehand.hrc.bench.collab.DEFAULT_PLANNERS, written out: importing it would import numpy
     # and the simulator, and `forehand --help` must start at once (a test keeps them equal)
     return ("static", "reactive", "gate-first", "proactive:track", "proactive:constant-velocity",
             "proactive:routine", "proactive:knowable", "proactive:perfect")  # fmt: skip
@@ -154,8 +154,8 @@ def _sweep_sections(args: argparse.Namespace, base, rates: list[float]):
     cell's workcells were built; several ``--deviation`` rates join as the deviation axis."""
     if not args.sweep:
         return None
-    from forehand.hrc.loop.collab import with_deviation
-    from forehand.hrc.loop.sweep import check_cells, parse_axis, sweep_record, sweep_sections
+    from forehand.hrc.bench.collab import with_deviation
+    from forehand.hrc.bench.sweep import check_cells, parse_axis, sweep_record, sweep_sections
 
     axes = [parse_axis(text) for text in args.sweep]
     if len(rates) > 1:
@@ -230,17 +230,17 @@ def run_collab(args: argparse.Namespace) -> int:
 
     from tqdm.auto import tqdm
 
-    from forehand.hrc.cell.workcell import Workcell
-    from forehand.hrc.loop.collab import (
+    from forehand.hrc.bench.collab import (
         BenchSettings,
         format_summary,
         run_to_file,
         section_results,
-        split_seeds,
         with_deviation,
     )
-    from forehand.hrc.loop.shift import ShiftConfig, is_track_forecaster, is_video_forecaster
-    from forehand.hrc.loop.shift_forecasts import FORECASTS
+    from forehand.hrc.cell.workcell import Workcell
+    from forehand.hrc.runtime.specs import FORECASTS, is_track_forecaster, is_video_forecaster
+    from forehand.hrc.scenario.shift import ShiftConfig
+    from forehand.hrc.scenario.splits import split_seeds
 
     if args.safety is not None:
         from forehand.hrc.cell.safety_mode import parse_mode
@@ -261,7 +261,7 @@ def run_collab(args: argparse.Namespace) -> int:
     )  # fmt: skip
     if args.episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
-    from forehand.hrc.loop.references import parse_references
+    from forehand.hrc.bench.references import parse_references
 
     references = parse_references(args.references)
     if args.no_hindsight:  # the best-of-14 hindsight is gone; its flag skips every reference
@@ -298,7 +298,7 @@ def run_collab(args: argparse.Namespace) -> int:
     if args.plot is not None and args.plot.exists() and not args.overwrite:
         raise FileExistsError(f"--plot {args.plot} exists; pass --overwrite to replace it or "
                               "choose another file")  # fmt: skip
-    from forehand.hrc.loop.executors import make_executor
+    from forehand.hrc.bench.executors import make_executor
 
     executor = make_executor(args.executor, workers=args.workers, address=args.ray_address)
     if args.executor == "ray":
@@ -310,7 +310,7 @@ def run_collab(args: argparse.Namespace) -> int:
         bar.update(1)
         bar.set_postfix_str(f"{section} seed {result.seed} ({result.layout})")
 
-    from forehand.hrc.loop.collab import ShiftsLost
+    from forehand.hrc.bench.collab import ShiftsLost
 
     try:
         document = run_to_file(sections, args.json, workers=args.workers, resume=args.resume,
@@ -326,12 +326,12 @@ def run_collab(args: argparse.Namespace) -> int:
         print(format_summary(section_results(section)))
         print()
     if sweep is not None:
-        from forehand.hrc.loop.sweep import format_map
+        from forehand.hrc.bench.sweep import format_map
 
         print(format_map(document))
         print()
     if args.plot is not None:
-        from forehand.hrc.loop.collab_plots import plot_deviation_sweep, plot_sweep_map
+        from forehand.hrc.reports.collab_plots import plot_deviation_sweep, plot_sweep_map
 
         if sweep is not None:
             plot_sweep_map(document, args.plot)

@@ -37,8 +37,8 @@ def run_demo(args: argparse.Namespace) -> int:
 
     from forehand.hrc.cell.safety_mode import parse_mode
     from forehand.hrc.cell.workcell import Workcell
-    from forehand.hrc.loop.demo import DemoConfig
-    from forehand.hrc.loop.demo import run_demo as demo
+    from forehand.hrc.reports.demo import DemoConfig
+    from forehand.hrc.reports.demo import run_demo as demo
     from forehand.hrc.safety.modes import with_safety_mode
 
     mode = None if args.safety is None else parse_mode(args.safety)  # before anything is written

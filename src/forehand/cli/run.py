@@ -55,12 +55,11 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from forehand.hrc.cell.safety_mode import parse_mode
     from forehand.hrc.cell.workcell import Workcell
     from forehand.hrc.live.frames import open_frames
     from forehand.hrc.live.runtime import LiveConfig, run_live
-    from forehand.hrc.loop.clock import WallClock
-
-    from forehand.hrc.cell.safety_mode import parse_mode
+    from forehand.hrc.runtime.clock import WallClock
     from forehand.hrc.safety.modes import with_safety_mode
 
     mode = None if args.safety is None else parse_mode(args.safety)  # before anything is written
@@ -91,7 +90,7 @@ def _run(args: argparse.Namespace) -> int:
         hands = _hands(hands_kind, camera, workcell)
         if args.fast:
             from forehand.hrc.arm.robot import SimulatedUR10e
-            from forehand.hrc.loop.clock import SimulatedClock
+            from forehand.hrc.runtime.clock import SimulatedClock
 
             robot = SimulatedUR10e(workcell)
             clock = SimulatedClock(robot)

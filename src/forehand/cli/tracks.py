@@ -96,7 +96,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 
 def _seeds(args) -> tuple[int, ...]:
     from forehand.cli.bench import _seed_list
-    from forehand.hrc.loop.collab import split_seeds
+    from forehand.hrc.scenario.splits import split_seeds
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
@@ -137,7 +137,7 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def _checkpoint(spec: str) -> str:
-    from forehand.hrc.loop.shift import track_checkpoint
+    from forehand.hrc.runtime.specs import track_checkpoint
 
     path = track_checkpoint(spec)
     if not Path(path).is_file():

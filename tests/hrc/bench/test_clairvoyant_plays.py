@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
+from forehand.hrc.bench import clairvoyant as cv
+from forehand.hrc.bench.shift_metrics import shift_metrics
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-from forehand.hrc.loop import clairvoyant as cv
-from forehand.hrc.loop.shift import ShiftConfig, build_planner, finish_shift, prepare_shift
-from forehand.hrc.loop.shift_metrics import shift_metrics
+from forehand.hrc.scenario.shift import ShiftConfig, build_planner, finish_shift, prepare_shift
 
 SHORT = ShiftConfig(units=1, max_seconds=60.0)
 FAMILY = LayoutFamily(kinds=("row",), workpieces=(4, 4))

@@ -7,21 +7,18 @@ import numpy as np
 import pytest
 
 from forehand.cli.main import main
-from forehand.hrc.cell.layouts import LayoutFamily
-from forehand.hrc.loop.collab import (
-    SPLITS,
+from forehand.hrc.bench.collab import (
     BenchSettings,
     _better,
-    check_purpose,
     load_document,
     relative_difference,
     run_to_file,
     section_results,
-    split_of,
-    split_seeds,
     summary,
 )
-from forehand.hrc.loop.shift import ShiftConfig
+from forehand.hrc.cell.layouts import LayoutFamily
+from forehand.hrc.scenario.shift import ShiftConfig
+from forehand.hrc.scenario.splits import SPLITS, check_purpose, split_of, split_seeds
 
 TINY = dict(
     planners=("reactive", "proactive:knowable"),
@@ -148,6 +145,6 @@ def test_cli_refuses_a_routine_file_that_cannot_be_done(capsys, tmp_path):
 
 
 def test_a_section_without_shifts_formats_as_such():
-    from forehand.hrc.loop.collab import format_summary
+    from forehand.hrc.bench.collab import format_summary
 
     assert format_summary([]) == "(no shifts yet)"

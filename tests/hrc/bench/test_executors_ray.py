@@ -14,17 +14,17 @@ import pytest
 ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'forehand[ray]')")
 
 from forehand.cli.main import main  # noqa: E402
-from forehand.hrc.cell.layouts import LayoutFamily  # noqa: E402
-from forehand.hrc.loop import executors  # noqa: E402
-from forehand.hrc.loop.collab import (  # noqa: E402
+from forehand.hrc.bench import executors  # noqa: E402
+from forehand.hrc.bench.collab import (  # noqa: E402
     BenchSettings,
     ShiftsLost,
     load_document,
     run_to_file,
 )
-from forehand.hrc.loop.executors import LocalExecutor, RayExecutor, canonical_rows  # noqa: E402
-from forehand.hrc.loop.shift import ShiftConfig  # noqa: E402
-from forehand.hrc.loop.sweep import sweep_sections  # noqa: E402
+from forehand.hrc.bench.executors import LocalExecutor, RayExecutor, canonical_rows  # noqa: E402
+from forehand.hrc.bench.sweep import sweep_sections  # noqa: E402
+from forehand.hrc.cell.layouts import LayoutFamily  # noqa: E402
+from forehand.hrc.scenario.shift import ShiftConfig  # noqa: E402
 
 SEEDS = (1_000_000, 1_000_001)
 

@@ -9,15 +9,20 @@ import numpy as np
 import pytest
 
 from forehand.cli.main import main
+from forehand.hrc.bench.clairvoyant import ClairvoyantConfig, run_clairvoyant
+from forehand.hrc.bench.collab import (
+    BenchSettings,
+    load_document,
+    run_to_file,
+    section_results,
+    summary,
+)
+from forehand.hrc.bench.references import parse_references, reseeded, run_reference
+from forehand.hrc.bench.room import format_room, paired_bootstrap, room_numbers
+from forehand.hrc.bench.shift_metrics import shift_metrics
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-from forehand.hrc.loop.clairvoyant import ClairvoyantConfig, run_clairvoyant
-from forehand.hrc.loop.collab import BenchSettings, load_document, run_to_file, section_results
-from forehand.hrc.loop.collab import summary
-from forehand.hrc.loop.references import parse_references, reseeded, run_reference
-from forehand.hrc.loop.room import format_room, paired_bootstrap, room_numbers
-from forehand.hrc.loop.run import drive
-from forehand.hrc.loop.shift import ShiftConfig, finish_shift, prepare_shift, run_shift
-from forehand.hrc.loop.shift_metrics import shift_metrics
+from forehand.hrc.runtime.run import drive
+from forehand.hrc.scenario.shift import ShiftConfig, finish_shift, prepare_shift, run_shift
 
 SHORT = ShiftConfig(units=1, max_seconds=60.0)
 FAMILY = LayoutFamily(kinds=("row",), workpieces=(4, 4))
@@ -92,7 +97,7 @@ def test_the_ghost_never_holds_the_arm_and_the_person_never_holds_off():
 
 
 def test_the_noise_floor_reseeds_the_tracker_not_the_person(monkeypatch):
-    from forehand.hrc.loop import references
+    from forehand.hrc.bench import references
 
     monkeypatch.setattr(references, "NOISE_RUNS", 3)
     assert reseeded(SHORT, 7, 0) is SHORT

@@ -6,11 +6,11 @@ import pytest
 
 from forehand.hrc.arm.travel import robot_poses
 from forehand.hrc.arm.ur10e import base_transform
+from forehand.hrc.bench.shift_metrics import CAUSE_FIELDS, time_accounting
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.run import run_episode
-from forehand.hrc.loop.shift_metrics import CAUSE_FIELDS, time_accounting
 from forehand.hrc.perception.hands import HandSourceConfig
 from forehand.hrc.planning.contract import PlanDecision
+from forehand.hrc.runtime.run import run_episode
 from forehand.hrc.safety.base import tool_tips
 from forehand.hrc.safety.causes import CAUSES
 from forehand.hrc.safety.pfl import zone_contains
@@ -99,9 +99,9 @@ def test_ssm_keeps_the_separation_on_held_out_shift_1000000_under_gate_first():
     where the supervisor cut the slider (0.6 -> 0.12) for a hand coming in was audited at the
     old speed for a whole check period, and a hand lost off the person's edge that came in under
     the arm was forgotten after lost_seconds (the arm resumed 7.6 cm from it)."""
+    from forehand.hrc.bench.shift_metrics import shift_metrics
     from forehand.hrc.cell.layouts import make_layout
-    from forehand.hrc.loop.shift import ShiftConfig, run_shift
-    from forehand.hrc.loop.shift_metrics import shift_metrics
+    from forehand.hrc.scenario.shift import ShiftConfig, run_shift
 
     seed = 1_000_000
     run = run_shift(make_layout(seed), seed, "gate-first", ShiftConfig(units=8), safety_mode="ssm")

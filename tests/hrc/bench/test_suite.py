@@ -4,9 +4,9 @@ import dataclasses
 
 import pytest
 
+from forehand.hrc.bench.suite import run_suite
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.suite import run_suite
-from forehand.hrc.loop.timing import TimeLedger
+from forehand.hrc.runtime.timing import TimeLedger
 
 
 def _without_wall_time(metrics):

@@ -11,11 +11,9 @@ import numpy as np
 import pytest
 
 from forehand.cli.main import main
-from forehand.hrc.cell.layouts import SPACING_RANGE, LayoutFamily, make_layout
-from forehand.hrc.loop.collab import BenchSettings
-from forehand.hrc.loop.executors import LocalExecutor, Task, probe_address
-from forehand.hrc.loop.shift import ShiftConfig
-from forehand.hrc.loop.sweep import (
+from forehand.hrc.bench.collab import BenchSettings
+from forehand.hrc.bench.executors import LocalExecutor, Task, probe_address
+from forehand.hrc.bench.sweep import (
     SPACING,
     ZONE_HOLDS,
     Cell,
@@ -24,6 +22,8 @@ from forehand.hrc.loop.sweep import (
     sweep_cells,
     sweep_sections,
 )
+from forehand.hrc.cell.layouts import SPACING_RANGE, LayoutFamily, make_layout
+from forehand.hrc.scenario.shift import ShiftConfig
 from forehand.hrc.sim.worker import PersonConfig, draw_person
 
 HELD = tuple(range(1_000_000, 1_000_030))

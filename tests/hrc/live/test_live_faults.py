@@ -440,9 +440,9 @@ def test_a_stop_that_fails_after_a_lost_robot_keeps_the_loss_as_the_error():
     """run_loop stops the arm whatever went wrong; when the stop fails too the error raised is
     still the first (the stop's failure is a note on it)."""
     from forehand.hrc.arm.robot import RobotConnectionLost, SimulatedUR10e
-    from forehand.hrc.loop.clock import SimulatedClock
-    from forehand.hrc.loop.run import run_loop
     from forehand.hrc.planning.registry import make_planner
+    from forehand.hrc.runtime.clock import SimulatedClock
+    from forehand.hrc.runtime.run import run_loop
 
     class Lost(SimulatedUR10e):
         def observe(self):

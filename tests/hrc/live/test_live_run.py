@@ -16,8 +16,8 @@ from forehand.hrc.live.frames import CameraOpenError, Frame, open_frames
 from forehand.hrc.live.latency import LatencyLog
 from forehand.hrc.live.runtime import LiveConfig, run_live
 from forehand.hrc.live.wall_robot import WallClockSimulatedRobot
-from forehand.hrc.loop.clock import SimulatedClock
 from forehand.hrc.perception.hands import HandReport
+from forehand.hrc.runtime.clock import SimulatedClock
 
 pytest.importorskip("mcap")
 
@@ -407,7 +407,7 @@ def test_a_replan_that_holds_the_supervisor_too_long_is_counted_and_recorded(mon
     workcell = Workcell()
     path = tmp_path / "late.mcap"
     recorder = SessionRecorder(path, workcell)
-    from forehand.hrc.loop.clock import WallClock
+    from forehand.hrc.runtime.clock import WallClock
 
     clock = WallClock.from_now()
     robot = WallClockSimulatedRobot(workcell, clock.now)

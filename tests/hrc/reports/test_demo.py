@@ -9,12 +9,13 @@ import torch
 from forehand.forecasting.model import make_model
 from forehand.forecasting.train import CHECKPOINT_FORMAT
 from forehand.forecasting.train_config import TrainConfig
+from forehand.hrc.bench.suite import run_suite
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.collab import split_of
-from forehand.hrc.loop.demo import DemoConfig, load_forecaster, run_demo
-from forehand.hrc.loop.demo_shifts import shipped_modes
-from forehand.hrc.loop.metrics import aggregate
-from forehand.hrc.loop.suite import run_suite
+from forehand.hrc.reports.demo import DemoConfig, run_demo
+from forehand.hrc.reports.demo_shifts import shipped_modes
+from forehand.hrc.runtime.metrics import aggregate
+from forehand.hrc.runtime.specs import load_forecaster
+from forehand.hrc.scenario.splits import split_of
 from forehand.settings import to_toml
 
 
@@ -163,8 +164,8 @@ def test_a_workcell_without_four_workpieces_leaves_the_paper_planner_out(tmp_pat
 def test_the_video_in_stretches_is_the_video_in_one_go():
     """The demo renders its video in two workers' stretches: each frame must come out as it
     does when the whole video is rendered at once (no renderer state carried between frames)."""
-    from forehand.hrc.loop.report import _video_frames, _video_stretch
-    from forehand.hrc.loop.suite import with_image_size
+    from forehand.hrc.reports.report import _video_frames, _video_stretch
+    from forehand.hrc.scenario.episode_frames import with_image_size
 
     workcell = Workcell()
     run = run_suite(workcell, episodes=1, seconds=3.0, first_seed=2, planners=("proactive",),

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-from forehand.hrc.loop.shift import ShiftConfig, parse_planner, run_shift
 from forehand.hrc.planning.contract import PlanningState
 from forehand.hrc.planning.priority import PriorityPlanner
+from forehand.hrc.runtime.specs import parse_planner
+from forehand.hrc.scenario.shift import ShiftConfig, run_shift
 from forehand.hrc.sim.worker import WAITING, WORKING
 
 WORKCELL = make_layout(5, LayoutFamily(kinds=("row",), workpieces=(4, 4)))
@@ -62,7 +63,7 @@ def test_the_gate_is_the_pending_piece_the_person_waits_for_now(probed):
 
 
 def test_a_jobs_object_without_the_job_fields_gives_an_empty_view():
-    from forehand.hrc.loop.jobs import job_view
+    from forehand.hrc.runtime.jobs import job_view
 
     class Bare:
         def pending(self):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.metrics import (
+from forehand.hrc.runtime.metrics import (
     EpisodeMetrics,
     aggregate,
     format_table,
@@ -123,7 +123,7 @@ def test_format_table_has_one_row_per_planner():
 
 
 def test_paired_difference_interval_and_range():
-    from forehand.hrc.loop.metrics import paired_difference
+    from forehand.hrc.runtime.metrics import paired_difference
 
     a = [10.0, 12.0, 9.0, 15.0, math.nan]
     b = [11.0, 11.0, 11.0, 11.0, 3.0]

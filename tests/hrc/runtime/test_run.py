@@ -7,10 +7,10 @@ import pytest
 
 from forehand.hrc.arm.travel import travel_time_matrix
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.run import observed_hands, oracle_truth, run_episode, true_future
 from forehand.hrc.perception.hands import HandSourceConfig
 from forehand.hrc.planning.contract import PlanDecision
 from forehand.hrc.planning.planners import OraclePlanner
+from forehand.hrc.runtime.run import observed_hands, oracle_truth, run_episode, true_future
 from forehand.hrc.safety.supervisor import SafetyConfig
 from forehand.hrc.sim.people import HandEpisode, generate_episode
 

@@ -9,9 +9,9 @@ import pytest
 from forehand.hrc.arm.robot import URRTDERobot
 from forehand.hrc.arm.travel import travel_time_matrix
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.run import run_loop
 from forehand.hrc.perception.hands import HandReport
 from forehand.hrc.planning.contract import PlanDecision
+from forehand.hrc.runtime.run import run_loop
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "arm"))
 from fake_rtde import FakeArm, fake_modules  # noqa: E402

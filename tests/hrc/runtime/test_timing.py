@@ -2,8 +2,8 @@
 
 import pytest
 
-from forehand.hrc.loop import timing
-from forehand.hrc.loop.timing import TimeLedger, format_breakdown
+from forehand.hrc.runtime import timing
+from forehand.hrc.runtime.timing import TimeLedger, format_breakdown
 
 
 class _Clock:

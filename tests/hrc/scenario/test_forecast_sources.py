@@ -8,8 +8,12 @@ import numpy as np
 import pytest
 
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.episode_frames import EpisodeFrames
-from forehand.hrc.loop.forecast_sources import learned_forecast_fn, render_episode, sampled_frames
+from forehand.hrc.scenario.episode_frames import EpisodeFrames
+from forehand.hrc.scenario.forecast_sources import (
+    learned_forecast_fn,
+    render_episode,
+    sampled_frames,
+)
 from forehand.hrc.sim.people import cue_schedule, generate_episode
 
 

@@ -5,11 +5,12 @@ import math
 import numpy as np
 import pytest
 
+from forehand.hrc.bench.shift_metrics import shift_metrics
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-from forehand.hrc.loop.shift import ShiftConfig, parse_planner, run_shift
-from forehand.hrc.loop.shift_forecasts import FORECASTS, HORIZON, make_forecast
-from forehand.hrc.loop.shift_metrics import shift_metrics
 from forehand.hrc.planning.priority import PriorityPlanner
+from forehand.hrc.runtime.specs import FORECASTS, parse_planner
+from forehand.hrc.scenario.shift import ShiftConfig, run_shift
+from forehand.hrc.scenario.shift_forecasts import HORIZON, make_forecast
 
 WORKCELL = make_layout(5, LayoutFamily(kinds=("row",), workpieces=(4, 4)))
 SHORT = ShiftConfig(units=2, max_seconds=120.0)
@@ -118,7 +119,7 @@ def test_priority_rules_order_the_pending_workpieces():
 
 def test_the_video_forecaster_plans_on_the_shifts_frames_from_the_start():
     pytest.importorskip("torch")
-    from forehand.hrc.loop.demo import default_checkpoint
+    from forehand.hrc.runtime.specs import default_checkpoint
 
     if not default_checkpoint().is_file():
         pytest.skip("no default forecaster in this checkout")
@@ -129,8 +130,8 @@ def test_the_video_forecaster_plans_on_the_shifts_frames_from_the_start():
 
 
 def test_shift_frames_render_only_what_has_happened():
-    from forehand.hrc.loop.shift_frames import ShiftFrames
-    from forehand.hrc.loop.suite import with_image_size
+    from forehand.hrc.scenario.episode_frames import with_image_size
+    from forehand.hrc.scenario.shift_frames import ShiftFrames
     from forehand.hrc.sim.worker import JobBoard, Worker, draw_person
 
     cell = with_image_size(WORKCELL, (160, 120))

@@ -220,7 +220,7 @@ def test_scene_cue_state_and_validation(cell):
 def test_replay_and_the_loop_renderer_show_the_cue(cell, tmp_path):
     """replay_episode and forecast_feed.render_episode light pieces by default, not when off."""
     from forehand.forecasting.video import read_clip
-    from forehand.hrc.loop.forecast_sources import render_episode
+    from forehand.hrc.scenario.forecast_sources import render_episode
     from forehand.hrc.sim.episode import save_episode
     from forehand.hrc.sim.replay import replay_episode
 

@@ -8,12 +8,12 @@ from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.perception.hands import HandReport
 from forehand.hrc.tracks.features import (
     CONTEXT_FEATURES,
+    FRAME_SCALE,
     HISTORY_FEATURES,
     WORKPIECE_FEATURES,
-    FRAME_SCALE,
     ObservationBuilder,
 )
-from forehand.hrc.tracks.record import label_snapshots, occupied_frames
+from forehand.hrc.tracks.labels import label_snapshots, occupied_frames
 from forehand.hrc.tracks.work_state import HandStep, OpenUnit, WorkState, estimated_order
 
 CELL = Workcell()  # workpieces at x = -0.36, -0.12, 0.12, 0.36, y = -0.22, -0.18, ...

@@ -9,10 +9,11 @@ from tracks_cases import FAMILY, SHORT, TINY
 from forehand.forecasting.track_data import TrackDataError, load_records
 from forehand.forecasting.track_model import GRID, OCCUPANCY_BINS
 from forehand.forecasting.track_train import TrackCheckpointError
+from forehand.hrc.bench.shift_metrics import shift_metrics
 from forehand.hrc.cell.layouts import make_layout
 from forehand.hrc.cell.workcell import Table, Workcell
-from forehand.hrc.loop.shift import is_track_forecaster, is_video_forecaster, run_shift
-from forehand.hrc.loop.shift_metrics import shift_metrics
+from forehand.hrc.runtime.specs import is_track_forecaster, is_video_forecaster
+from forehand.hrc.scenario.shift import run_shift
 from forehand.hrc.tracks.forecaster import TrackForecaster
 from forehand.hrc.tracks.record import record_dataset
 from forehand.hrc.tracks.train import train_from_folder

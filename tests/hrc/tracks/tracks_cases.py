@@ -3,7 +3,7 @@
 from forehand.forecasting.track_model import TrackModelConfig
 from forehand.forecasting.track_train import TrackTrainConfig
 from forehand.hrc.cell.layouts import LayoutFamily
-from forehand.hrc.loop.shift import ShiftConfig
+from forehand.hrc.scenario.shift import ShiftConfig
 
 FAMILY = LayoutFamily(kinds=("row",), workpieces=(4, 4))
 SHORT = ShiftConfig(units=2, max_seconds=120.0)

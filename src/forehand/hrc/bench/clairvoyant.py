@@ -2,8 +2,8 @@
 
 At every choice of the robot (it is idle or parking and something changed since the last
 choice: a visit ended or a workpiece was released) the shift is forked (``copy.deepcopy`` of
-the whole :class:`~forehand.hrc.loop.shift.ShiftSim`: person, robot, tracker, supervisor,
-planner, random states; :class:`~forehand.hrc.loop.run.LoopRun` stops at planning instants
+the whole :class:`~forehand.hrc.scenario.shift.ShiftSim`: person, robot, tracker, supervisor,
+planner, random states; :class:`~forehand.hrc.runtime.run.LoopRun` stops at planning instants
 for this). Each fork tries one candidate: the base policy's own decision, or "go to workpiece
 ``w`` after ``d`` s" for every pending ``w`` and every delay of :attr:`ClairvoyantConfig.
 delays`, and then follows the base policy. A fork is scored on the next ``horizon`` visits
@@ -32,17 +32,16 @@ import time
 from dataclasses import dataclass, field
 
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.shift import (
-    STATE_RULES,
+from forehand.hrc.planning.contract import PlanDecision, PlanningState
+from forehand.hrc.runtime.specs import STATE_RULES, parse_planner
+from forehand.hrc.scenario.shift import (
     ShiftConfig,
     ShiftRun,
     build_planner,
     finish_shift,
-    parse_planner,
     prepare_shift,
 )
-from forehand.hrc.loop.shift_forecasts import HORIZON as FORECAST_HORIZON
-from forehand.hrc.planning.contract import PlanDecision, PlanningState
+from forehand.hrc.scenario.shift_forecasts import HORIZON as FORECAST_HORIZON
 from forehand.hrc.sim.routine import RoutineBook
 
 CLAIRVOYANT = "clairvoyant"
@@ -154,7 +153,7 @@ class _Committed:
 
 
 def _throughput(run) -> float:
-    """Inspections per minute of an ended run, as :func:`~forehand.hrc.loop.shift_metrics.
+    """Inspections per minute of an ended run, as :func:`~forehand.hrc.bench.shift_metrics.
     shift_metrics` counts them."""
     loop = run.loop
     seconds = loop.makespan if loop.phase == "done" else run.columns["times"][-1] + run.period

@@ -10,10 +10,10 @@ References, each simulated against the true shift (the same person reacting to t
 
 - **clairvoyant**: a rollout of base policies on forks of the true simulation, at least each
   base policy on every shift by construction: the room any planner has
-  (:mod:`forehand.hrc.loop.clairvoyant`); **ghost**: reactive with the supervisor and the
+  (:mod:`forehand.hrc.bench.clairvoyant`); **ghost**: reactive with the supervisor and the
   person's hold-off off, an upper reference on throughput if safety cost nothing, not a
   policy; **noise-floor**: the best of 5 reseeded runs of one planner, what a best-of-N gains
-  from noise alone (:mod:`forehand.hrc.loop.references`; results files of older runs hold a
+  from noise alone (:mod:`forehand.hrc.bench.references`; results files of older runs hold a
   best-of-14 ``hindsight`` row instead, which loads under that name);
 - **proactive:knowable**: the proactive planner on what could be known now (the reach in
   flight extrapolated from where the hand is to the step's nominal place, the step's median
@@ -21,13 +21,14 @@ References, each simulated against the true shift (the same person reacting to t
   with the robot absent and the job board frozen (not simulated with the candidate plan, so a
   reference for the planning side, not a bound).
 
-Per section the four numbers of where anticipation pays (:mod:`forehand.hrc.loop.room`: room,
+Per section the four numbers of where anticipation pays (:mod:`forehand.hrc.bench.room`: room,
 planning value, forecast value, shipped share) with paired intervals, in the summary's
 ``cell``.
 
 Splits: ``dev`` seeds (0 .. 99 999) are for tuning; ``heldout`` seeds (from 1 000 000) are for
 reporting. The person, routine variant, layout and units all derive from the seed, so the
-held-out split's people and workcells are never the development ones; :func:`check_purpose`
+held-out split's people and workcells are never the development ones
+(:mod:`forehand.hrc.scenario.splits`); :func:`~forehand.hrc.scenario.splits.check_purpose`
 refuses to tune on held-out seeds, and :func:`run_benchmark` asks what a run is for.
 """
 
@@ -36,27 +37,34 @@ from __future__ import annotations
 import math
 import multiprocessing
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
+from forehand.hrc.bench.clairvoyant import ClairvoyantConfig
+from forehand.hrc.bench.executors import LocalExecutor, Task
+from forehand.hrc.bench.references import (
+    LABELS,
+    LEGACY,
+    REFERENCES,
+    better,
+    noise_planner,
+    run_reference,
+)
+from forehand.hrc.bench.room import beats, format_room, room_numbers
+from forehand.hrc.bench.shift_metrics import ShiftMetrics, shift_metrics
 from forehand.hrc.cell.layouts import LayoutFamily, describe_layout, make_layout
 from forehand.hrc.cell.safety_mode import MODES, SafetyMode
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.executors import LocalExecutor, Task
-from forehand.hrc.loop.clairvoyant import ClairvoyantConfig
-from forehand.hrc.loop.metrics import paired_difference
-from forehand.hrc.loop.references import LABELS, LEGACY, REFERENCES, better, noise_planner
-from forehand.hrc.loop.references import run_reference
-from forehand.hrc.loop.room import beats, format_room, room_numbers
-from forehand.hrc.loop.shift import ShiftConfig, parse_planner, run_shift
-from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
+from forehand.hrc.runtime.metrics import paired_difference
+from forehand.hrc.runtime.specs import parse_planner
 from forehand.hrc.safety.modes import with_safety_mode
+from forehand.hrc.scenario.shift import ShiftConfig, run_shift
+from forehand.hrc.scenario.splits import check_purpose, split_of
 from forehand.hrc.sim.routine import RoutineBook
 
-SPLITS = {"dev": (0, 100_000), "heldout": (1_000_000, 2_000_000)}
 DEFAULT_PLANNERS = (
     "static",
     "reactive",
@@ -72,36 +80,6 @@ HINDSIGHT = LEGACY  # older results files' best-of-14 reference (loads; never ma
 DEFAULT_REFERENCES = REFERENCES
 
 
-def split_seeds(split: str, episodes: int, first: int = 0) -> tuple[int, ...]:
-    """``episodes`` seeds of ``split`` (``dev`` or ``heldout``), from its ``first``-th."""
-    if split not in SPLITS:
-        raise ValueError(f"unknown split {split!r}; known: {', '.join(SPLITS)}")
-    low, high = SPLITS[split]
-    if first < 0 or low + first + episodes > high:
-        raise ValueError(f"split {split!r} has {high - low} seeds")
-    return tuple(range(low + first, low + first + episodes))
-
-
-def split_of(seed: int) -> str | None:
-    for name, (low, high) in SPLITS.items():
-        if low <= seed < high:
-            return name
-    return None
-
-
-def check_purpose(seeds: Iterable[int], purpose: str) -> None:
-    """``purpose`` is ``"report"`` or ``"tune"``; tuning on a held-out seed is refused."""
-    if purpose not in ("report", "tune"):
-        raise ValueError(f"purpose must be 'report' or 'tune', got {purpose!r}")
-    if purpose == "tune":
-        held = [s for s in seeds if split_of(s) == "heldout"]
-        if held:
-            raise ValueError(
-                f"seeds {held[:5]}{'...' if len(held) > 5 else ''} are held out: they are for "
-                "reporting only; tune on the dev split"
-            )
-
-
 @dataclass(frozen=True)
 class BenchSettings:
     """One benchmark configuration (what ``forehand bench collab`` takes)."""
@@ -111,7 +89,7 @@ class BenchSettings:
     shift: ShiftConfig = field(default_factory=ShiftConfig)
     family: LayoutFamily = field(default_factory=LayoutFamily)
     workcell: Workcell | None = None  # one workcell for every seed instead of the family
-    references: tuple[str, ...] = DEFAULT_REFERENCES  # of forehand.hrc.loop.references
+    references: tuple[str, ...] = DEFAULT_REFERENCES  # of forehand.hrc.bench.references
     clairvoyant: ClairvoyantConfig = field(default_factory=ClairvoyantConfig)
     noise_planner: str | None = None  # the noise floor's planner (None: the shipped one)
     routines: RoutineBook | None = None  # the variants people follow (default: the built-in)
@@ -155,7 +133,7 @@ _better = better  # (the name older code imports)
 
 
 def run_seed(settings: BenchSettings, seed: int) -> SeedResult:
-    """Every planner and every reference (:mod:`forehand.hrc.loop.references`) on shift
+    """Every planner and every reference (:mod:`forehand.hrc.bench.references`) on shift
     ``seed``."""
     started = time.perf_counter()
     workcell = with_safety_mode(settings.workcell or make_layout(seed, settings.family),
@@ -256,7 +234,7 @@ def summary(results: Sequence[SeedResult]) -> dict:
     """Per planner: the mean of every metric, and against the baseline the paired differences
     (throughput and stops per minute relative, in %, the others absolute) with intervals; the
     cell's four numbers (``cell``: room, planning value, forecast value, shipped share, those
-    whose runs exist; :mod:`forehand.hrc.loop.room`); per planner the share of shifts where
+    whose runs exist; :mod:`forehand.hrc.bench.room`); per planner the share of shifts where
     the clairvoyant reference did at least as well (``clairvoyant_at_least``)."""
     out: dict = {"episodes": len(results), "planners": {}}
     for planner in columns(results):
@@ -285,7 +263,7 @@ def summary(results: Sequence[SeedResult]) -> dict:
                 row[f"{metric}_vs_reactive"] = (d.mean, d.low, d.high)
         out["planners"][planner] = row
     throughput = {name: values(results, name, "throughput") for name in columns(results)}
-    # the four numbers of the cell (forehand.hrc.loop.room): triples, the missing left out
+    # the four numbers of the cell (forehand.hrc.bench.room): triples, the missing left out
     numbers = room_numbers(throughput)
     out["cell"] = {k: v for k, v in numbers.items() if isinstance(v, tuple)}
     out["cell_small_room"] = numbers["small_room"]
@@ -469,7 +447,7 @@ def run_to_file(
     (``resume``) where it stopped. An existing file is never replaced unless resuming it or
     told to (``overwrite``); a resumed file must hold the same settings and sections.
 
-    ``executor`` (:mod:`forehand.hrc.loop.executors`; default: ``workers`` local processes)
+    ``executor`` (:mod:`forehand.hrc.bench.executors`; default: ``workers`` local processes)
     runs the shifts of every section as one pool of tasks, each result saved as it comes;
     shifts lost with a dead worker raise :class:`ShiftsLost` after the others are saved.
     ``extra``: more top-level fields of the document (a sweep's axes)."""

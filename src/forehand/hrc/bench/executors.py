@@ -1,7 +1,7 @@
 """Where the collaboration benchmark's shifts run: local processes, or tasks on a Ray cluster.
 
 A shift (one section's settings and one seed: every planner and reference on it, ``work``:
-:func:`~forehand.hrc.loop.collab.run_seed`) is the unit of work. An executor runs a list of them
+:func:`~forehand.hrc.bench.collab.run_seed`) is the unit of work. An executor runs a list of them
 and hands each result to ``on_result`` as it finishes, in whatever order they finish (the
 caller keeps its file in order), so a results file grows while the run goes on.
 
@@ -39,7 +39,7 @@ class Task:
     """One shift: ``section`` (a results file's section), its settings and the seed."""
 
     section: str
-    settings: Any  # forehand.hrc.loop.collab.BenchSettings
+    settings: Any  # forehand.hrc.bench.collab.BenchSettings
     seed: int
 
 

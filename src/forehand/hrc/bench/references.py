@@ -4,7 +4,7 @@ Each is simulated against the true shift (the same person, routine, workcell and
 planners' runs), and none is a policy a cell could run:
 
 - ``clairvoyant``: a rollout of the reactive planner on forks of the true simulation
-  (:mod:`forehand.hrc.loop.clairvoyant`): at least reactive on every shift by construction,
+  (:mod:`forehand.hrc.bench.clairvoyant`): at least reactive on every shift by construction,
   the room any planner has with this robot and these safety rules;
 - ``ghost``: the reactive planner with the supervisor and the person's hold-off turned off
   (:class:`~forehand.hrc.safety.ghost.GhostSupervisor`; the person neither holds off the arm
@@ -22,9 +22,9 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
+from forehand.hrc.bench.shift_metrics import ShiftMetrics, shift_metrics
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.shift import ShiftConfig, run_shift
-from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
+from forehand.hrc.scenario.shift import ShiftConfig, run_shift
 from forehand.hrc.sim.routine import RoutineBook
 
 CLAIRVOYANT, GHOST, NOISE_FLOOR = "clairvoyant", "ghost", "noise-floor"
@@ -86,11 +86,11 @@ def run_reference(
     """(metrics, a note on how it came about) of reference ``name`` on shift ``seed``.
     ``planners``: the planners' metrics on this shift (the noise floor reuses its planner's
     own run); ``noise``: the planner it reseeds (:func:`noise_planner`); ``clairvoyant``: its
-    :class:`~forehand.hrc.loop.clairvoyant.ClairvoyantConfig`."""
+    :class:`~forehand.hrc.bench.clairvoyant.ClairvoyantConfig`."""
     began = time.perf_counter()
     planners = planners or {}
     if name == CLAIRVOYANT:
-        from forehand.hrc.loop.clairvoyant import run_clairvoyant
+        from forehand.hrc.bench.clairvoyant import run_clairvoyant
 
         run, stats = run_clairvoyant(workcell, seed, config, clairvoyant, routines=routines)
         note = (f"{stats.choices} choices, {stats.forks} forks, {stats.completions} completions, "

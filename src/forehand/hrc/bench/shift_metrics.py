@@ -31,8 +31,8 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from forehand.hrc.loop.shift import ShiftRun
 from forehand.hrc.safety.causes import MOVING, cause_seconds
+from forehand.hrc.scenario.shift import ShiftRun
 from forehand.hrc.sim.worker import IDLE, WAITING, WORKING
 
 

@@ -2,13 +2,13 @@
 
 :func:`run_suite` generates episode ``seed`` for ``seed`` in ``range(first_seed, first_seed +
 episodes)`` (:func:`forehand.hrc.sim.people.generate_episode`), runs each planner on it
-(:func:`forehand.hrc.loop.run.run_episode`) and measures it (:mod:`forehand.hrc.loop.metrics`).
+(:func:`forehand.hrc.runtime.run.run_episode`) and measures it (:mod:`forehand.hrc.runtime.metrics`).
 The forecast-driven planners (proactive, paper) get their forecasts from a *forecast source*:
 
 * ``"perfect"``: the true hands at the FHP key times (:func:`perfect_forecast_fn`), which
   measures the planning side alone;
 * a :class:`~forehand.forecasting.predictor.Forecaster`: the learned forecaster on frames
-  rendered from the overhead camera in simulation time (:mod:`forehand.hrc.loop.forecast_sources`).
+  rendered from the overhead camera in simulation time (:mod:`forehand.hrc.scenario.forecast_sources`).
 
 With perfect forecasts the proactive planner's occupancy has no uncertainty growth (the future
 is known, as for the oracle); with a learned forecaster the growth matches the default
@@ -18,7 +18,6 @@ about 0.1 m on the table).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import statistics
 import time
@@ -31,18 +30,20 @@ import numpy as np
 from forehand.forecasting.forecast import HandForecast
 from forehand.hrc.cell.camera import Camera
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.metrics import EpisodeMetrics, interferences, person_wait_seconds
-from forehand.hrc.loop.run import EpisodeLog, oracle_truth, run_episode, true_future
-from forehand.hrc.loop.timing import TimeLedger
 from forehand.hrc.perception.hands import HandSourceConfig
 from forehand.hrc.planning.occupancy import OccupancyConfig
 from forehand.hrc.planning.planners import make_planner
+from forehand.hrc.runtime.metrics import EpisodeMetrics, interferences, person_wait_seconds
+from forehand.hrc.runtime.run import EpisodeLog, oracle_truth, run_episode, true_future
+from forehand.hrc.runtime.specs import LEARNED_OCCUPANCY
+from forehand.hrc.runtime.timing import TimeLedger
 from forehand.hrc.safety.supervisor import SafetyConfig
+from forehand.hrc.scenario.episode_frames import EpisodeFrames
+from forehand.hrc.scenario.forecast_sources import learned_forecast_fn
 from forehand.hrc.sim.people import HandEpisode, PeopleConfig, generate_episode
 
 PLANNER_NAMES = ("static", "reactive", "paper", "proactive", "oracle")
 PERFECT_OCCUPANCY = OccupancyConfig(uncertainty_growth=0.0)
-LEARNED_OCCUPANCY = OccupancyConfig(uncertainty_growth=0.05, max_growth=0.10)
 FORECAST_PLANNERS = ("proactive", "paper")
 
 
@@ -301,9 +302,6 @@ def _run_seed(job: _SeedJob, ledger: TimeLedger | None) -> _SeedResult:
     result = _SeedResult(job.seed, {}, [], {}, {}, episode if job.keep else None, {})
     learned = None
     if forecaster is not None and any(p in FORECAST_PLANNERS for p in job.planners):
-        from forehand.hrc.loop.episode_frames import EpisodeFrames
-        from forehand.hrc.loop.forecast_sources import learned_forecast_fn
-
         frames = EpisodeFrames(workcell, episode, ledger=ledger)  # rendered when sampled
         learned = CachedForecast(learned_forecast_fn(workcell, frames, forecaster))
     for name in job.planners:
@@ -343,10 +341,3 @@ def _run_seed(job: _SeedJob, ledger: TimeLedger | None) -> _SeedResult:
     if own:
         result.seconds = ledger.totals()
     return result
-
-
-def with_image_size(workcell: Workcell, size: tuple[int, int]) -> Workcell:
-    """``workcell`` with its camera's image resized to ``size`` (width, height), same pose and
-    field of view: the forecaster's frames, or a video's."""
-    camera = dataclasses.replace(workcell.camera, width=int(size[0]), height=int(size[1]))
-    return dataclasses.replace(workcell, camera=camera)

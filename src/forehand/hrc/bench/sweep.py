@@ -38,7 +38,7 @@ SPEED = (0.5, 2.0)  # the pace: beyond it the reach clip (reach_seconds) decides
 SERVICE = (0.0, 4.0)  # factor on the family's 0.5-5 s service times (0: instantaneous)
 WORKPIECES = (2, 8)  # the person's zone holds up to 8 pieces 0.10 m apart
 # The most workpieces the person's zone holds at a spacing (measured over 30 held-out seeds,
-# every kind; tests/hrc/loop/test_sweep.py builds them): the hint an error gives.
+# every kind; tests/hrc/bench/test_sweep.py builds them): the hint an error gives.
 ZONE_HOLDS = ((0.25, 4), (0.18, 5), (0.15, 6), (0.14, 7), (0.12, 8))
 
 AXES = {
@@ -85,7 +85,7 @@ class Cell:
             _within("workpieces", self.workpieces, *WORKPIECES)
 
     def apply(self, settings):
-        """``settings`` (a :class:`~forehand.hrc.loop.collab.BenchSettings`) in this cell."""
+        """``settings`` (a :class:`~forehand.hrc.bench.collab.BenchSettings`) in this cell."""
         used = [f.name for f in fields(self) if getattr(self, f.name) is not None]
         if settings.workcell is not None:
             family = [a for a in used if a in FAMILY_AXES]
@@ -210,7 +210,8 @@ def cell_numbers(section: dict, planner: str = SHIPPED) -> dict[str, tuple[float
     """
     summary = section.get("summary")
     if summary is None:
-        from forehand.hrc.loop.collab import section_results, summary as summarise
+        from forehand.hrc.bench.collab import section_results
+        from forehand.hrc.bench.collab import summary as summarise
 
         results = section_results(section)
         summary = summarise(results) if results else {"planners": {}}
@@ -235,7 +236,7 @@ MAP_NUMBERS = (
 def map_planner(document: dict) -> str:
     """The planner whose gain the map shows: the shipped one (:data:`SHIPPED`) where it ran,
     else the first planner of the run that is neither the baseline nor a reference."""
-    from forehand.hrc.loop.collab import BASELINE, HINDSIGHT
+    from forehand.hrc.bench.collab import BASELINE, HINDSIGHT
 
     planners = next(iter(document["sections"].values()))["settings"]["planners"]
     if SHIPPED in planners:

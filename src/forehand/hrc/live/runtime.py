@@ -1,7 +1,7 @@
 """The live cell: the simulation's loop over a camera, a hand detector and a robot, on a clock.
 
 :func:`run_live` wires the real interfaces around the same
-:func:`~forehand.hrc.loop.run.run_loop` the simulation runs:
+:func:`~forehand.hrc.runtime.run.run_loop` the simulation runs:
 
 * a capture thread (:class:`~forehand.hrc.live.capture.Capture`) stamps frames on the session
   clock into a ring buffer;
@@ -58,13 +58,13 @@ from forehand.hrc.live.latency_budget import (
     perception_latency_warning,
 )
 from forehand.hrc.live.stall_guard import StaleReportGuard
-from forehand.hrc.loop.clock import WallClock
-from forehand.hrc.loop.run import EpisodeLog, run_loop
 from forehand.hrc.perception.hands import HandReport
 from forehand.hrc.planning.contract import PlanDecision, PlanningState
-from forehand.hrc.safety.separation import SeparationConfig
+from forehand.hrc.runtime.clock import WallClock
+from forehand.hrc.runtime.run import EpisodeLog, run_loop
 from forehand.hrc.safety.modes import make_supervisor
-from forehand.hrc.tracks.record import tool_position
+from forehand.hrc.safety.separation import SeparationConfig
+from forehand.hrc.tracks.features import tool_position
 
 __all__ = ["LiveConfig", "LiveRun", "run_live", "live_planner", "LIVE_PLANNERS"]
 
@@ -199,8 +199,8 @@ class _RecordingPlanner:
 def live_planner(spec: str, workcell: Workcell, predict=None):
     """The planner of ``spec`` for a live run (``LIVE_PLANNERS``); ``predict``: the forecast
     worker's newest forecast, for ``proactive:track``."""
-    from forehand.hrc.loop.shift import is_track_forecaster, parse_planner
     from forehand.hrc.planning.registry import make_planner
+    from forehand.hrc.runtime.specs import is_track_forecaster, parse_planner
 
     name, arg = parse_planner(spec)
     if name in ("static", "reactive"):
@@ -281,7 +281,7 @@ def _check_latency(run: LiveRun, workcell: Workcell, config: LiveConfig, recorde
 
 
 def needs_forecaster(spec: str) -> bool:
-    from forehand.hrc.loop.shift import parse_planner
+    from forehand.hrc.runtime.specs import parse_planner
 
     return parse_planner(spec)[0] == "proactive"
 
@@ -315,7 +315,7 @@ def run_live(
 
     worker = None
     if needs_forecaster(planner):
-        from forehand.hrc.loop.shift import parse_planner, track_checkpoint
+        from forehand.hrc.runtime.specs import parse_planner, track_checkpoint
         from forehand.hrc.tracks.forecaster import TrackForecaster
 
         # Another camera than the one the network was trained with is accepted live: its

@@ -7,7 +7,7 @@ The forecaster's inputs are made as in the loop: an
 time order) with the tool's position then (from the newest ``/robot/state`` joints, as the live
 loop computes it; the home pose when the recording has no robot), a snapshot every
 ``every`` s from 1 s after the first report. Labels come from the same session after the fact
-(:func:`~forehand.hrc.tracks.record.label_snapshots`): the *truth* is the tracked palms on a
+(:func:`~forehand.hrc.tracks.labels.label_snapshots`): the *truth* is the tracked palms on a
 30 fps grid (the newest report at most 0.1 s old; a real session has nothing better), arrivals
 are the starts of the hands' dwells at workpieces, bins and the tray
 (:mod:`~forehand.hrc.recording.dwell`), occupancy follows from the truth as in simulation.
@@ -71,8 +71,8 @@ def track_arrays(reader: SessionReader, dwell: DwellConfig, every: float,
     """The shift file's arrays (the keys :func:`~forehand.hrc.tracks.record.record_shift`
     writes)."""
     from forehand.hrc.arm.ur10e import base_transform
-    from forehand.hrc.tracks.features import ObservationBuilder
-    from forehand.hrc.tracks.record import label_snapshots, shift_arrays, tool_position
+    from forehand.hrc.tracks.features import ObservationBuilder, tool_position
+    from forehand.hrc.tracks.labels import label_snapshots, shift_arrays
 
     workcell = reader.workcell
     reports = reader.hands()

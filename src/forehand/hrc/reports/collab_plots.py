@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forehand.hrc.loop.collab import BASELINE, section_results, summary
+from forehand.hrc.bench.collab import BASELINE, section_results, summary
 
 
 def sweep_points(document: dict) -> dict[str, list[tuple[float, float, float, float]]]:
@@ -171,11 +171,11 @@ def _save(fig, path: str | Path) -> Path:
 
 
 def plot_sweep_map(document: dict, path: str | Path) -> Path:
-    """A heat map per number of the sweep's map (:func:`forehand.hrc.loop.sweep.map_numbers`:
+    """A heat map per number of the sweep's map (:func:`forehand.hrc.bench.sweep.map_numbers`:
     room and shipped share where the references computed them, else the shipped planner's
     throughput gain over reactive): rows the first axis's values, columns the combinations of
     the others; each cell's mean and 95 % interval written in it."""
-    from forehand.hrc.loop.sweep import cell_numbers, map_numbers, map_planner
+    from forehand.hrc.bench.sweep import cell_numbers, map_numbers, map_planner
 
     plt = _pyplot()
     sweep = document["sweep"]
@@ -222,7 +222,7 @@ def plot_sweep_map(document: dict, path: str | Path) -> Path:
                       fontsize=7)  # fmt: skip
         ax.set_title(title, fontsize=9)
         fig.colorbar(image, ax=ax, shrink=0.8)
-    from forehand.hrc.loop.collab import split_of
+    from forehand.hrc.scenario.splits import split_of
 
     seeds = [s for section in document["sections"].values() for s in section["seeds"]]
     episodes = max(len(s["seeds"]) for s in document["sections"].values())

@@ -3,7 +3,7 @@
 First a short held-out shift of a person with a routine for static, reactive, and the
 proactive planner on the shipped track forecaster (``forehand/data/track_forecaster.pt``, made
 by ``scripts/train_track_forecaster.py``) and on knowable forecasts
-(:mod:`forehand.hrc.loop.demo_shifts`: ``shift_gantt.png``, ``shift_comparison.md`` and ``deviation_gain.png``, the benchmark's
+(:mod:`forehand.hrc.reports.demo_shifts`: ``shift_gantt.png``, ``shift_comparison.md`` and ``deviation_gain.png``, the benchmark's
 throughput gain over reactive against the deviation rate). Then the paper's scenario: the
 default workcell (4 workpieces, the paper's layout), seeded hand episodes, and the five
 planners (static, reactive, paper, proactive, oracle) under the same safety supervisor. The
@@ -25,7 +25,7 @@ checkpoint ships). The report folder holds:
 Rendering is what a demo on the CPU spends its time on, so only what is looked at is
 rendered: the frames the forecaster samples (8 of every 2 s window, at the 160 x 120 it was
 trained on, each episode once for all planners), the key frames and the video's frames,
-without shadows unless ``video_shadows`` (see :mod:`forehand.hrc.loop.report`).
+without shadows unless ``video_shadows`` (see :mod:`forehand.hrc.reports.report`).
 """
 
 from __future__ import annotations
@@ -39,18 +39,20 @@ import sys
 import time
 import warnings
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from forehand.hrc.bench.suite import PLANNER_NAMES, SuiteRun, run_suite, spawn_pool
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.metrics import aggregate, format_table
-from forehand.hrc.loop.suite import PLANNER_NAMES, SuiteRun, run_suite, with_image_size
-from forehand.hrc.loop.timing import TimeLedger, format_breakdown
 from forehand.hrc.planning.paper_mapping import PAPER_NUM_REGIONS
+from forehand.hrc.reports.demo_shifts import SubmittedShifts, run_shifts, write_shift_report
+from forehand.hrc.reports.report import episode_video, frames_at, gantt_png, keyframes_png
+from forehand.hrc.runtime.metrics import aggregate, format_table
+from forehand.hrc.runtime.specs import load_forecaster, parse_planner
+from forehand.hrc.runtime.timing import TimeLedger, format_breakdown
+from forehand.hrc.scenario.episode_frames import with_image_size
 
-DEFAULT_CHECKPOINT = "forecaster_sim_xxs.pt"
 TIME_PARTS = ("render", "forecast", "plan", "report")  # summary["time"], then "other"
 
 
@@ -58,7 +60,7 @@ TIME_PARTS = ("render", "forecast", "plan", "report")  # summary["time"], then "
 class DemoConfig:
     """What ``forehand demo`` runs (loadable from TOML, ``[demo]`` keys = these fields)."""
 
-    # A held-out shift of a person with a routine, per planner (forehand.hrc.loop.demo_shifts)
+    # A held-out shift of a person with a routine, per planner (forehand.hrc.reports.demo_shifts)
     shift_units: int = 4
     shift_planners: tuple[str, ...] = ("static", "reactive", "gate-first", "proactive:track",
                                        "proactive:knowable")  # fmt: skip
@@ -87,8 +89,6 @@ class DemoConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "planners", tuple(self.planners))
         object.__setattr__(self, "shift_planners", tuple(self.shift_planners))
-        from forehand.hrc.loop.shift import parse_planner
-
         for spec in self.shift_planners:
             parse_planner(spec)
         if not (isinstance(self.shift_units, int) and self.shift_units >= 1):
@@ -124,37 +124,6 @@ class DemoConfig:
             raise ValueError(
                 f"demo.torch_threads must be a whole number >= 1, got {self.torch_threads!r}"
             )
-
-
-def default_checkpoint() -> Path:
-    """Where the shipped default forecaster lies (it may be absent in a source checkout)."""
-    return Path(str(resources.files("forehand") / "data" / DEFAULT_CHECKPOINT))
-
-
-def load_forecaster(spec: str, threads: int | None = None):
-    """(forecaster or None for perfect forecasts, a description). ``spec``: "perfect",
-    "default" (the shipped checkpoint; perfect with a warning when it is absent) or a path
-    (FileNotFoundError / ValueError naming it when missing or not a matching checkpoint)."""
-    if spec == "perfect":
-        return None, "perfect forecasts (the true future at the key times)"
-    path = default_checkpoint() if spec == "default" else Path(spec)
-    if spec == "default" and not path.is_file():
-        warnings.warn(
-            f"no default forecaster at {path} (make it with `python "
-            "scripts/train_default_forecaster.py`); the demo uses perfect forecasts",
-            RuntimeWarning,
-            stacklevel=2,
-        )
-        return None, "perfect forecasts (no default forecaster shipped)"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: forecaster checkpoint not found")
-    import torch
-
-    from forehand.forecasting.predictor import Forecaster
-
-    if threads is not None:
-        torch.set_num_threads(threads)
-    return Forecaster.from_checkpoint(path, device="cpu"), f"learned forecaster {path.name}"
 
 
 def _prepare(out: Path, overwrite: bool) -> None:
@@ -197,9 +166,6 @@ def run_demo(
     video_frames = int(config.video_seconds * config.video_fps)
     bar = tqdm(total=total + video_frames + 1, desc="forehand demo", unit="step",
                disable=not progress, file=sys.stderr)  # fmt: skip
-    from forehand.hrc.loop.demo_shifts import SubmittedShifts, run_shifts, write_shift_report
-    from forehand.hrc.loop.suite import spawn_pool
-
     suite_args = dict(
         episodes=config.episodes, seconds=config.seconds, first_seed=config.first_seed,
         planners=config.planners, forecaster=forecaster, keep=[config.first_seed],
@@ -339,8 +305,6 @@ def _write_tables(out: Path, run: SuiteRun, summary: dict, table: str) -> None:
 
 
 def _write_pictures(out: Path, run, workcell, config: DemoConfig, bar, ledger, pool=None) -> None:
-    from forehand.hrc.loop.report import episode_video, gantt_png
-
     seed = run.seeds[0]
     episode = run.episodes[seed]
     for name in run.planners:
@@ -359,8 +323,6 @@ def _write_pictures(out: Path, run, workcell, config: DemoConfig, bar, ledger, p
 
 def _keyframes(path, workcell, episode, log, history, config, ledger) -> None:
     """Key-frame panels at planning instants spread over the episode (those with a forecast)."""
-    from forehand.hrc.loop.report import frames_at, keyframes_png
-
     end = min(config.video_seconds, episode.num_frames / episode.fps)
     usable = [(t, f) for t, f in history if f is not None and t < end]
     if not usable:

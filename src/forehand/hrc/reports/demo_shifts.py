@@ -1,7 +1,7 @@
 """The demo's shifts: one short held-out shift of a person with a routine, per planner.
 
 Every planner works the same held-out shift (the same workcell of the layout family, person,
-routine and units; :mod:`forehand.hrc.loop.collab`), in the cell's safety mode (pfl unless
+routine and units; :mod:`forehand.hrc.bench.collab`), in the cell's safety mode (pfl unless
 told otherwise), and the demo writes what a reader looks at first: ``shift_gantt.png`` (the
 person's steps, the robot's inspections and pauses, one band per planner),
 ``shift_comparison.md`` (the shift's metrics per planner) and ``safety_mode_gain.png``, the
@@ -20,11 +20,11 @@ from concurrent.futures import Executor
 from importlib import resources
 from pathlib import Path
 
+from forehand.hrc.bench.shift_metrics import ShiftMetrics, shift_metrics
+from forehand.hrc.bench.suite import spawn_pool
 from forehand.hrc.cell.layouts import describe_layout, make_layout
-from forehand.hrc.loop.collab import split_seeds
-from forehand.hrc.loop.shift import ShiftConfig, ShiftRun, run_shift
-from forehand.hrc.loop.shift_metrics import ShiftMetrics, shift_metrics
-from forehand.hrc.loop.suite import spawn_pool
+from forehand.hrc.scenario.shift import ShiftConfig, ShiftRun, run_shift
+from forehand.hrc.scenario.splits import split_seeds
 
 DEMO_PLANNERS = ("static", "reactive", "gate-first", "proactive:track", "proactive:knowable")
 MODES_FILE = "real_cells_summary.json"
@@ -105,7 +105,7 @@ def comparison(seed: int, metrics: dict[str, ShiftMetrics], mode: str = "pfl") -
 
 def write_shift_report(out: Path, seed: int, runs: dict[str, ShiftRun]) -> dict:
     """``shift_gantt.png``, ``shift_comparison.md``, ``safety_mode_gain.png``; the metrics."""
-    from forehand.hrc.loop.collab_plots import plot_gantt, plot_mode_gains
+    from forehand.hrc.reports.collab_plots import plot_gantt, plot_mode_gains
 
     metrics = {name: shift_metrics(run) for name, run in runs.items()}
     longest = max(run.log.times[-1] for run in runs.values())

@@ -29,12 +29,12 @@ import numpy as np
 from forehand.forecasting.forecast import HandForecast
 from forehand.hrc.cell.camera import Camera
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.episode_frames import EpisodeFrames
+from forehand.hrc.runtime.run import EpisodeLog, true_future
+from forehand.hrc.runtime.timing import TimeLedger
+from forehand.hrc.scenario.episode_frames import EpisodeFrames
 
 # Forecasts are table points, drawn at palm height.
-from forehand.hrc.loop.forecast_sources import PALM_HEIGHT
-from forehand.hrc.loop.run import EpisodeLog, true_future
-from forehand.hrc.loop.timing import TimeLedger
+from forehand.hrc.scenario.forecast_sources import PALM_HEIGHT
 from forehand.hrc.sim.people import HandEpisode
 
 TRUE_RGB = (40, 200, 60)

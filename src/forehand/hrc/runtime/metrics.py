@@ -52,7 +52,7 @@ class EpisodeMetrics:
 def as_visit(visit: Any) -> Visit:
     """``(workpiece, arrival, start, end)`` from a tuple or an object with those attributes.
 
-    The executor's :class:`~forehand.hrc.loop.run.Visit` calls the start ``service_start``.
+    The executor's :class:`~forehand.hrc.runtime.run.Visit` calls the start ``service_start``.
     """
     if hasattr(visit, "workpiece"):
         start = visit.service_start if hasattr(visit, "service_start") else visit.start

@@ -2,7 +2,7 @@
 
 :func:`run_loop` drives only interfaces: a :class:`~forehand.hrc.arm.robot.Robot` (observe /
 send), a :class:`~forehand.hrc.perception.hands.HandSource` (hands as perception reports them),
-a :class:`~forehand.hrc.loop.clock.Clock`, a planner and an optional forecaster; the same code
+a :class:`~forehand.hrc.runtime.clock.Clock`, a planner and an optional forecaster; the same code
 drives the simulated arm in simulation time and a real one in wall-clock time.
 :func:`run_episode` is the simulation's wiring: a simulated UR10e, a simulated tracker reporting
 a :class:`~forehand.hrc.sim.people.HandEpisode`'s hands (with noise, latency, dropouts and
@@ -57,10 +57,10 @@ from forehand.hrc.arm.robot import (
 from forehand.hrc.arm.travel import robot_poses
 from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.clock import Clock
-from forehand.hrc.loop.jobs import Jobs, job_view
 from forehand.hrc.perception.hands import HandReport, HandSource, HandSourceConfig
 from forehand.hrc.planning.contract import PlanDecision, Planner, PlanningState
+from forehand.hrc.runtime.clock import Clock
+from forehand.hrc.runtime.jobs import Jobs, job_view
 from forehand.hrc.safety.causes import CAUSES, PHASES, phase_code
 from forehand.hrc.safety.modes import make_supervisor
 from forehand.hrc.safety.separation import SeparationConfig
@@ -396,7 +396,7 @@ def run_loop(
 ) -> EpisodeLog:
     """Run the loop until the robot is home after its last visit or ``max_seconds``.
 
-    ``jobs``: the job stream (:class:`~forehand.hrc.loop.jobs.Jobs`); the robot inspects the
+    ``jobs``: the job stream (:class:`~forehand.hrc.runtime.jobs.Jobs`); the robot inspects the
     workpieces it releases, each once per release, parks at home while none waits, and finishes
     when the stream is finished. Without it every workpiece is inspected once.
     ``on_step(t)`` is called at the start of every step (``t`` in seconds since the start),
@@ -446,7 +446,7 @@ class LoopRun:
     to the next one and returns its planning state (None at the end), :meth:`decide` takes the
     decision and goes on. Between the two the whole run is plain data (the simulation's
     callbacks are bound methods), so ``copy.deepcopy`` forks it: the clairvoyant reference
-    tries decisions on copies (:mod:`forehand.hrc.loop.clairvoyant`)."""
+    tries decisions on copies (:mod:`forehand.hrc.bench.clairvoyant`)."""
 
     COLUMNS = ("times", "q", "qd", "paused", "stopping", "target", "hands", "distance",
                "target_distance", "required", "cause", "phase", "speed")  # fmt: skip

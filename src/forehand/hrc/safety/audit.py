@@ -37,11 +37,11 @@ import numpy as np
 from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.safety.separation import (
+    SeparationConfig,
     closest_point_velocity,
     protective_distance,
     stopping_time,
 )
-from forehand.hrc.safety.separation import SeparationConfig
 from forehand.hrc.safety.supervisor import MOVING_SPEED, SafetySupervisor, arm_segments
 
 
@@ -67,7 +67,7 @@ class SeparationAudit:
 def separation_audit(
     workcell: Workcell, log, true_hands: np.ndarray, supervisor
 ) -> SeparationAudit:
-    """Audit an :class:`~forehand.hrc.loop.run.EpisodeLog` (``q``, ``qd``, ``stopping``,
+    """Audit an :class:`~forehand.hrc.runtime.run.EpisodeLog` (``q``, ``qd``, ``stopping``,
     ``dt``) against ``true_hands`` (N, 2, 3), NaN rows for hands not there (hand speeds from
     their differences over the last 0.1 s)."""
     sep, refine = audit_model(supervisor)

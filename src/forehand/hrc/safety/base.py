@@ -1,6 +1,6 @@
 """What the PFL and SSM supervisors share: the loop's API, the counters, the functional rule.
 
-The loop (:func:`~forehand.hrc.loop.run.run_loop`) calls ``update(time, q, target, hands, qd,
+The loop (:func:`~forehand.hrc.runtime.run.run_loop`) calls ``update(time, q, target, hands, qd,
 speed_fraction, move_qd=..., true_hands=...)`` every check and reads ``speed_fraction``,
 ``last_cause`` (:mod:`forehand.hrc.safety.causes`), ``last_distance``, ``last_required``,
 ``last_target_distance``; the counters are ``safety_stops`` (pause onsets), ``paused_seconds``,

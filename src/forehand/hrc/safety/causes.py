@@ -27,7 +27,7 @@ NONE, FUNCTIONAL, DISTANCE, LOST_HAND, CONTACT_RESET, REDUCED_SPEED = range(len(
 PHASES = ("idle", "moving", "dwelling")
 IDLE, MOVING, DWELLING = range(len(PHASES))
 
-# the loop's phases (forehand.hrc.loop.run._Loop.phase) as the accounting's
+# the loop's phases (forehand.hrc.runtime.run._Loop.phase) as the accounting's
 LOOP_PHASES = {"moving": MOVING, "homing": MOVING, "parking": MOVING, "dwelling": DWELLING}
 
 

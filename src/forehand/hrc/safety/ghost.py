@@ -2,7 +2,7 @@
 
 The ``ghost`` reference of the collaboration benchmark asks what a cell would do if safety
 cost nothing: with this supervisor (and a person who does not hold off the arm,
-:func:`~forehand.hrc.loop.shift.prepare_shift`'s ``ghost``) the run has neither pauses nor
+:func:`~forehand.hrc.scenario.shift.prepare_shift`'s ``ghost``) the run has neither pauses nor
 slow-downs. It still measures the reported hand-to-arm distance, so the run's separation
 audit counts what such a cell would violate.
 """

@@ -18,7 +18,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.timing import TimeLedger
+from forehand.hrc.runtime.timing import TimeLedger
 from forehand.hrc.sim.people import CueConfig, HandEpisode, cue_schedule
 
 
@@ -166,3 +166,10 @@ class EpisodeFrames:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def with_image_size(workcell: Workcell, size: tuple[int, int]) -> Workcell:
+    """``workcell`` with its camera's image resized to ``size`` (width, height), same pose and
+    field of view: the forecaster's frames, or a video's."""
+    camera = dataclasses.replace(workcell.camera, width=int(size[0]), height=int(size[1]))
+    return dataclasses.replace(workcell, camera=camera)

@@ -3,7 +3,7 @@
 The executor asks ``forecast_fn(time)`` at every planning instant. Here that hands the
 forecaster the last 2 s of overhead frames ending at ``time`` and fills the forecast's
 table-plane positions from its pixels through the calibrated camera. The frames are an
-:class:`~forehand.hrc.loop.episode_frames.EpisodeFrames` (rendered in simulation time, robot
+:class:`~forehand.hrc.scenario.episode_frames.EpisodeFrames` (rendered in simulation time, robot
 included when a joint path is given) or an array of every frame (:func:`render_episode`).
 
 Only the frames the forecaster samples from the window are taken from the frames
@@ -114,7 +114,7 @@ def learned_forecast_fn(
     palm_height: float = PALM_HEIGHT,
 ) -> LearnedForecast:
     """``forecast_fn`` for the executor from ``frames`` (a (T, H, W, 3) array or an
-    :class:`~forehand.hrc.loop.episode_frames.EpisodeFrames`) and a ``Forecaster``.
+    :class:`~forehand.hrc.scenario.episode_frames.EpisodeFrames`) and a ``Forecaster``.
 
     Before 2 s of frames exist there is nothing to forecast from (None: the planners fall back
     to what they see now). Pixels the camera cannot back-project stay NaN in ``positions_m``.

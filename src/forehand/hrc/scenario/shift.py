@@ -1,6 +1,6 @@
 """A shift in simulation: a person with a routine, a job stream, the robot and a planner.
 
-:func:`run_shift` wires the loop (:func:`~forehand.hrc.loop.run.run_loop`) to the simulated
+:func:`run_shift` wires the loop (:func:`~forehand.hrc.runtime.run.run_loop`) to the simulated
 world: a :class:`~forehand.hrc.sim.worker.Worker` who works through ``units`` units and reacts
 to the arm, its :class:`~forehand.hrc.sim.worker.JobBoard` as the loop's job stream, the
 simulated tracker reporting the person's hands (noise, latency, dropouts, occlusion by the arm)
@@ -9,8 +9,9 @@ forecaster has history); loop time 0 is the robot's start. Every planner on a se
 same person, routine, workcell and units (:mod:`forehand.hrc.sim.worker` draws a unit's
 randomness from the unit alone).
 
-Planner specs (:func:`parse_planner`): ``static``, ``reactive``, ``proactive:FORECAST`` (the
-proactive planner on dense forecast tracks, :mod:`forehand.hrc.loop.shift_forecasts`) and
+Planner specs (:func:`~forehand.hrc.runtime.specs.parse_planner`, forecasters resolved
+there): ``static``, ``reactive``, ``proactive:FORECAST`` (the
+proactive planner on dense forecast tracks, :mod:`forehand.hrc.scenario.shift_forecasts`) and
 ``priority:RULE[+DELAYs]`` (the hindsight reference's candidate policies; ``fifo``, ``tour`` and
 ``gate`` run from the spec alone, ``gate-first`` = ``priority:gate``, the fixed baseline that
 serves the inspection the person waits for first);
@@ -19,7 +20,7 @@ serves the inspection the person waits for first);
 (:mod:`forehand.hrc.tracks`: the hand source's reports and the work as the cell knows it, no
 rendering); ``proactive:video`` (or ``default``) / ``proactive:CKPT.pt``: the proactive planner
 on the video forecaster, reading the shift's overhead frames
-(:mod:`forehand.hrc.loop.shift_frames`, rendered at 160 x 120 from what has happened: the
+(:mod:`forehand.hrc.scenario.shift_frames`, rendered at 160 x 120 from what has happened: the
 person's hands and the arm where it was).
 """
 
@@ -33,18 +34,26 @@ import numpy as np
 
 from forehand.hrc.arm.ur10e import base_transform
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.run import EpisodeLog
-from forehand.hrc.loop.shift_forecasts import FORECASTS, make_forecast
 from forehand.hrc.perception.hands import HandSourceConfig
+from forehand.hrc.runtime.clock import SimulatedClock
+from forehand.hrc.runtime.run import EpisodeLog, LoopRun, drive
+from forehand.hrc.runtime.specs import (
+    LEARNED_OCCUPANCY,
+    STATE_RULES,
+    VIDEO_FRAME,
+    is_track_forecaster,
+    is_video_forecaster,
+    parse_planner,
+    track_forecaster,
+    video_forecaster,
+)
 from forehand.hrc.safety.separation import SeparationConfig
 from forehand.hrc.safety.supervisor import SafetyConfig
+from forehand.hrc.scenario.episode_frames import with_image_size
+from forehand.hrc.scenario.shift_forecasts import make_forecast
+from forehand.hrc.scenario.shift_frames import ShiftFrames, video_forecast
 from forehand.hrc.sim.routine import RoutineBook
 from forehand.hrc.sim.worker import JobBoard, Person, PersonConfig, Worker, draw_person
-
-BASE_PLANNERS = ("static", "reactive", "gate-first")
-# Priority rules that need nothing but the planning state: buildable from their spec alone.
-STATE_RULES = ("fifo", "tour", "gate")
-VIDEO_FRAME = (160, 120)  # the shipped forecaster's camera size (as forehand demo renders)
 
 
 @dataclass(frozen=True)
@@ -67,100 +76,6 @@ class ShiftConfig:
                 name != "warmup_seconds" and value == 0
             ):
                 raise ValueError(f"shift.{name} must be finite and positive, got {value}")
-
-
-def parse_planner(spec: str) -> tuple[str, str | None]:
-    """``"proactive:routine"`` -> ``("proactive", "routine")``; ValueError naming the spec."""
-    name, _, arg = spec.partition(":")
-    if name == "gate-first" and not arg:  # the fixed baseline of the cell's work
-        return "priority", "gate"
-    if name in BASE_PLANNERS and not arg:
-        return name, None
-    if name == "proactive":
-        if arg not in FORECASTS and not is_video_forecaster(arg) and not is_track_forecaster(arg):
-            raise ValueError(
-                f"planner {spec!r}: proactive needs a forecast, one of {', '.join(FORECASTS)}, "
-                f"'track' (the shipped track forecaster), 'video' (the shipped video "
-                f"forecaster) or a checkpoint .pt (e.g. proactive:track)"
-            )
-        return name, arg
-    if name == "priority" and arg:
-        return name, arg
-    raise ValueError(
-        f"unknown planner {spec!r}; known: static, reactive, gate-first, priority:RULE, "
-        f"proactive:FORECAST ({', '.join(FORECASTS)})"
-    )
-
-
-def is_track_forecaster(arg: str) -> bool:
-    """``track`` (the shipped checkpoint) or a track forecaster's checkpoint file."""
-    if arg == "track":
-        return True
-    return arg.endswith(".pt") and _checkpoint_kind(arg) == "track"
-
-
-def is_video_forecaster(arg: str) -> bool:
-    """``video``/``default`` (the shipped checkpoint) or a video forecaster's checkpoint."""
-    if arg in ("default", "video"):
-        return True
-    return arg.endswith(".pt") and _checkpoint_kind(arg) != "track"
-
-
-_KINDS: dict[str, str] = {}
-
-
-def _checkpoint_kind(path: str) -> str:
-    """"track" or "video" (a file that cannot be read counts as video: its loader says why)."""
-    if path not in _KINDS:
-        from forehand.forecasting.checkpoint import load_weights
-        from forehand.forecasting.track_train import CHECKPOINT_KIND
-
-        try:
-            state = load_weights(path)
-            kind = "track" if isinstance(state, dict) and state.get("kind") == CHECKPOINT_KIND else "video"
-        except (OSError, ValueError):
-            kind = "video"
-        _KINDS[path] = kind
-    return _KINDS[path]
-
-
-def track_checkpoint(arg: str) -> str:
-    """The checkpoint file of a track forecaster spec."""
-    if arg == "track":
-        from forehand.hrc.tracks.forecaster import DEFAULT_TRACK_CHECKPOINT
-
-        if not DEFAULT_TRACK_CHECKPOINT.is_file():
-            raise FileNotFoundError(f"{DEFAULT_TRACK_CHECKPOINT}: no track forecaster ships "
-                                    "with this install")  # fmt: skip
-        return str(DEFAULT_TRACK_CHECKPOINT)
-    return arg
-
-
-_FORECASTERS: dict[str, object] = {}  # loaded once per process
-
-
-def _video_forecaster(arg: str):
-    if arg not in _FORECASTERS:
-        from forehand.hrc.loop.demo import load_forecaster
-
-        forecaster, _ = load_forecaster("default" if arg == "video" else arg, threads=1)
-        if forecaster is None:
-            raise FileNotFoundError("no default forecaster ships with this install")
-        _FORECASTERS[arg] = forecaster
-    return _FORECASTERS[arg]
-
-
-_TRACK_MODELS: dict[str, object] = {}  # loaded once per process
-
-
-def _track_forecaster(path: str, workcell: Workcell):
-    """A TrackForecaster for ``workcell`` sharing one loaded network per checkpoint."""
-    from forehand.hrc.tracks.forecaster import TrackForecaster
-
-    if path not in _TRACK_MODELS:
-        _TRACK_MODELS[path] = TrackForecaster(path, workcell)
-    shared = _TRACK_MODELS[path]
-    return shared.for_workcell(workcell)
 
 
 class _Jobs:
@@ -227,8 +142,6 @@ def run_shift(
     strict mode's settings (and ``safety``'s approach distance, hysteresis and hand radius in
     every mode). The PFL mode senses contacts on the person's true hands. ``ghost`` and
     ``planner_seed``: :func:`prepare_shift`."""
-    from forehand.hrc.loop.run import drive
-
     shift = prepare_shift(
         workcell, seed, planner, config, person=person, routines=routines, safety=safety,
         separation=separation, planner_factory=planner_factory, observer=observer,
@@ -275,7 +188,7 @@ class _World:
 
 @dataclass
 class ShiftSim:
-    """A shift set up and not yet run: the loop's :class:`~forehand.hrc.loop.run.LoopRun` and
+    """A shift set up and not yet run: the loop's :class:`~forehand.hrc.runtime.run.LoopRun` and
     what :func:`finish_shift` measures afterwards. Everything in it is plain data, so
     ``copy.deepcopy`` forks the whole simulation (person, robot, tracker, supervisor, planner,
     random states)."""
@@ -307,18 +220,15 @@ def prepare_shift(
     ghost: bool = False,
     planner_seed: int | None = None,
 ) -> ShiftSim:
-    """:func:`run_shift`'s shift, set up to run (``forehand.hrc.loop.run.drive(sim.run)``).
+    """:func:`run_shift`'s shift, set up to run (``forehand.hrc.runtime.run.drive(sim.run)``).
 
     ``ghost``: the arm never slows or stops for hands
     (:class:`~forehand.hrc.safety.ghost.GhostSupervisor`) and the person neither holds off
     the arm nor makes room for it: the ghost reference. ``planner_seed`` replaces the seed in
     the planner's settings (its sequencer's random starts; the noise-floor reference)."""
     from forehand.hrc.arm.robot import SimulatedUR10e
-    from forehand.hrc.loop.run import LoopRun
     from forehand.hrc.perception.hands import SimulatedHandSource
     from forehand.hrc.safety.modes import make_supervisor, with_safety_mode
-
-    from .clock import SimulatedClock
 
     workcell = with_safety_mode(workcell, safety_mode)
     config = config or ShiftConfig()
@@ -415,21 +325,18 @@ def _build(spec, workcell, worker, board, history, warm, safety, arm_path):
         return make_planner("reactive", workcell, safety=safety), None, None, None
     if name == "proactive" and is_track_forecaster(arg):
         from forehand.hrc.planning.probabilistic import ProbabilisticPlanner
-        from forehand.hrc.tracks.forecaster import LiveTrackForecast
-        from forehand.hrc.tracks.record import ShiftObserver
+        from forehand.hrc.scenario.track_observer import ShiftObserver  # torch
+        from forehand.hrc.tracks.forecaster import LiveTrackForecast  # torch
 
-        forecaster = _track_forecaster(track_checkpoint(arg), workcell)
+        forecaster = track_forecaster(arg, workcell)
         observer = ShiftObserver(forecaster.history_seconds)
         live = LiveTrackForecast(forecaster, observer)
         planner = ProbabilisticPlanner(workcell, predict=live, safety=safety)
         return planner, None, None, observer
     if name == "proactive" and is_video_forecaster(arg):
-        from forehand.hrc.loop.shift_frames import ShiftFrames, video_forecast
-        from forehand.hrc.loop.suite import LEARNED_OCCUPANCY, with_image_size
-
         cell = with_image_size(workcell, VIDEO_FRAME)
         frames = ShiftFrames(cell, worker, arm_path, warm)
-        forecast_fn = video_forecast(cell, frames, _video_forecaster(arg), warm / worker.fps)
+        forecast_fn = video_forecast(cell, frames, video_forecaster(arg), warm / worker.fps)
         planner = make_planner("proactive", cell, config=LEARNED_OCCUPANCY, safety=safety)
         return planner, forecast_fn, frames, None
     if name == "proactive":

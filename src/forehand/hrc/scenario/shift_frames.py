@@ -17,8 +17,9 @@ import math
 import numpy as np
 
 from forehand.hrc.cell.workcell import Workcell
-from forehand.hrc.loop.episode_frames import LentScene
-from forehand.hrc.loop.timing import TimeLedger
+from forehand.hrc.runtime.timing import TimeLedger
+from forehand.hrc.scenario.episode_frames import LentScene
+from forehand.hrc.scenario.forecast_sources import learned_forecast_fn
 from forehand.hrc.sim.people import CueConfig, HandEpisode, shoulders
 from forehand.hrc.sim.worker import Worker
 
@@ -88,8 +89,6 @@ class ShiftFrames:
 def video_forecast(workcell: Workcell, frames: ShiftFrames, forecaster, warmup: float):
     """``forecast_fn(t)`` for the loop (``t`` loop seconds): the forecaster on the shift's
     frames up to ``t``, its forecast stamped in loop time."""
-    from forehand.hrc.loop.forecast_sources import learned_forecast_fn
-
     learned = learned_forecast_fn(workcell, frames, forecaster, fps=frames.worker.fps)
 
     def forecast(t: float):

@@ -14,7 +14,7 @@ workpiece the hand will touch lights up in that hand's colour (cyan left, magent
 the future the FHP samples ask for cannot be seen in their 2 s of video and a model trained on
 them learns no more than that hands mostly stay put. :func:`render_frames` applies it, so the
 export, :func:`~forehand.hrc.sim.replay.replay_episode` and the planning loop's
-:func:`~forehand.hrc.loop.forecast_sources.render_episode` show the same lights for the same episode.
+:func:`~forehand.hrc.scenario.forecast_sources.render_episode` show the same lights for the same episode.
 
 Layout under ``out_dir`` (``annotations/`` is written last, so its presence means complete):
 

@@ -8,7 +8,7 @@ routine baseline):
   key frame too; the truth projected at its true height, forecasts at the hand's last seen
   height. Baselines: *no motion* (the hand stays where it was last seen), *constant velocity*
   (the tracked velocity over 0.3 s for up to 1 s, then stays) and the *routine* model (the
-  next-step model of the routine, :mod:`forehand.hrc.loop.shift_forecasts`). The baselines'
+  next-step model of the routine, :mod:`forehand.hrc.scenario.shift_forecasts`). The baselines'
   contact point is taken at the true contact time (which favours them); the forecaster's at
   the contact time it predicts.
 - **Occupancy**: Brier score of the per-workpiece 0.25 s bins to 8 s, against the base rate
@@ -29,7 +29,7 @@ import numpy as np
 from forehand.forecasting.track_model import GRID, KEY_SECONDS, MAX_CONTACT, OCCUPANCY_BIN
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
 from forehand.hrc.tracks.features import TrackObservation
-from forehand.hrc.tracks.record import occupied_frames
+from forehand.hrc.tracks.labels import occupied_frames
 
 CV_SECONDS = 1.0
 METHODS = ("track", "no-motion", "constant-velocity", "routine")

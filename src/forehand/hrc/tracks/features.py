@@ -42,10 +42,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from forehand.forecasting.track_train import FEATURE_VERSION
+from forehand.hrc.arm.ur10e import forward_kinematics
 from forehand.hrc.cell.layouts import bin_positions
 from forehand.hrc.cell.person import SHOULDER_BEHIND_EDGE
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.perception.hands import HandReport
+from forehand.hrc.safety.supervisor import TOOL_LENGTH
 from forehand.hrc.tracks.work_state import PLACES, WorkState
 
 HISTORY_FEATURES, CONTEXT_FEATURES, WORKPIECE_FEATURES = 18, 26, 13
@@ -206,3 +208,9 @@ class ObservationBuilder:
             if old:
                 f[:, 12] = d - np.linalg.norm(self.centres - old[-1][:2], axis=1)
         return f
+
+
+def tool_position(q: np.ndarray, base: np.ndarray) -> np.ndarray:
+    """(3,) world position of the inspection tool's tip at joints ``q``."""
+    flange = forward_kinematics(np.asarray(q, dtype=np.float64), base)
+    return flange[:3, 3] + TOOL_LENGTH * flange[:3, 2]

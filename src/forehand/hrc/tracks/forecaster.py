@@ -184,7 +184,7 @@ class PlannerForecast:
 
 class LiveTrackForecast:
     """The track forecaster fed by a running shift: ``observer`` (a
-    :class:`~forehand.hrc.tracks.record.ShiftObserver` registered with the shift) keeps the
+    :class:`~forehand.hrc.scenario.track_observer.ShiftObserver` registered with the shift) keeps the
     history; calling it at ``now`` forecasts from what has been observed up to now."""
 
     def __init__(self, forecaster: TrackForecaster, observer) -> None:

@@ -2,7 +2,7 @@
 
 The shift files of ``data`` are split by seed: every tenth shift (seed % 10 == 9) validates
 (picks the best epoch), the rest train. Held-out seeds (>= 1 000 000) are refused: they are for
-reporting only (:func:`~forehand.hrc.loop.collab.check_purpose`).
+reporting only (:func:`~forehand.hrc.scenario.splits.check_purpose`).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def train_from_folder(data, out, config=None, resume: bool = False, progress: bo
     its model settings."""
     from forehand.forecasting.track_data import load_records, training_tensors
     from forehand.forecasting.track_train import TrackTrainConfig, cell_record, train_tracks
-    from forehand.hrc.loop.collab import check_purpose
+    from forehand.hrc.scenario.splits import check_purpose
     from forehand.hrc.tracks.forecaster import camera_record, table_size
 
     config = config or TrackTrainConfig()
@@ -60,7 +60,7 @@ def train_from_folder(data, out, config=None, resume: bool = False, progress: bo
 
         from forehand.forecasting.track_model import TrackModelConfig
         from forehand.forecasting.track_train import load_track_checkpoint
-        from forehand.hrc.loop.shift import track_checkpoint
+        from forehand.hrc.runtime.specs import track_checkpoint
 
         _, start = load_track_checkpoint(track_checkpoint(str(init)))
         config = dataclasses.replace(config, model=TrackModelConfig(**start["model_config"]))
