@@ -27,7 +27,7 @@ def forecast_seconds(checkpoint: str, data: Path, repeats: int = 200) -> float:
     from forehand.hrc.cell.layouts import make_layout
     from forehand.hrc.tracks.evaluate import observations_of
     from forehand.hrc.tracks.forecaster import TrackForecaster
-    from forehand.hrc.tracks.train import shift_files
+    from forehand.hrc.tracks.labels import shift_files
 
     seed, path = next(iter(sorted(shift_files(data).items())))
     cell = make_layout(seed)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
+from forehand.hrc.bench.clairvoyant import run_clairvoyant
 from forehand.hrc.bench.shift_metrics import ShiftMetrics, shift_metrics
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.scenario.shift import ShiftConfig, run_shift
@@ -90,8 +91,6 @@ def run_reference(
     began = time.perf_counter()
     planners = planners or {}
     if name == CLAIRVOYANT:
-        from forehand.hrc.bench.clairvoyant import run_clairvoyant
-
         run, stats = run_clairvoyant(workcell, seed, config, clairvoyant, routines=routines)
         note = (f"{stats.choices} choices, {stats.forks} forks, {stats.completions} completions, "
                 f"{stats.switches} switches from the base policy")  # fmt: skip

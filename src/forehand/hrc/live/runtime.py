@@ -62,6 +62,7 @@ from forehand.hrc.perception.hands import HandReport
 from forehand.hrc.planning.contract import PlanDecision, PlanningState
 from forehand.hrc.runtime.clock import WallClock
 from forehand.hrc.runtime.run import EpisodeLog, run_loop
+from forehand.hrc.runtime.specs import is_track_forecaster, parse_planner
 from forehand.hrc.safety.modes import make_supervisor
 from forehand.hrc.safety.separation import SeparationConfig
 from forehand.hrc.tracks.features import tool_position
@@ -200,7 +201,6 @@ def live_planner(spec: str, workcell: Workcell, predict=None):
     """The planner of ``spec`` for a live run (``LIVE_PLANNERS``); ``predict``: the forecast
     worker's newest forecast, for ``proactive:track``."""
     from forehand.hrc.planning.registry import make_planner
-    from forehand.hrc.runtime.specs import is_track_forecaster, parse_planner
 
     name, arg = parse_planner(spec)
     if name in ("static", "reactive"):
@@ -281,8 +281,6 @@ def _check_latency(run: LiveRun, workcell: Workcell, config: LiveConfig, recorde
 
 
 def needs_forecaster(spec: str) -> bool:
-    from forehand.hrc.runtime.specs import parse_planner
-
     return parse_planner(spec)[0] == "proactive"
 
 

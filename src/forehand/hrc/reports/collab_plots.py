@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from forehand.hrc.bench.collab import BASELINE, section_results, summary
+from forehand.hrc.bench.sweep import cell_numbers, map_numbers, map_planner
+from forehand.hrc.scenario.splits import split_of
 
 
 def sweep_points(document: dict) -> dict[str, list[tuple[float, float, float, float]]]:
@@ -175,8 +177,6 @@ def plot_sweep_map(document: dict, path: str | Path) -> Path:
     room and shipped share where the references computed them, else the shipped planner's
     throughput gain over reactive): rows the first axis's values, columns the combinations of
     the others; each cell's mean and 95 % interval written in it."""
-    from forehand.hrc.bench.sweep import cell_numbers, map_numbers, map_planner
-
     plt = _pyplot()
     sweep = document["sweep"]
     axes = list(sweep["axes"])
@@ -222,8 +222,6 @@ def plot_sweep_map(document: dict, path: str | Path) -> Path:
                       fontsize=7)  # fmt: skip
         ax.set_title(title, fontsize=9)
         fig.colorbar(image, ax=ax, shrink=0.8)
-    from forehand.hrc.scenario.splits import split_of
-
     seeds = [s for section in document["sections"].values() for s in section["seeds"]]
     episodes = max(len(s["seeds"]) for s in document["sections"].values())
     split = {"heldout": "held-out ", "dev": "dev "}.get(split_of(seeds[0]) or "", "")

@@ -23,6 +23,7 @@ from pathlib import Path
 from forehand.hrc.bench.shift_metrics import ShiftMetrics, shift_metrics
 from forehand.hrc.bench.suite import spawn_pool
 from forehand.hrc.cell.layouts import describe_layout, make_layout
+from forehand.hrc.reports.collab_plots import plot_gantt, plot_mode_gains
 from forehand.hrc.scenario.shift import ShiftConfig, ShiftRun, run_shift
 from forehand.hrc.scenario.splits import split_seeds
 
@@ -105,8 +106,6 @@ def comparison(seed: int, metrics: dict[str, ShiftMetrics], mode: str = "pfl") -
 
 def write_shift_report(out: Path, seed: int, runs: dict[str, ShiftRun]) -> dict:
     """``shift_gantt.png``, ``shift_comparison.md``, ``safety_mode_gain.png``; the metrics."""
-    from forehand.hrc.reports.collab_plots import plot_gantt, plot_mode_gains
-
     metrics = {name: shift_metrics(run) for name, run in runs.items()}
     longest = max(run.log.times[-1] for run in runs.values())
     plot_gantt(runs, out / "shift_gantt.png", seconds=longest)

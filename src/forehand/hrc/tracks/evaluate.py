@@ -29,7 +29,7 @@ import numpy as np
 from forehand.forecasting.track_model import GRID, KEY_SECONDS, MAX_CONTACT, OCCUPANCY_BIN
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
 from forehand.hrc.tracks.features import TrackObservation
-from forehand.hrc.tracks.labels import occupied_frames
+from forehand.hrc.tracks.labels import occupied_frames, shift_files
 
 CV_SECONDS = 1.0
 METHODS = ("track", "no-motion", "constant-velocity", "routine")
@@ -211,7 +211,6 @@ def evaluate_folder(checkpoint, folder, family: LayoutFamily | None = None,
 
     from forehand.forecasting.track_data import load_records
     from forehand.hrc.tracks.forecaster import TrackForecaster
-    from forehand.hrc.tracks.train import shift_files
 
     family = family or LayoutFamily()
     files = shift_files(folder)

@@ -5,15 +5,18 @@ the forecast grid times, whether each was in view, the next contact (a hand arri
 after the pre-contact key frame) and, per workpiece and 0.25 s bin, whether it was occupied (a
 hand where the supervisor would stop the arm serving it,
 :class:`~forehand.hrc.safety.clearance.ArmClearance`, with the occupancy's clearance margin).
-:func:`shift_arrays` is what one shift file holds, whoever made it: a simulated shift
+:func:`shift_arrays` is what one shift file holds (:func:`shift_files` finds them in a folder),
+whoever made it: a simulated shift
 (:mod:`forehand.hrc.tracks.record`) or a recording of a real cell
 (:mod:`forehand.hrc.recording.tracks_from_recording`).
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -110,3 +113,18 @@ def shift_arrays(seed: int, planner: str, observations: Sequence[TrackObservatio
         "shift_truth": shift_truth.astype(np.float32), "arrivals": arrivals,
         "snapshot_frames": np.array(frames, dtype=int),
     }  # fmt: skip
+
+
+def shift_files(folder: str | Path) -> dict[int, Path]:
+    """seed -> file of the ``shift_SEED.npz`` files in ``folder`` (FileNotFoundError if none)."""
+    folder = Path(folder)
+    files = {}
+    for path in sorted(folder.glob("shift_*.npz")):
+        match = re.fullmatch(r"shift_(\d+)\.npz", path.name)
+        if match:
+            files[int(match.group(1))] = path
+    if not files:
+        raise FileNotFoundError(
+            f"{folder}: no shift_SEED.npz files (record them with " "forehand tracks record)"
+        )
+    return files

@@ -7,27 +7,14 @@ reporting only (:func:`~forehand.hrc.scenario.splits.check_purpose`).
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
+from forehand.hrc.runtime.specs import track_checkpoint
+from forehand.hrc.scenario.splits import check_purpose
+from forehand.hrc.tracks.labels import shift_files
 
 VALIDATION_EVERY = 10
-
-
-def shift_files(folder: str | Path) -> dict[int, Path]:
-    """seed -> file of the ``shift_SEED.npz`` files in ``folder`` (FileNotFoundError if none)."""
-    folder = Path(folder)
-    files = {}
-    for path in sorted(folder.glob("shift_*.npz")):
-        match = re.fullmatch(r"shift_(\d+)\.npz", path.name)
-        if match:
-            files[int(match.group(1))] = path
-    if not files:
-        raise FileNotFoundError(
-            f"{folder}: no shift_SEED.npz files (record them with " "forehand tracks record)"
-        )
-    return files
 
 
 def train_from_folder(data, out, config=None, resume: bool = False, progress: bool = True,
@@ -41,7 +28,6 @@ def train_from_folder(data, out, config=None, resume: bool = False, progress: bo
     its model settings."""
     from forehand.forecasting.track_data import load_records, training_tensors
     from forehand.forecasting.track_train import TrackTrainConfig, cell_record, train_tracks
-    from forehand.hrc.scenario.splits import check_purpose
     from forehand.hrc.tracks.forecaster import camera_record, table_size
 
     config = config or TrackTrainConfig()
@@ -60,7 +46,6 @@ def train_from_folder(data, out, config=None, resume: bool = False, progress: bo
 
         from forehand.forecasting.track_model import TrackModelConfig
         from forehand.forecasting.track_train import load_track_checkpoint
-        from forehand.hrc.runtime.specs import track_checkpoint
 
         _, start = load_track_checkpoint(track_checkpoint(str(init)))
         config = dataclasses.replace(config, model=TrackModelConfig(**start["model_config"]))
