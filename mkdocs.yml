@@ -72,5 +72,5 @@ nav:
       - hrc.cell: reference/cell.md
       - hrc.safety: reference/safety.md
       - hrc.planning: reference/planning.md
-      - hrc.loop: reference/loop.md
+      - hrc.runtime, scenario, bench, reports: reference/runtime.md
       - robot and hands: reference/interfaces.md

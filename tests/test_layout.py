@@ -111,6 +111,7 @@ def _violations(importers: tuple[str, ...], forbidden: tuple[str, ...], lazy_too
 
 # (what it checks, importing modules, forbidden targets, lazy imports count too, exempt modules)
 HRC = "forehand.hrc"
+ABOVE_PLANNING = ("runtime", "scenario", "bench", "reports", "live")
 SAFE_AT_IMPORT = tuple(f"{HRC}.{p}" for p in ("cell", "arm", "safety", "perception", "planning"))
 RULES = [
     ("sequencing and forecasting never import hrc",
@@ -119,8 +120,8 @@ RULES = [
      ("forehand.sequencing",), ("forehand.forecasting", "torch"), True, ()),
     ("forecasting never imports sequencing",
      ("forehand.forecasting",), ("forehand.sequencing",), True, ()),
-    ("planning never imports sim or loop",
-     (f"{HRC}.planning",), (f"{HRC}.sim", f"{HRC}.loop"), True, ()),
+    ("planning never imports sim, the runtime, the scenario, the benchmark or the reports",
+     (f"{HRC}.planning",), (f"{HRC}.sim", *(f"{HRC}.{p}" for p in ABOVE_PLANNING)), True, ()),
     ("cell, arm, safety, perception, planning: no torch or mujoco at module level",
      SAFE_AT_IMPORT, ("torch", "mujoco"), False, ()),
     ("cell, arm, safety, perception, planning: ur_analytic_ik only lazily",
@@ -131,12 +132,111 @@ RULES = [
      ("forehand",), ("cv2", "ai_edge_litert", "mcap", "mcap_protobuf",
                      "foxglove_schemas_protobuf", "rtde_receive", "rtde_control", "rtde_io"),
      False, (f"{HRC}.recording.foxglove",)),  # Foxglove's messages: imported only lazily
-    ("calibration, perception and recording never import the loop or the live runtime",
+    ("calibration, perception and recording never import the runtime or what runs on it",
      (f"{HRC}.calibration", f"{HRC}.perception", f"{HRC}.recording"),
-     (f"{HRC}.loop", f"{HRC}.live"), True, ()),
+     tuple(f"{HRC}.{p}" for p in ABOVE_PLANNING), True, ()),
     ("the shared helpers import nothing from the forehand subpackages",
      ("forehand.settings", "forehand.atomic", "forehand.jit"), tuple(SUBPACKAGES), True, ()),
 ]  # fmt: skip
+
+
+# The application's layers, bottom up: a module may import its own layer and those below it,
+# never one above or beside it, at module level or lazily (an import inside a function is no
+# way around the direction). Modules not named here (sequencing, forecasting, the shared
+# helpers) are below every layer; the rules above keep their own direction.
+#   the cell: the parts a cell is made of, and the track forecaster's model
+#   runtime: the loop on interfaces (run_loop, LoopRun, clocks, jobs, timing, metrics) and the
+#     one place a planner or forecaster spec is resolved (runtime.specs)
+#   live: the real cell's runtime (camera, perception, a real or simulated arm, wall clock)
+#   scenario: the simulated shift (a person with work, jobs, their forecasts and frames, the
+#     seed splits), and the track forecaster's data and training, made from shifts
+#   bench: the benchmarks (references, sweeps, the paper scenario's suite, executors)
+#   reports: the demo, plots, videos
+#   cli: the command line, on top of everything
+CELL = ("cell", "arm", "sim", "perception", "safety", "planning", "calibration", "recording",
+        "tracks")  # fmt: skip
+TRACK_DATA = (f"{HRC}.tracks.record", f"{HRC}.tracks.train")  # they run (recorded) shifts
+LAYERS = {
+    "cell": tuple(f"{HRC}.{p}" for p in CELL),
+    "runtime": (f"{HRC}.runtime",),
+    "live": (f"{HRC}.live",),
+    "scenario": (f"{HRC}.scenario", *TRACK_DATA),
+    "bench": (f"{HRC}.bench",),
+    "reports": (f"{HRC}.reports",),
+    "cli": ("forehand.cli",),
+}
+MAY_IMPORT = {
+    "cell": {"cell"},
+    "runtime": {"cell", "runtime"},
+    "live": {"cell", "runtime", "live"},  # never the simulated scenario
+    "scenario": {"cell", "runtime", "scenario"},
+    "bench": {"cell", "runtime", "scenario", "bench"},
+    "reports": {"cell", "runtime", "scenario", "bench", "reports"},
+    "cli": set(LAYERS),
+}
+
+
+def _layer(module: str) -> str | None:
+    """The layer of ``module`` (its longest matching prefix: tracks.record is the scenario's)."""
+    best = None
+    for layer, prefixes in LAYERS.items():
+        for prefix in prefixes:
+            if _within(module, prefix) and (best is None or len(prefix) > len(best[1])):
+                best = (layer, prefix)
+    return best and best[0]
+
+
+def _against_the_layers(imports) -> list[str]:
+    found = set()
+    for i in imports:
+        mine, theirs = _layer(i.module), _layer(i.target)
+        if mine is not None and theirs is not None and theirs not in MAY_IMPORT[mine]:
+            found.add(f"{i} [{mine} -> {theirs}]")
+    return sorted(found)
+
+
+def test_every_hrc_package_has_a_layer():
+    packages = {p.name for p in (PACKAGE / "hrc").iterdir() if p.is_dir() and any(p.glob("*.py"))}
+    named = {prefix.split(".")[2] for ps in LAYERS.values() for prefix in ps if prefix.startswith(HRC)}
+    assert packages == named, f"give {sorted(packages - named)} a layer (or drop {sorted(named - packages)})"
+
+
+def test_imports_go_down_the_layers_lazily_too():
+    offending = _against_the_layers(IMPORTS)
+    assert not offending, "imports against the layers:\n  " + "\n  ".join(offending)
+
+
+@pytest.mark.parametrize(
+    ("module", "target"),
+    [
+        ("forehand.hrc.runtime.run", "forehand.hrc.scenario.shift"),
+        ("forehand.hrc.scenario.shift", "forehand.hrc.reports.demo"),
+        ("forehand.hrc.scenario.shift", "forehand.hrc.bench.suite"),
+        ("forehand.hrc.bench.collab", "forehand.hrc.reports.collab_plots"),
+        ("forehand.hrc.live.runtime", "forehand.hrc.scenario.shift"),
+        ("forehand.hrc.tracks.features", "forehand.hrc.tracks.record"),
+        ("forehand.hrc.tracks.evaluate", "forehand.hrc.runtime.specs"),
+        ("forehand.hrc.reports.demo", "forehand.cli.main"),
+    ],
+)
+def test_a_reversed_import_fails_even_inside_a_function(module, target):
+    reversed_import = Import(module, target, 1, lazy=True)
+    assert _against_the_layers([reversed_import]), f"{reversed_import} went unnoticed"
+
+
+def test_one_module_resolves_forecaster_specs():
+    """Only runtime.specs reads a forecaster checkpoint to tell its kind or loads one by spec."""
+    holders = sorted(
+        _module_name(path)
+        for path in PACKAGE.rglob("*.py")
+        if any(
+            isinstance(node, ast.FunctionDef)
+            and node.name in ("is_track_forecaster", "is_video_forecaster", "load_forecaster",
+                              "track_checkpoint", "parse_planner")
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        )
+    )  # fmt: skip
+    assert holders == ["forehand.hrc.runtime.specs"]
 
 
 @pytest.mark.parametrize("rule", RULES, ids=[rule[0] for rule in RULES])
@@ -154,6 +254,8 @@ def test_the_reader_sees_module_level_lazy_and_relative_imports():
     assert ("forehand.forecasting.train", "forehand.forecasting.loss", False) in found  # relative
     assert any(i.module == "forehand.hrc.sim.scene" and i.target == "mujoco" for i in IMPORTS)
     assert {"forehand.forecasting", "forehand.hrc", "forehand.sequencing"} <= set(SUBPACKAGES)
+    # a lazy import that keeps torch out of import time, between two layers, is seen as lazy
+    assert ("forehand.hrc.runtime.specs", "forehand.hrc.tracks.forecaster", True) in found
 
 
 def test_relative_imports_resolve_against_the_package():

@@ -171,7 +171,7 @@ def run_benchmark(
     done: Sequence[SeedResult] = (),
 ) -> list[SeedResult]:
     """Every seed of ``settings`` (in seed order); ``purpose`` ``"report"`` or ``"tune"``
-    (:func:`check_purpose`). ``done``: results already computed (a resumed run), skipped.
+    (:func:`~forehand.hrc.scenario.splits.check_purpose`). ``done``: results already computed (a resumed run), skipped.
     ``workers`` > 1 runs seeds in spawned processes."""
     check_purpose(settings.seeds, purpose)
     have = {r.seed: r for r in done}

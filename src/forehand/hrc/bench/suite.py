@@ -12,7 +12,7 @@ The forecast-driven planners (proactive, paper) get their forecasts from a *fore
 
 With perfect forecasts the proactive planner's occupancy has no uncertainty growth (the future
 is known, as for the oracle); with a learned forecaster the growth matches the default
-forecaster's error (:data:`LEARNED_OCCUPANCY`: its test M.Disp of about 12 px at 160 x 120 is
+forecaster's error (:data:`~forehand.hrc.runtime.specs.LEARNED_OCCUPANCY`: its test M.Disp of about 12 px at 160 x 120 is
 about 0.1 m on the table).
 """
 

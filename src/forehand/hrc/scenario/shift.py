@@ -131,7 +131,7 @@ def run_shift(
     ghost: bool = False,
     planner_seed: int | None = None,
 ) -> ShiftRun:
-    """Run ``planner`` (a spec, :func:`parse_planner`) through shift ``seed``.
+    """Run ``planner`` (a spec, :func:`~forehand.hrc.runtime.specs.parse_planner`) through shift ``seed``.
 
     ``person`` defaults to :func:`~forehand.hrc.sim.worker.draw_person` of ``seed``;
     ``planner_factory(workcell, worker, board, hands)``, when given, builds the planner
