@@ -16,7 +16,7 @@ continues one), the report ``room_modes.md`` pools every file there.
 
 Reported per mode, with paired bootstrap 95 % intervals over the shifts:
 
-- the four numbers (:mod:`forehand.hrc.loop.room`) and the issue's targets: shipped share
+- the four numbers (:mod:`forehand.hrc.bench.room`) and the issue's targets: shipped share
   >= 0.7; where the forecast value is above zero, the shipped forecaster's *capture* of it,
   (track - constant velocity) / (perfect - constant velocity), >= 0.7;
 - where the room comes from: the better of the clairvoyant's two base policies (reactive and
@@ -39,15 +39,15 @@ from _results import RESULTS, parse_args, provenance, write_report
 
 from forehand.atomic import write_atomic
 
-from forehand.hrc.loop.collab import (
+from forehand.hrc.bench.collab import (
     BenchSettings,
     load_document,
     run_to_file,
     section_results,
-    split_seeds,
     values,
 )
-from forehand.hrc.loop.room import (
+from forehand.hrc.scenario.splits import split_seeds
+from forehand.hrc.bench.room import (
     CLAIRVOYANT,
     CV,
     PERFECT,
@@ -57,8 +57,8 @@ from forehand.hrc.loop.room import (
     paired_bootstrap,
     room_numbers,
 )
-from forehand.hrc.loop.shift import ShiftConfig
-from forehand.hrc.loop.sweep import check_cells, parse_axis, sweep_record, sweep_sections
+from forehand.hrc.scenario.shift import ShiftConfig
+from forehand.hrc.bench.sweep import check_cells, parse_axis, sweep_record, sweep_sections
 
 MODES = ("pfl", "ssm", "strict")
 PLANNERS = (REACTIVE, CV, SHIPPED, PERFECT)

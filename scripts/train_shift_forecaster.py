@@ -10,7 +10,7 @@ layout family and have no cue. This script:
 
 1. exports ``--dev`` development shifts (train; the last 15 % val) and ``--heldout`` held-out
    shifts (test; seeds from ``--heldout-first`` of the held-out split, apart from the loop
-   benchmark's first 8) with :func:`forehand.hrc.sim.shift_export.export_shifts`: the frames
+   benchmark's first 8) with :func:`forehand.hrc.scenario.shift_export.export_shifts`: the frames
    the loop's video planner reads (``ShiftFrames``, 160 x 120), FHP labels from the shift's own
    future; reused and resumed when the folder's settings match;
 2. trains ``configs/fhp_sim.toml`` (UniFormer XXS) once per ``--init``: ``scratch``, and
@@ -114,8 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(args.threads)  # one: two threads on 2 shared cores wait on each other
-    from forehand.hrc.loop.collab import split_seeds
-    from forehand.hrc.sim.shift_export import ShiftExportConfig, export_shifts
+    from forehand.hrc.scenario.splits import split_seeds
+    from forehand.hrc.scenario.shift_export import ShiftExportConfig, export_shifts
 
     started = time.monotonic()
     dev = split_seeds("dev", args.dev)
@@ -254,8 +254,8 @@ def _throughput(doc: dict) -> dict[str, dict[str, dict[int, float]]]:
 def loop_comparison(run: dict, room: dict | None, run_name: str, room_name: str | None) -> dict:
     """Per section: the video planner vs reactive and track (paired differences with bootstrap
     intervals over the seeds both runs have), and its shipped share of the room."""
-    from forehand.hrc.loop.metrics import paired_difference
-    from forehand.hrc.loop.room import room_numbers
+    from forehand.hrc.runtime.metrics import paired_difference
+    from forehand.hrc.bench.room import room_numbers
 
     mine, theirs = _throughput(run), _throughput(room) if room else {}
     out: dict = {"run": run_name, "room": room_name, "sections": {}}
@@ -378,7 +378,7 @@ def render(result: dict) -> str:
         "The video forecaster the loop ships (`forecaster_sim_xxs.pt`) was trained on the old "
         "episodes: one fixed cell, with the pick-to-light cue. The benchmark's shifts run in the "
         "redrawn cells of the layout family and show no cue. Here it is retrained on the "
-        "shifts' own frames: `forehand.hrc.sim.shift_export` runs each shift (8 units; the "
+        "shifts' own frames: `forehand.hrc.scenario.shift_export` runs each shift (8 units; the "
         "recording robot is reactive, static or proactive:knowable by seed, the safety mode "
         "pfl, ssm or strict), renders the frames the loop's video planner reads "
         "(`ShiftFrames`, 160 x 120, no cue; only the frames its two test-time views sample, a "

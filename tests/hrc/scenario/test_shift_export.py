@@ -12,7 +12,7 @@ from forehand.forecasting.fhp_format import (
     coordinate_index,
 )
 from forehand.forecasting.video import read_clip
-from forehand.hrc.sim.shift_export import (
+from forehand.hrc.scenario.shift_export import (
     ShiftExportConfig,
     export_shifts,
     forecaster_cell,
@@ -50,7 +50,7 @@ def exported(tmp_path_factory):
 @pytest.fixture(scope="module")
 def rerun():
     """Shift 3 run again on its own, without the exporter (its truth to label against)."""
-    from forehand.hrc.loop.shift import ShiftConfig, run_shift
+    from forehand.hrc.scenario.shift import ShiftConfig, run_shift
 
     planner, mode = robot_of(3, CONFIG)
     run = run_shift(forecaster_cell(3), 3, planner, ShiftConfig(units=CONFIG.units),

@@ -5,15 +5,15 @@ one fixed cell, the pick-to-light cue on). The benchmark's shifts run in the red
 the layout family (:func:`~forehand.hrc.cell.layouts.make_layout`) and show no cue. This module
 makes training and test data from the shifts themselves:
 
-- every seed is one shift (:func:`~forehand.hrc.loop.shift.run_shift`, ``units`` units) with a
+- every seed is one shift (:func:`~forehand.hrc.scenario.shift.run_shift`, ``units`` units) with a
   recording robot (``planners[seed % 3]``) in a safety mode (``modes[(seed // 3) % 3]``), so
   the arm in the frames moves as the planners make it move;
 - after the shift its frames are rendered by the loop's own renderer
-  (:class:`~forehand.hrc.loop.shift_frames.ShiftFrames`: the person's hands and the arm where
+  (:class:`~forehand.hrc.scenario.shift_frames.ShiftFrames`: the person's hands and the arm where
   it was, at the forecaster's 160 x 120, default appearance, no shadows, no cue);
 - the samples are the loop's planning instants: one every ``stride`` frames of loop time from
   the robot's start, the observed window the 60 frames ending at the instant (exactly the frames
-  :class:`~forehand.hrc.loop.forecast_sources.LearnedForecast` hands the forecaster then), and
+  :class:`~forehand.hrc.scenario.forecast_sources.LearnedForecast` hands the forecaster then), and
   the labels, computed from the shift's own future (training labels only: nothing a model sees
   is computed from it), the FHP loop samples' rule of :mod:`forehand.hrc.sim.export`:
   ``pre_45, pre_30, pre_15, pre_frame`` = ``e, e+15, e+30, e+45`` with ``e`` the frame after the
@@ -22,7 +22,7 @@ makes training and test data from the shifts themselves:
   frame, :class:`~forehand.hrc.sim.worker.StepRecord`) at or after ``pre_45`` within
   ``loop_horizon`` frames, missing when none follows;
 - only the frames the forecaster's test-time sampler reads are rendered (the union of its 2
-  temporal views of 8 frames, :func:`~forehand.hrc.loop.forecast_sources.sampled_frames`:
+  temporal views of 8 frames, :func:`~forehand.hrc.scenario.forecast_sources.sampled_frames`:
   8 frames a second of shift, a quarter of them); a clip's other frames repeat the nearest
   rendered one (the training sampler, TSN, draws any frame of a segment: it then sees a frame
   at most 2 frames (67 ms) from the one it asked for).
@@ -63,6 +63,10 @@ from forehand.forecasting.fhp_format import (
     PRE_FRAME_OFFSET,
     sample_id,
 )
+from forehand.hrc.runtime.specs import VIDEO_FRAME
+from forehand.hrc.scenario.episode_frames import with_image_size
+from forehand.hrc.scenario.shift import ShiftConfig, run_shift
+from forehand.hrc.scenario.shift_frames import ShiftFrames
 from forehand.hrc.sim.export import LOOP_DIR, _Episode, _Sample, _write_annotations
 
 CONFIG_FILE = "shift_export_config.json"
@@ -88,7 +92,7 @@ class ShiftExportConfig:
     units: int = 8  # the benchmark's workload
     stride: int = 15  # frames between samples (0.5 s)
     loop_horizon: int = 90  # frames after pre_45 within which an arrival is the contact
-    width: int = 160  # the video forecaster's camera (forehand.hrc.loop.shift.VIDEO_FRAME)
+    width: int = 160  # the video forecaster's camera (forehand.hrc.runtime.specs.VIDEO_FRAME)
     height: int = 120
     num_frames: int = 8  # the forecaster's sampler: frames per view, test-time views
     num_views: int = 2
@@ -187,9 +191,7 @@ Renderer = Callable[[Any, Any, list, int, list[int]], np.ndarray]
 
 
 def loop_renderer(cell, worker, arm_path, warm, frames):
-    """The loop's frames (:class:`~forehand.hrc.loop.shift_frames.ShiftFrames`) at ``frames``."""
-    from forehand.hrc.loop.shift_frames import ShiftFrames
-
+    """The loop's frames (:class:`~forehand.hrc.scenario.shift_frames.ShiftFrames`) at ``frames``."""
     shift_frames = ShiftFrames(cell, worker, arm_path, warm)
     try:
         return shift_frames[np.asarray(frames, dtype=int)]
@@ -200,8 +202,6 @@ def loop_renderer(cell, worker, arm_path, warm, frames):
 def forecaster_cell(seed: int, family=None):
     """The layout of shift ``seed`` with the video forecaster's camera size."""
     from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-    from forehand.hrc.loop.shift import VIDEO_FRAME
-    from forehand.hrc.loop.suite import with_image_size
 
     return with_image_size(make_layout(int(seed), family or LayoutFamily()), VIDEO_FRAME)
 
@@ -210,7 +210,6 @@ def record_shift(out: Path, seed: int, split: str, config: ShiftExportConfig,
                  render: Renderer | None = None, family=None) -> int:  # fmt: skip
     """Run, render and write shift ``seed`` (module docstring); returns the frames rendered."""
     from forehand.forecasting.video import write_clip
-    from forehand.hrc.loop.shift import ShiftConfig, run_shift
 
     render = render or loop_renderer
     cell = forecaster_cell(seed, family)
