@@ -38,7 +38,8 @@ the shifts of a folder whose ``shift_export_config.json`` matches (a shift's rec
 depend on its split or on the other seeds asked for). The annotations, of the seeds of the last
 call, are written last.
 
-Imports :mod:`forehand.hrc.loop` lazily (the loop imports :mod:`forehand.hrc.sim`).
+It runs shifts, so it lies in the scenario (``tests/test_layout.py``); it reuses the FHP export
+of :mod:`forehand.hrc.sim.export`.
 """
 
 from __future__ import annotations
