@@ -31,9 +31,14 @@ import hashlib, json, math, sys, time
 from dataclasses import asdict
 import numpy as np
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-from forehand.hrc.bench.clairvoyant import run_clairvoyant
-from forehand.hrc.scenario.shift import ShiftConfig
-from forehand.hrc.bench.shift_metrics import shift_metrics
+try:  # the packages since the layout; a checkout before it: hrc.loop
+    from forehand.hrc.bench.clairvoyant import run_clairvoyant
+    from forehand.hrc.bench.shift_metrics import shift_metrics
+    from forehand.hrc.scenario.shift import ShiftConfig
+except ImportError:
+    from forehand.hrc.loop.clairvoyant import run_clairvoyant
+    from forehand.hrc.loop.shift import ShiftConfig
+    from forehand.hrc.loop.shift_metrics import shift_metrics
 
 def digest(array):
     a = np.ascontiguousarray(array)

@@ -28,15 +28,20 @@ from _results import ROOT, parse_args, provenance, write_report
 WORKER = r"""
 import json, sys, time
 from forehand.hrc.cell.layouts import LayoutFamily, make_layout
-from forehand.hrc.bench.clairvoyant import run_clairvoyant
-from forehand.hrc.scenario.shift import ShiftConfig
+try:  # the packages since the layout; a checkout before it: hrc.loop
+    from forehand.hrc.bench.clairvoyant import run_clairvoyant
+    from forehand.hrc.bench.shift_metrics import shift_metrics
+    from forehand.hrc.scenario.shift import ShiftConfig
+except ImportError:
+    from forehand.hrc.loop.clairvoyant import run_clairvoyant
+    from forehand.hrc.loop.shift import ShiftConfig
+    from forehand.hrc.loop.shift_metrics import shift_metrics
 seed, units, mode = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3] or None
 run_clairvoyant(make_layout(seed, LayoutFamily()), seed, ShiftConfig(units=1), safety_mode=mode)
 cell = make_layout(seed, LayoutFamily())
 started = time.perf_counter()
 run, stats = run_clairvoyant(cell, seed, ShiftConfig(units=units), safety_mode=mode)
 wall = time.perf_counter() - started
-from forehand.hrc.bench.shift_metrics import shift_metrics
 print(json.dumps({"wall": wall, "throughput": repr(shift_metrics(run).throughput),
                   "stats": [stats.choices, stats.forks, stats.completions, stats.switches]}))
 """

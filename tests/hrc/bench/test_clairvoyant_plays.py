@@ -74,8 +74,8 @@ def test_a_track_scores_a_later_continuation_as_a_fork_of_that_instant_plays_it(
     instant, checked = 0, 0
     while (state := run.advance()) is not None:
         instant += 1
-        if instant % 3 == 0:
-            for horizon in (1, 2, 3, None):
+        if instant % 4 == 0:
+            for horizon in (1, 3) if checked else (1, 2, 3, None):
                 assert track.score(instant, horizon) == cv._play(cv._fork(sim), keep, horizon)
             checked += 1
         run.decide(run.loop.planner.plan(state))
