@@ -94,9 +94,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--overwrite", action="store_true")
     parser.add_argument("--loop", type=Path, default=None,
                         help="a collab JSON with the new forecaster in the loop: report it, exit")
-    parser.add_argument("--room", type=Path, default=None,
-                        help="a collab JSON on the same shifts with the track forecaster and "
-                             "the references (reactive, constant-velocity, perfect, clairvoyant)")  # fmt: skip
+    parser.add_argument("--room", type=Path, nargs="*", default=(),
+                        help="collab JSONs on the same shifts with the track forecaster and "
+                             "the references (reactive, constant-velocity, perfect, "
+                             "clairvoyant); rows of the same section, planner and seed in "
+                             "several files must agree")  # fmt: skip
     from _results import parse_args, provenance
 
     args = parse_args(parser, argv)
@@ -161,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
         "meta": meta,
         "data": {"dev_seeds": list(dev), "heldout_seeds": list(heldout),
                  "samples": report.samples, "export": export_timing,
-                 "config": ShiftExportConfig().to_dict()},
+                 "config": ShiftExportConfig().to_dict(), "minutes_cap": args.minutes,
+                 "epochs": args.epochs},
         "training": trained, "judged": judged, "evaluation": evaluation,
         "shipped": ship, "size_mb": candidate.stat().st_size / 1e6,
         "candidate": str(candidate), "minutes_total": (time.monotonic() - started) / 60,
@@ -234,11 +237,34 @@ def fold_loop(args) -> int:
         print(f"{RESULTS / (REPORT + '.json')}: no training result to add the loop to",
               file=sys.stderr)  # fmt: skip
         return 2
-    result["loop"] = loop_comparison(json.loads(args.loop.read_text()),
-                                     json.loads(args.room.read_text()) if args.room else None,
-                                     str(args.loop), str(args.room) if args.room else None)  # fmt: skip
+    from _results import provenance
+
+    rooms = [json.loads(Path(p).read_text()) for p in args.room]
+    result["loop"] = loop_comparison(json.loads(args.loop.read_text()), merge_runs(rooms),
+                                     str(args.loop), ", ".join(map(str, args.room)) or None)  # fmt: skip
+    result["loop"]["meta"] = provenance(args.allow_dirty)
     _write(result)
     return 0
+
+
+def merge_runs(docs: list[dict]) -> dict | None:
+    """One collab document of the episodes of ``docs`` (ValueError where two disagree on a
+    section, planner and seed's throughput)."""
+    if not docs:
+        return None
+    seen: dict = {}
+    for doc in docs:
+        for section, body in doc["sections"].items():
+            for e in body["episodes"]:
+                key = (section, e["planner"], int(e["seed"]))
+                if key in seen and abs(seen[key]["throughput"] - e["throughput"]) > 1e-9:
+                    raise ValueError(f"{key}: throughput {seen[key]['throughput']} and "
+                                     f"{e['throughput']} in two runs")  # fmt: skip
+                seen[key] = e
+    sections: dict = {}
+    for (section, _, _), e in seen.items():
+        sections.setdefault(section, {"episodes": []})["episodes"].append(e)
+    return {"sections": sections}
 
 
 def _throughput(doc: dict) -> dict[str, dict[str, dict[int, float]]]:
@@ -252,8 +278,12 @@ def _throughput(doc: dict) -> dict[str, dict[str, dict[int, float]]]:
 
 
 def loop_comparison(run: dict, room: dict | None, run_name: str, room_name: str | None) -> dict:
-    """Per section: the video planner vs reactive and track (paired differences with bootstrap
-    intervals over the seeds both runs have), and its shipped share of the room."""
+    """Per section: the video planner vs reactive, track and constant-velocity (paired
+    differences with bootstrap intervals, each over the seeds both have), and its shipped share
+    of the room (over the seeds with a clairvoyant run), beside the track forecaster's on the
+    same seeds."""
+    import numpy as np
+
     from forehand.hrc.runtime.metrics import paired_difference
     from forehand.hrc.bench.room import room_numbers
 
@@ -264,40 +294,47 @@ def loop_comparison(run: dict, room: dict | None, run_name: str, room_name: str 
         if not video:
             continue
         video_name = video[0]
-        columns = {**theirs.get(section, {}), **{p: s for p, s in planners.items()
-                                                 if p != "reactive" or "reactive" not in
-                                                 theirs.get(section, {})}}  # fmt: skip
-        seeds = sorted(set.intersection(*(set(v) for v in columns.values())))
+        other = theirs.get(section, {})
+        columns = {**other, **{p: v for p, v in planners.items() if p not in other}}
         reactive_check = None
-        if "reactive" in planners and "reactive" in theirs.get(section, {}):
-            same = [s for s in seeds if s in planners["reactive"]]
-            reactive_check = max((abs(planners["reactive"][s] - theirs[section]["reactive"][s])
+        if "reactive" in planners and "reactive" in other:
+            same = sorted(set(planners["reactive"]) & set(other["reactive"]))
+            reactive_check = max((abs(planners["reactive"][s] - other["reactive"][s])
                                   for s in same), default=None)  # fmt: skip
-        col = {p: [columns[p][s] for s in seeds] for p in columns}
-        section_out: dict = {"seeds": seeds, "video": video_name,
-                             "reactive_max_abs_diff_vs_room": reactive_check,
-                             "mean": {p: sum(v) / len(v) for p, v in col.items()}}  # fmt: skip
-        diffs = {}
-        for other in ("reactive", "proactive:track", "proactive:constant-velocity"):
-            if other in col:
-                d = paired_difference(col[video_name], col[other])
-                diffs[other] = {"mean": d.mean, "low": d.low, "high": d.high, "n": d.episodes}
-        if "proactive:track" in col:
-            d = paired_difference(col["proactive:track"], col["reactive"])
-            diffs["track - reactive"] = {"mean": d.mean, "low": d.low, "high": d.high, "n": d.episodes}
-        section_out["video_minus"] = diffs
-        if "clairvoyant" in col:
-            import numpy as np
+        seeds = sorted(set(columns[video_name]) & set(columns.get("reactive", {})))
 
-            def share(name: str):
-                numbers = room_numbers({"reactive": np.array(col["reactive"]),
-                                        "clairvoyant": np.array(col["clairvoyant"]),
-                                        "proactive:track": np.array(col[name])})  # fmt: skip
-                return {"room_pct": numbers["room"], "share": numbers["shipped_share"]}
+        def pair(a: str, b: str) -> dict | None:
+            if a not in columns or b not in columns:
+                return None
+            both = [s for s in seeds if s in columns[a] and s in columns[b]]
+            if not both:
+                return None
+            d = paired_difference([columns[a][s] for s in both], [columns[b][s] for s in both])
+            return {"mean": d.mean, "low": d.low, "high": d.high, "n": d.episodes}
 
-            section_out["share"] = {"video": share(video_name)}
-            if "proactive:track" in col:
-                section_out["share"]["track"] = share("proactive:track")
+        diffs = {b: pair(video_name, b)
+                 for b in ("reactive", "proactive:track", "proactive:constant-velocity")}  # fmt: skip
+        diffs["track - reactive"] = pair("proactive:track", "reactive")
+        means = {p: float(np.mean([columns[p][s] for s in seeds if s in columns[p]]))
+                 for p in columns if any(s in columns[p] for s in seeds)}  # fmt: skip
+        section_out: dict = {"seeds": seeds, "video": video_name, "mean": means,
+                             "video_minus": diffs,
+                             "reactive_max_abs_diff_vs_room": reactive_check}  # fmt: skip
+        if "clairvoyant" in columns:
+            shares = {}
+            for label, name in (("video", video_name), ("track", "proactive:track")):
+                both = [s for s in seeds if name in columns and s in columns[name]
+                        and s in columns["clairvoyant"]]  # fmt: skip
+                if not both:
+                    continue
+                numbers = room_numbers({
+                    "reactive": np.array([columns["reactive"][s] for s in both]),
+                    "clairvoyant": np.array([columns["clairvoyant"][s] for s in both]),
+                    "proactive:track": np.array([columns[name][s] for s in both]),
+                })  # fmt: skip
+                shares[label] = {"room_pct": numbers["room"], "share": numbers["shipped_share"],
+                                 "n": len(both)}  # fmt: skip
+            section_out["share"] = shares
         out["sections"][section] = section_out
     return out
 
@@ -396,7 +433,9 @@ def render(result: dict) -> str:
         "`configs/fhp_sim.toml` (UniFormer XXS, 8x112^2), one torch thread per candidate, the "
         "two trained side by side; test with 2 temporal views. Sized to the compute budget "
         "(2 CPU cores shared with a long benchmark; under an hour of CPU in all): few shifts, "
-        "a 10-minute cap per candidate.",
+        f"a {data.get('minutes_cap', 10):g}-minute cap per candidate"
+        + (f", {data['epochs']} epochs (the cosine schedule fitted to the cap)."
+           if data.get("epochs") else "."),
         "",
         *train_lines,
         "",
@@ -422,7 +461,7 @@ def render(result: dict) -> str:
         "anchored M.Disp ((L+R)/2) is below both the mean-position and the no-motion "
         "baseline's.",
         "",
-        _loop_text(result.get("loop")),
+        _loop_text(result.get("loop"), result["shipped"]),
         "",
         f"Training log: `{REPORT}_metrics.jsonl`. Reproduce: `python "
         "scripts/train_shift_forecaster.py --overwrite`, then the loop run and `--loop`.",
@@ -440,34 +479,45 @@ def _share(s: dict | None) -> str:
     if not s or s.get("share") is None:
         return "n/a"
     v, lo, hi = s["share"]
-    return "n/a (no room)" if not math.isfinite(v) else f"{v:.2f} [{lo:.2f}, {hi:.2f}]"
+    n = f" (n={s['n']})" if "n" in s else ""
+    return "n/a (no room)" if not math.isfinite(v) else f"{v:.2f} [{lo:.2f}, {hi:.2f}]{n}"
 
 
-def _loop_text(loop: dict | None) -> str:
+def _room(s: dict | None) -> str:
+    if not s or s.get("room_pct") is None:
+        return "n/a"
+    v, lo, hi = s["room_pct"]
+    return f"{v:+.1f} % [{lo:+.1f}, {hi:+.1f}]"
+
+
+def _loop_text(loop: dict | None, shipped: bool = False) -> str:
     if not loop:
         return "## In the loop\n\nNot measured yet (run the loop benchmark and `--loop`)."
     lines = [
         "## In the loop (held-out shifts)",
         "",
-        f"`{loop['run']}` (the new checkpoint as `proactive:<file>.pt`, reactive beside it) "
+        f"`{loop['run']}` (the judged candidate, {'shipped' if shipped else 'not shipped'}, "
+        "as `proactive:<file>.pt`, reactive beside it) "
         f"paired by seed with `{loop['room']}` (reactive, constant-velocity, track, perfect, "
         "clairvoyant on the same shifts and modes). Throughput in inspections per minute; "
         "differences with bootstrap 95 % intervals over the seeds; shipped share = (planner - "
         "reactive) / (clairvoyant - reactive).",
         "",
         "| cell | shifts | reactive | track | video | video - reactive | video - track | "
-        "track - reactive | video share | track share |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "track - reactive | room | video share | track share |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     verdicts = []
     for section, s in loop["sections"].items():
         mean, d, share = s["mean"], s["video_minus"], s.get("share", {})
         video = s["video"]
         lines.append(
-            f"| {section} | {len(s['seeds'])} | {mean.get('reactive', math.nan):.2f} | "
+            f"| {section} | {len(s['seeds'])} ({s['seeds'][0]}..) | "
+            f"{mean.get('reactive', math.nan):.2f} | "
             f"{mean.get('proactive:track', math.nan):.2f} | {mean[video]:.2f} | "
             f"{_interval(d.get('reactive'))} | {_interval(d.get('proactive:track'))} | "
-            f"{_interval(d.get('track - reactive'))} | {_share(share.get('video'))} | "
+            f"{_interval(d.get('track - reactive'))} | {_room(share.get('video'))} | "
+            f"{_share(share.get('video'))} | "
             f"{_share(share.get('track'))} |"
         )
         vr, vt = d.get("reactive"), d.get("proactive:track")
@@ -485,6 +535,19 @@ def _loop_text(loop: dict | None) -> str:
         if checks is not None:
             verdicts[-1] += f" (reactive rows of both runs agree to {checks:.3g})"
     lines += ["", "; ".join(verdicts) + "."]
+    pays = [k for k, s in loop["sections"].items()
+            if (s["video_minus"].get("reactive") or {}).get("low", -1) > 0]  # fmt: skip
+    above_track = [k for k, s in loop["sections"].items()
+                   if (s["video_minus"].get("proactive:track") or {}).get("low", -1) > 0]  # fmt: skip
+    if not pays:
+        lines += ["", "**The video forecaster does not pay in the loop here**: in no cell is the "
+                  "planner on it above reactive with its interval clear of zero"
+                  + ("" if above_track else ", nor above the track forecaster in any") + "."]  # fmt: skip
+    lines += ["", "Shifts: the first held-out seeds of the loop benchmark (as many as the "
+              "compute budget allowed: 4 per cell, where the benchmark reports 8), the same "
+              "shifts as the references' run; a share's n is the number of those shifts "
+              "with a clairvoyant run when this report was made (the references' run was "
+              "still going)."]  # fmt: skip
     return "\n".join(lines)
 
 
