@@ -156,6 +156,19 @@ def _decomposition(means: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
             "ghost": (means[GHOST] - means[REACTIVE]) * scale}  # fmt: skip
 
 
+def _verdict(triple, target: float) -> str:
+    """met: the whole interval at or above the target; missed: the whole interval below it;
+    else the shifts do not tell."""
+    value, low, high = triple
+    if not math.isfinite(value):
+        return "not measurable (no room)"
+    if low >= target:
+        return "met"
+    if high < target:
+        return "missed"
+    return f"undecided (the interval spans {target:g})"
+
+
 def _fmt(triple, share: bool = False) -> str:
     value, low, high = triple
     if not math.isfinite(value):
@@ -213,18 +226,17 @@ def _mode_body(mode: str, m: dict) -> str:
               + " of shifts (target >= 95 %)."]  # fmt: skip
     verdicts = []
     share, forecast, capture = m["shipped_share"], m["forecast_value"], m["capture"]
-    met = math.isfinite(share[0]) and share[0] >= TARGET_SHARE
     verdicts.append(f"shipped share {_fmt(share, True)}: target >= {TARGET_SHARE} "
-                    f"**{'met' if met else 'missed'}**")  # fmt: skip
-    if forecast[0] > 0:
-        met = math.isfinite(capture[0]) and capture[0] >= TARGET_CAPTURE
+                    f"**{_verdict(share, TARGET_SHARE)}**")  # fmt: skip
+    if forecast[1] > 0:  # above zero: its whole interval
         verdicts.append(
             f"forecast value {_fmt(forecast)} % is above zero; the shipped forecaster captures "
             f"{_fmt(capture, True)} of it ((track - constant velocity) / (perfect - constant "
-            f"velocity)): target >= {TARGET_CAPTURE} **{'met' if met else 'missed'}**")
+            f"velocity)): target >= {TARGET_CAPTURE} **{_verdict(capture, TARGET_CAPTURE)}**")
     else:
-        verdicts.append(f"forecast value {_fmt(forecast)} %: not above zero, so a better "
-                        "forecast is worth nothing to this planner here")  # fmt: skip
+        verdicts.append(f"forecast value {_fmt(forecast)} %: not above zero (its interval "
+                        "reaches zero or below), so the capture target does not apply and a "
+                        "better forecast is worth nothing measurable to this planner here")
     if m["small_room"]:
         verdicts.append("the room is small: little for any planner to gain")
     lines += ["", "Targets: " + "; ".join(verdicts) + "."]

@@ -511,7 +511,10 @@ def room_per_mode() -> str:
             if triple is None:
                 raise ResultsError(f"benchmarks/results/room_per_mode.json: modes.{mode}.{key}: "
                                    "missing")  # fmt: skip
-            row.append(_share(triple) if share else _interval(triple))
+            if key == "capture" and not float(modes[mode]["forecast_value"][1]) > 0:
+                row.append("n/a (no forecast value)")
+            else:
+                row.append(_share(triple) if share else _interval(triple))
         rows.append(row)
     rows.append(["of the room, the better of reactive and perfect chosen afterwards"]
                 + [_interval(modes[m]["better_base"]) for m in MODES])  # fmt: skip
@@ -521,7 +524,8 @@ def room_per_mode() -> str:
     note = (
         f"\n*{shifts} held-out shifts (pfl, ssm, strict); throughput, % of reactive's, paired "
         "bootstrap 95 % intervals; targets: shipped share >= 0.7, capture >= 0.7 where the "
-        f"forecast value is above zero; `benchmarks/results/room_modes.md`, commit "
+        "forecast value is above zero (its whole interval; else n/a); "
+        f"`benchmarks/results/room_modes.md`, commit "
         f"`{_commit(provenance)}`, {provenance.get('machine', '?')}.*\n"
     )
     return _table(header, ["---", "---:", "---:", "---:"], rows) + note
@@ -550,6 +554,15 @@ def headline() -> str:
     rows.append([
         "SSM: separation violations within 2.0 m/s (target: none)",
         f"{violations} in {len(ssm_runs)} runs", "`real_cells.json`",
+    ])  # fmt: skip
+    room = _load_json("room_per_mode.json")["modes"]
+    rows.append([
+        "Where anticipation pays, held-out (" + ", ".join(
+            f"{room[m]['shifts']}" for m in MODES) + " shifts in pfl, ssm, strict): the room "
+        "(clairvoyant - reactive) and the **shipped share** of it (target >= 0.7)",
+        "; ".join(f"{m} room {_interval(room[m]['room'])}, share {_share(room[m]['shipped_share'])}"
+                  for m in MODES),
+        "`room_per_mode.json`",
     ])  # fmt: skip
     sets = _pyvrp_sets(10)
     runs = sum(len(e["runs"]) for e in sets.values())
