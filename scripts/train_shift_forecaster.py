@@ -546,8 +546,7 @@ def _loop_text(loop: dict | None, shipped: bool = False) -> str:
     lines += ["", "Shifts: the first held-out seeds of the loop benchmark (as many as the "
               "compute budget allowed: 4 per cell, where the benchmark reports 8), the same "
               "shifts as the references' run; a share's n is the number of those shifts "
-              "with a clairvoyant run when this report was made (the references' run was "
-              "still going)."]  # fmt: skip
+              "with a clairvoyant run in the references' files."]  # fmt: skip
     return "\n".join(lines)
 
 
