@@ -19,21 +19,18 @@ CPU-hours of the full map: 3 modes x 4 spacings x 3 orders x 100 shifts), ``coll
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import time
 
 import numpy as np
 from _results import RESULTS, parse_args, provenance, write_report
+from _sweeps import run_recorded
 
-from forehand.atomic import write_atomic
-from forehand.hrc.bench.collab import BenchSettings, load_document, run_to_file
+from forehand.hrc.bench.collab import BenchSettings
 from forehand.hrc.bench.executors import make_executor
 from forehand.hrc.bench.sweep import (
     check_cells,
     format_map,
     parse_axis,
-    sweep_record,
     sweep_sections,
 )
 from forehand.hrc.reports.collab_plots import plot_sweep_map
@@ -74,27 +71,13 @@ def main() -> None:
     name = "collab_sweep_quick" if args.quick else "collab_sweep"
     path = (RESULTS / f"{name}.json") if not args.quick else RESULTS.parent / f".{name}.json"
     executor = make_executor(args.executor, workers=args.workers, address=args.ray_address)
-    began = time.perf_counter()
-    done = {"n": 0}
-
-    def progress(section, result):
-        done["n"] += 1
-        print(f"{done['n']:4d}  {section:28s} seed {result.seed}  {result.seconds:6.1f} s",
-              flush=True)  # fmt: skip
-
-    # every invocation's wall time and shifts, kept across resumes: what the whole map took
-    runs = load_document(path).get("runs", []) if args.resume and path.exists() else []
-    extra = {"sweep": sweep_record(axes), "runs": runs}
-    document = run_to_file(sections, path, resume=args.resume, overwrite=args.quick,
-                           executor=executor, progress=progress, extra=extra)  # fmt: skip
+    document = run_recorded(sections, path, axes, executor=executor, resume=args.resume,
+                            meta=meta)  # fmt: skip
     if args.quick:
         path.unlink()
         print(format_map(document))
         return
-    runs.append({"started": meta["date"], "commit": meta["commit"], "shifts": done["n"],
-                 "wall_s": round(time.perf_counter() - began, 1),
-                 "executor": executor.describe()})  # fmt: skip
-    write_atomic(path, json.dumps({**document, "runs": runs}, indent=1, allow_nan=True))
+    runs = document["runs"]
     png = RESULTS / f"{name}.png"
     plot_sweep_map(document, png)
     write_report(name, "The map: where anticipation pays, per cell",

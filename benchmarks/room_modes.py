@@ -31,22 +31,20 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
 from _results import RESULTS, parse_args, provenance, write_report
+from _sweeps import run_recorded
 
 from forehand.atomic import write_atomic
-
 from forehand.hrc.bench.collab import (
     BenchSettings,
     load_document,
-    run_to_file,
     section_results,
     values,
 )
-from forehand.hrc.scenario.splits import split_seeds
+from forehand.hrc.bench.executors import make_executor
 from forehand.hrc.bench.room import (
     CLAIRVOYANT,
     CV,
@@ -57,8 +55,9 @@ from forehand.hrc.bench.room import (
     paired_bootstrap,
     room_numbers,
 )
+from forehand.hrc.bench.sweep import check_cells, parse_axis, sweep_sections
 from forehand.hrc.scenario.shift import ShiftConfig
-from forehand.hrc.bench.sweep import check_cells, parse_axis, sweep_record, sweep_sections
+from forehand.hrc.scenario.splits import split_seeds
 
 MODES = ("pfl", "ssm", "strict")
 PLANNERS = (REACTIVE, CV, SHIPPED, PERFECT)
@@ -95,27 +94,14 @@ def main() -> None:
         sections = sweep_sections(base, axes)
         check_cells(sections)
         path = RESULTS.parent / ".room_modes_quick.json" if args.quick else _file(args.first)
-        began = time.perf_counter()
-        done = {"n": 0}
-
-        def progress(section, result):
-            done["n"] += 1
-            print(f"{done['n']:4d}  {section:14s} seed {result.seed}  {result.seconds:6.1f} s",
-                  flush=True)  # fmt: skip
-
-        runs = load_document(path).get("runs", []) if args.resume and path.exists() else []
-        extra = {"sweep": sweep_record(axes), "runs": runs}
-        document = run_to_file(sections, path, resume=args.resume, overwrite=args.quick,
-                               workers=args.workers, progress=progress,
-                               extra=extra)  # fmt: skip
+        executor = make_executor("local", workers=args.workers)
+        document = run_recorded(sections, path, axes, executor=executor, resume=args.resume,
+                                meta=meta, width=14)  # fmt: skip
         if args.quick:
             path.unlink()
             for name, section in document["sections"].items():
                 print(_mode_body(name, mode_numbers(section_results(section))))
             return
-        runs.append({"started": meta["date"], "commit": meta["commit"], "shifts": done["n"],
-                     "wall_s": round(time.perf_counter() - began, 1)})  # fmt: skip
-        write_atomic(path, json.dumps({**document, "runs": runs}, indent=1, allow_nan=True))
     write_report("room_modes", "Where anticipation pays, per safety mode (held-out shifts)",
                  _body(meta), meta=meta)  # fmt: skip
 

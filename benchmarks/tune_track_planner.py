@@ -56,12 +56,10 @@ def _run(job):
         run = run_shift(cell, seed, "proactive:track", config, safety_mode=mode)
         return seed, mode, SHIPPED, shift_metrics(run).throughput
     settings = _settings(overrides)
-    made = {}
 
     def factory(wc, worker, board, hands):
         # as forehand.hrc.scenario.shift builds proactive:track, with these settings
-        forecaster = track_forecaster(track_checkpoint("track"), wc)
-        made["live"] = live = LiveTrackForecast(forecaster, observer)
+        live = LiveTrackForecast(track_forecaster(track_checkpoint("track"), wc), observer)
         return ProbabilisticPlanner(wc, predict=live, settings=settings)
 
     forecaster = track_forecaster(track_checkpoint("track"), cell)
@@ -86,13 +84,12 @@ def _grid(texts: list[str]) -> list[dict]:
     return [dict(combo) for combo in itertools.product(*axes)]
 
 
-def _label(overrides) -> str:
+def _label(overrides, tuned: list[str]) -> str:
+    """A row's name: the shipped setting with its values of the ``tuned`` fields, or the
+    overrides."""
     if overrides == SHIPPED:
-        return "shipped (" + ", ".join(f"{k}={getattr(_settings({}), k)}" for k in _TUNED) + ")"
+        return "shipped (" + ", ".join(f"{k}={getattr(_settings({}), k)}" for k in tuned) + ")"
     return ", ".join(f"{k}={v}" for k, v in overrides)
-
-
-_TUNED: list[str] = []
 
 
 def main() -> None:
@@ -114,7 +111,7 @@ def main() -> None:
     grid = _grid(args.grid) if args.grid else []
     grid += [dict(kv for g in _grid(t.split(";")) for kv in g.items()) for t in args.tries]
     grid = grid or _grid(["risk=0.5,0.7,0.9"])
-    _TUNED.extend(dict.fromkeys(k for g in grid for k in g))
+    tuned = list(dict.fromkeys(k for g in grid for k in g))
     seeds = _seed_list(args.seeds)[:1] if args.quick else _seed_list(args.seeds)
     check_purpose(seeds, "tune")
     modes = args.safety.split(",")
@@ -158,13 +155,13 @@ def main() -> None:
             g = relative_difference(np.array([by[(s, modes[0], key)] for s in seeds]),
                                     np.array([by[(s, modes[0], None)] for s in seeds]))
         pooled_gain[key] = g[0]
-        lines.append(f"| {_label(key)} | " + " | ".join(cells) + " |")
+        lines.append(f"| {_label(key, tuned)} | " + " | ".join(cells) + " |")
     best = max(keys, key=lambda k: pooled_gain[k])
     lines.append("")
     for m in modes:
         base = np.mean([by[(s, m, None)] for s in seeds])
         lines.append(f"reactive in {m}: {base:.2f} inspections per minute")
-    lines.append(f"\nBest pooled: {_label(best)} ({pooled_gain[best]:+.1f} %).")
+    lines.append(f"\nBest pooled: {_label(best, tuned)} ({pooled_gain[best]:+.1f} %).")
     print("\n".join(lines))
     write_report("track_planner_tuning", "Shipped planner: its settings, tuned on dev shifts",
                  "\n".join(lines))  # fmt: skip

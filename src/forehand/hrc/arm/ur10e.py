@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from forehand.hrc.arm.dh import UR10E_A, UR10E_ALPHA, UR10E_D
+from forehand.hrc.arm.recent_poses import RecentPoses, pose_key
 from forehand.hrc.cell.workcell import RobotConfig
 
 A = np.array(UR10E_A)
@@ -44,8 +45,7 @@ def dh_transforms(q: np.ndarray) -> np.ndarray:
     return T
 
 
-_RECENT_FRAMES: dict[bytes, np.ndarray] = {}
-_RECENT = 4  # single poses remembered
+_RECENT_FRAMES = RecentPoses(4)
 
 
 def link_frames(q: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
@@ -57,14 +57,7 @@ def link_frames(q: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
     if q.shape != (6,):
         return _link_frames(q, base)
-    key = q.tobytes() + (b"" if base is None else np.asarray(base, dtype=np.float64).tobytes())
-    hit = _RECENT_FRAMES.pop(key, None)
-    if hit is None:
-        hit = _link_frames(q, base)
-        if len(_RECENT_FRAMES) >= _RECENT:
-            _RECENT_FRAMES.pop(next(iter(_RECENT_FRAMES)))
-    _RECENT_FRAMES[key] = hit  # newest last
-    return hit.copy()
+    return _RECENT_FRAMES.get(pose_key(q, base), lambda: _link_frames(q, base)).copy()
 
 
 def _link_frames(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:

@@ -31,6 +31,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from forehand.hrc.arm.ik import inspection_joints
+from forehand.hrc.arm.recent_poses import RecentPoses, pose_key
 from forehand.hrc.arm.ur10e import LINK_RADII, base_transform, forward_kinematics, link_frames
 from forehand.hrc.cell.workcell import Workcell
 from forehand.hrc.perception.hands import HandReport
@@ -74,8 +75,7 @@ class SafetyConfig:
                 raise ValueError(f"SafetyConfig.{f.name} must be finite and >= 0, got {value}")
 
 
-_RECENT_SEGMENTS: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-_RECENT = 4  # poses remembered
+_RECENT_SEGMENTS = RecentPoses(4)
 
 
 def arm_segments(q: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -86,13 +86,8 @@ def arm_segments(q: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarra
     q = np.asarray(q, dtype=np.float64)
     if q.shape != (6,):
         return _arm_segments(q, base)
-    key = q.tobytes() + np.asarray(base, dtype=np.float64).tobytes()
-    hit = _RECENT_SEGMENTS.pop(key, None)
-    if hit is None:
-        hit = tuple(a.copy() for a in _arm_segments(q, base))
-        if len(_RECENT_SEGMENTS) >= _RECENT:
-            _RECENT_SEGMENTS.pop(next(iter(_RECENT_SEGMENTS)))
-    _RECENT_SEGMENTS[key] = hit  # newest last
+    hit = _RECENT_SEGMENTS.get(pose_key(q, base),
+                               lambda: tuple(a.copy() for a in _arm_segments(q, base)))
     return tuple(a.copy() for a in hit)
 
 
